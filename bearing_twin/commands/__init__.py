@@ -1,0 +1,1 @@
+"""Sub-commands of ``bearing-twin``; see bearing_twin/cli.py."""

@@ -1,0 +1,89 @@
+"""``bearing-twin simulate``: an offline run-up (or a constant-speed run) of one bearing."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .common import add_bearing_arguments, bearing_from, config_from
+from ..model import Profile, RPM, simulate
+from ..model.inputs import InputError, parse_ramp
+
+NAME = 'simulate'
+HELP = 'simulate a run-up offline and write the outputs as CSV (SI units)'
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_bearing_arguments(p)
+    p.add_argument('--load', type=float, default=1.0, help='radial load W, N (default 1.0)')
+    p.add_argument('--ramp', default='0:5000',
+                   help='shaft speed START:END in rpm (default 0:5000)')
+    p.add_argument('--ramp-time', type=float, default=1.0,
+                   help='duration of the speed ramp, s (default 1.0)')
+    p.add_argument('--duration', type=float, default=1.0,
+                   help='simulated time, s (default 1.0)')
+    p.add_argument('--output-rate', type=float, default=1000.0,
+                   help='rate of the output samples, Hz (default 1000)')
+    p.add_argument('--csv', metavar='FILE', help='write the outputs to this CSV file')
+    p.add_argument('--quiet', action='store_true', help='no summary table')
+
+
+def check(args: argparse.Namespace) -> tuple[float, float]:
+    rpm0, rpm1 = parse_ramp(args.ramp)
+    for name in ('load', 'ramp_time', 'duration', 'output_rate', 'dt'):
+        value = getattr(args, name)
+        if not np.isfinite(value):
+            raise InputError(f'--{name.replace("_", "-")} must be finite, got {value}')
+    if args.load < 0.0:
+        raise InputError(f'--load must be >= 0 N, got {args.load}')
+    if args.duration <= 0.0:
+        raise InputError(f'--duration must be > 0 s, got {args.duration}')
+    if args.ramp_time < 0.0:
+        raise InputError(f'--ramp-time must be >= 0 s, got {args.ramp_time}')
+    if max(abs(rpm0), abs(rpm1)) > 1e5:
+        raise InputError('--ramp speeds beyond 100000 rpm are out of range')
+    return rpm0, rpm1
+
+
+def run_simulation(args: argparse.Namespace):
+    rpm0, rpm1 = check(args)
+    params = bearing_from(args)
+    config = config_from(args, args.output_rate)
+    speed = Profile.ramp(rpm0 * RPM, rpm1 * RPM, args.ramp_time)
+    load = Profile.constant(args.load)
+    t0 = time.perf_counter()
+    out = simulate(params, speed, load, args.duration, config)
+    wall = time.perf_counter() - t0
+    return params, out, wall
+
+
+def summary_table(params, out, every_s: float = 0.1) -> str:
+    lines = [f'{params.name}, N_b = {params.N_b}, W = {out.W[-1]:g} N',
+             f'{"t [s]":>7} {"shaft [rpm]":>11} {"cage [rad/s]":>12} {"kinem. [rad/s]":>14} '
+             f'{"S_c [%]":>8} {"mean S_r [%]":>12} {"energy [mJ]":>11}']
+    marks = np.arange(0.0, out.t[-1] + 1e-9, every_s)
+    for tm in marks:
+        k = int(np.argmin(np.abs(out.t - tm)))
+        with np.errstate(all='ignore'):
+            s_r = np.nanmean(out.S_r[k]) if np.any(np.isfinite(out.S_r[k])) else np.nan
+        lines.append(f'{out.t[k]:7.3f} {out.omega_i[k] / RPM:11.1f} {out.omega_c[k]:12.3f} '
+                     f'{out.omega_cr[k]:14.3f} {out.S_c[k]:8.2f} {s_r:12.2f} '
+                     f'{out.energy_total[k] * 1e3:11.4f}')
+    return '\n'.join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    params, out, wall = run_simulation(args)
+    if args.csv:
+        Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
+        out.to_csv(args.csv)
+    if not args.quiet:
+        print(summary_table(params, out))
+        print(f'simulated {out.t[-1]:.3f} s in {wall:.2f} s wall '
+              f'({out.t[-1] / wall:.1f} x real time, dt = {args.dt:g} s)')
+        if args.csv:
+            print(f'wrote {len(out)} samples to {args.csv}')
+    return 0

@@ -1,0 +1,113 @@
+"""Initial states: static equilibrium at rest, or steady rolling at a given shaft speed.
+
+The paper starts its run-ups from rest but does not say in which state. Starting with every
+contact unloaded drops the inner race and the elements onto each other and sets the contacts
+ringing, so the twin starts from the static equilibrium of Eqs. 15, 16, 22 and 23 under the
+load W and gravity, with all speeds zero (docs/model.md, "Initial state").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import kernel as K
+from .params import BearingParams, G
+
+
+def _radial_solve(pr: BearingParams, x: float, y: float, cos_t: np.ndarray, sin_t: np.ndarray,
+                  f_out: np.ndarray) -> np.ndarray:
+    """Solve N_i(r) - N_o(r) + f_out = 0 for every element's r (vectorised bisection), m.
+
+    g(r) = K_i [x cos + y sin - r]+^n - K_o [r]+^n + f_out falls monotonically in r.
+    """
+    push = x * cos_t + y * sin_t
+    span = 0.05 * pr.R_r + abs(x) + abs(y)
+    lo = np.full_like(cos_t, -span)
+    hi = np.full_like(cos_t, span)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        g = pr.K_i * np.clip(push - mid, 0.0, None) ** pr.n \
+            - pr.K_o * np.clip(mid, 0.0, None) ** pr.n + f_out
+        pos = g > 0.0
+        lo = np.where(pos, mid, lo)
+        hi = np.where(pos, hi, mid)
+        if np.all(hi - lo < 1e-18):
+            break
+    return 0.5 * (lo + hi)
+
+
+def initial_state(pr: BearingParams, omega_i: float = 0.0, W: float = 0.0) -> np.ndarray:
+    """State vector in equilibrium under load W (N) at shaft speed omega_i (rad/s).
+
+    At omega_i = 0 this is the exact static equilibrium: the pockets hold each element's
+    tangential weight, each element is in radial equilibrium between the races, and the inner
+    race is in equilibrium under W (plus its weight if ``inner_race_weight``).
+
+    At omega_i != 0 the elements roll without slip (V_i = V_o = 0, so omega_c =
+    omega_i R_i / (R_i + R_o)) and the radial equilibrium includes the centrifugal force of
+    Eq. 19; the twin settles from there within a few milliseconds.
+    """
+    n_b = pr.N_b
+    s = np.zeros(K.state_size(n_b))
+    theta0 = 2.0 * math.pi * np.arange(n_b) / n_b
+    omega_c = omega_i * pr.R_i / (pr.R_i + pr.R_o)
+    omega_r = omega_c * pr.R_o / pr.R_r
+    G_r = pr.m_r * G
+    F_c = pr.m_r * omega_c ** 2 * pr.R_m
+    W_total = W + (pr.m_i * G if pr.inner_race_weight else 0.0)
+
+    # Pocket deflections: N_c2 - N_c1 = G_r sin(theta) + c_rd psi_dot R_m (Eq. 16, no traction).
+    eps = np.zeros(n_b)
+    for _ in range(3):
+        theta = theta0 + eps
+        tangential = G_r * np.sin(theta) + pr.c_rd * omega_c * pr.R_m
+        eps = -np.sign(tangential) * (np.abs(tangential) / pr.K_c) ** (1.0 / pr.n) / pr.R_m
+    theta = theta0 + eps
+    cos_t = np.cos(theta)
+    sin_t = np.sin(theta)
+    f_out = F_c + G_r * cos_t
+
+    def residual(x: float, y: float) -> tuple[np.ndarray, np.ndarray]:
+        r = _radial_solve(pr, x, y, cos_t, sin_t, f_out)
+        N_i = pr.K_i * np.clip(x * cos_t + y * sin_t - r, 0.0, None) ** pr.n
+        return np.array([W_total - np.sum(N_i * cos_t), -np.sum(N_i * sin_t)]), r
+
+    # Bisection on x (y = 0), then Newton on (x, y) for the small asymmetry left by eps.
+    lo, hi = -0.05 * pr.R_r, 0.05 * pr.R_r
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if residual(mid, 0.0)[0][0] > 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-18:
+            break
+    x, y = 0.5 * (lo + hi), 0.0
+    res, r = residual(x, y)
+    scale = max(W_total, G_r)
+    for _ in range(20):
+        if np.max(np.abs(res)) < 1e-12 * scale:
+            break
+        h = 1e-12
+        jac = np.empty((2, 2))
+        jac[:, 0] = (residual(x + h, y)[0] - res) / h
+        jac[:, 1] = (residual(x, y + h)[0] - res) / h
+        try:
+            step = np.linalg.solve(jac, -res)
+        except np.linalg.LinAlgError:
+            break
+        trial, r_trial = residual(x + step[0], y + step[1])
+        if np.max(np.abs(trial)) >= np.max(np.abs(res)):
+            break
+        x, y, res, r = x + step[0], y + step[1], trial, r_trial
+
+    s[K.IX] = x
+    s[K.IY] = y
+    s[K.IWC] = omega_c
+    K.block(s, 'r', n_b)[:] = r
+    K.block(s, 'eps', n_b)[:] = eps
+    K.block(s, 'psid', n_b)[:] = omega_c
+    K.block(s, 'omega_r', n_b)[:] = omega_r
+    return s

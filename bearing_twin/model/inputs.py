@@ -1,0 +1,166 @@
+"""Input timelines of the twin: shaft speed (rad/s) and radial load (N) over time (s).
+
+A :class:`Profile` is a piecewise linear function given by knots; the kernel evaluates it at
+every RK4 stage and holds the end values outside the knots. A :class:`SampleBuffer` turns a
+stream of measured samples into such a profile and rejects bad samples with a reason; the live
+node and the offline replay both use it, so both see the same inputs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import deque
+from typing import Iterable
+
+import numpy as np
+
+RPM = 2.0 * math.pi / 60.0
+"""One rpm in rad/s."""
+
+
+class InputError(ValueError):
+    """An input timeline or sample is malformed (non-finite, non-monotonic, out of range)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Profile:
+    """Piecewise linear signal: ``values[k]`` at ``times[k]`` (s), held beyond the ends."""
+
+    times: np.ndarray
+    values: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = np.ascontiguousarray(self.times, dtype=np.float64).reshape(-1)
+        v = np.ascontiguousarray(self.values, dtype=np.float64).reshape(-1)
+        if t.size == 0 or t.size != v.size:
+            raise InputError(f'a profile needs as many times as values, at least one '
+                             f'(got {t.size} times, {v.size} values)')
+        if not np.all(np.isfinite(t)):
+            raise InputError('profile times must be finite')
+        if not np.all(np.isfinite(v)):
+            bad = int(np.flatnonzero(~np.isfinite(v))[0])
+            raise InputError(f'profile value at t = {t[bad]:.6g} s is not finite ({v[bad]})')
+        if t.size > 1 and np.any(np.diff(t) <= 0.0):
+            raise InputError('profile times must increase strictly')
+        object.__setattr__(self, 'times', t)
+        object.__setattr__(self, 'values', v)
+
+    @classmethod
+    def constant(cls, value: float) -> 'Profile':
+        return cls(np.array([0.0]), np.array([float(value)]))
+
+    @classmethod
+    def ramp(cls, v0: float, v1: float, t_ramp: float, t_start: float = 0.0) -> 'Profile':
+        """Linear ramp from v0 to v1 over t_ramp seconds, starting at t_start."""
+        if not t_ramp > 0.0:
+            return cls(np.array([t_start]), np.array([float(v1)]))
+        return cls(np.array([t_start, t_start + t_ramp]), np.array([float(v0), float(v1)]))
+
+    def at(self, t: float | np.ndarray) -> np.ndarray:
+        """Value at time(s) t, by the same rule as the kernel."""
+        return np.interp(t, self.times, self.values)
+
+    def shifted(self, dt: float) -> 'Profile':
+        return Profile(self.times - dt, self.values)
+
+    def to_knots(self) -> tuple[list[float], list[float]]:
+        return self.times.tolist(), self.values.tolist()
+
+
+def parse_ramp(text: str) -> tuple[float, float]:
+    """Parse ``A:B`` (two speeds) into floats; raise :class:`InputError` with a reason."""
+    parts = text.split(':')
+    if len(parts) != 2:
+        raise InputError(f'--ramp wants START:END in rpm, e.g. 0:5000, got {text!r}')
+    try:
+        a, b = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise InputError(f'--ramp wants two numbers START:END in rpm, got {text!r}') from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise InputError(f'--ramp speeds must be finite, got {text!r}')
+    return a, b
+
+
+@dataclasses.dataclass
+class SampleBuffer:
+    """Validated stream of (time s, value) samples of one input, as a piecewise linear profile.
+
+    Rejected, with a reason, and counted: non-finite values, values outside [low, high], and
+    times that do not increase. Accepted samples are kept for ``keep`` seconds behind the
+    newest (always at least one).
+    """
+
+    name: str
+    unit: str
+    low: float
+    high: float
+    keep: float = 1.0
+    default: float = 0.0
+    _t: deque = dataclasses.field(default_factory=deque, repr=False)
+    _v: deque = dataclasses.field(default_factory=deque, repr=False)
+    accepted: int = 0
+    rejected: int = 0
+    last_reason: str = ''
+
+    def add(self, t: float, value: float) -> str | None:
+        """Offer one sample; return None if accepted, else the reason it was rejected."""
+        reason = self.check(t, value)
+        if reason is not None:
+            self.rejected += 1
+            self.last_reason = reason
+            return reason
+        self._t.append(float(t))
+        self._v.append(float(value))
+        self.accepted += 1
+        while len(self._t) > 2 and self._t[1] < self._t[-1] - self.keep:
+            self._t.popleft()
+            self._v.popleft()
+        return None
+
+    def check(self, t: float, value: float) -> str | None:
+        if not math.isfinite(t):
+            return f'{self.name}: sample time is not finite'
+        if not math.isfinite(value):
+            return f'{self.name}: value {value} is not finite'
+        if value < self.low:
+            return f'{self.name}: {value:.6g} {self.unit} is below the limit {self.low:.6g} ' \
+                   f'{self.unit}'
+        if value > self.high:
+            return f'{self.name}: {value:.6g} {self.unit} is above the limit {self.high:.6g} ' \
+                   f'{self.unit}'
+        if self._t and t <= self._t[-1]:
+            return f'{self.name}: sample time {t:.9f} s does not increase ' \
+                   f'(last {self._t[-1]:.9f} s)'
+        return None
+
+    @property
+    def empty(self) -> bool:
+        return not self._t
+
+    @property
+    def last_time(self) -> float:
+        return self._t[-1] if self._t else -math.inf
+
+    @property
+    def last_value(self) -> float:
+        return self._v[-1] if self._v else self.default
+
+    def profile(self) -> Profile:
+        """The accepted samples as a profile (the default value if there are none)."""
+        if not self._t:
+            return Profile.constant(self.default)
+        return Profile(np.fromiter(self._t, float), np.fromiter(self._v, float))
+
+    def clear(self) -> None:
+        self._t.clear()
+        self._v.clear()
+
+
+def profile_from_samples(samples: Iterable[tuple[float, float]]) -> Profile:
+    """Profile from (t, value) pairs already known to be good (sorted, finite)."""
+    pairs = list(samples)
+    if not pairs:
+        raise InputError('no samples')
+    t, v = zip(*pairs)
+    return Profile(np.array(t), np.array(v))

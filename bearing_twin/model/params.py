@@ -1,0 +1,344 @@
+"""Bearing parameters of the Tu-Shao-Mechefske skid model, presets and YAML loading.
+
+Symbols follow the paper (Tu, Shao, Mechefske, J. Mech. Sci. Technol. 26(8) 2012, Table 2):
+
+======  ===========================================  ==============
+symbol  meaning                                      unit
+======  ===========================================  ==============
+N_b     number of rolling elements                   -
+R_i     inner raceway radius (contact radius)        m
+R_o     outer raceway radius                         m
+R_m     pitch radius                                 m
+R_r     rolling element radius                       m
+m_i     mass of the inner race (and what moves       kg
+        with it radially)
+m_r     mass of one rolling element                  kg
+J_r     polar inertia of one rolling element         kg m^2
+J_c     polar inertia of the cage                    kg m^2
+K_i     Hertz stiffness, element / inner race        N/m^n
+K_o     Hertz stiffness, element / outer race        N/m^n
+K_c     Hertz stiffness, element / cage pocket       N/m^n
+n       load-deformation exponent (3/2 ball,         -
+        10/9 roller)
+======  ===========================================  ==============
+
+Everything beyond the paper is named as such in :class:`BearingParams` and in
+``docs/model.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+G = 9.80665
+"""Standard gravity, m/s^2."""
+
+PRESET_DIR = Path(__file__).with_name('presets')
+
+
+class ParameterError(ValueError):
+    """A bearing or model parameter is missing, mistyped or out of range."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Traction:
+    """Gupta's traction curve kappa(u) = (A + B u) exp(-C u) + D, u = |slip velocity| in m/s.
+
+    Set by its four physical inputs; mu(V) = sign(V) kappa(|V|).
+
+    Attributes:
+        k0: traction coefficient at zero slip, -.
+        km: peak traction coefficient, -.
+        um: slip velocity of the peak, m/s.
+        kinf: traction coefficient at large slip, -.
+
+    """
+
+    k0: float = 0.0
+    km: float = 0.08
+    um: float = 1.0
+    kinf: float = 0.04
+
+    def __post_init__(self) -> None:
+        for name in ('k0', 'km', 'um', 'kinf'):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ParameterError(f'traction.{name} must be a finite number, got {value!r}')
+        if self.um <= 0.0:
+            raise ParameterError(f'traction.um must be > 0 m/s, got {self.um}')
+        if not (self.km > self.kinf >= 0.0 and self.km > self.k0 >= 0.0):
+            raise ParameterError(
+                'traction needs km > kinf >= 0 and km > k0 >= 0 '
+                f'(got k0={self.k0}, km={self.km}, kinf={self.kinf})')
+
+    def coefficients(self) -> tuple[float, float, float, float]:
+        """Return (A, B, C, D) of Gupta's form from the four physical inputs."""
+        a = self.k0 - self.kinf
+        d = self.kinf
+        target = self.km - self.kinf
+
+        def peak(b: float) -> float:
+            return (a + b * self.um) * math.exp(-b * self.um / (a + b * self.um)) - target
+
+        # The peak sits at u = um exactly when C = B / (A + B um); B solves peak(B) = 0.
+        # A + B um must stay positive; peak() grows from below target to +inf.
+        lo = max(0.0, -a / self.um) + 1e-12
+        hi = 1.0
+        while peak(hi) < 0.0:
+            hi *= 2.0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if peak(mid) < 0.0:
+                lo = mid
+            else:
+                hi = mid
+        b = 0.5 * (lo + hi)
+        c = b / (a + b * self.um)
+        return a, b, c, d
+
+    def mu(self, v: Any) -> Any:
+        """Traction coefficient mu(V) for slip velocity V in m/s (numpy-friendly)."""
+        import numpy as np
+        a, b, c, d = self.coefficients()
+        u = np.abs(v)
+        return np.sign(v) * ((a + b * u) * np.exp(-c * u) + d)
+
+
+@dataclasses.dataclass(frozen=True)
+class BearingParams:
+    """Geometry, masses, stiffnesses and tribology of one bearing.
+
+    Lengths are in m, masses in kg, inertias in kg m^2, stiffnesses in N/m^n.
+    ``derived`` lists the fields that are not in the source but derived or chosen;
+    ``notes`` says where the values come from.
+    """
+
+    name: str
+    N_b: int
+    R_i: float
+    R_o: float
+    R_m: float
+    R_r: float
+    m_i: float
+    m_r: float
+    J_r: float
+    J_c: float
+    K_i: float
+    K_o: float
+    K_c: float
+    n: float
+    mu_c: float = 0.08
+    """Constant pocket friction coefficient (paper: constant, value not given), -."""
+    traction: Traction = dataclasses.field(default_factory=Traction)
+    zeta: float = 0.2
+    """Contact damping ratio (beyond the paper, see docs/model.md), -."""
+    v_reg: float = 0.01
+    """Slip velocity below which pocket friction is smoothed to zero (beyond the paper), m/s."""
+    c_rd: float = 0.0
+    """Lubricant drag on each element's orbital motion (beyond the paper), N s/m."""
+    c_cd: float = 0.0
+    """Lubricant drag torque on the cage per cage speed (beyond the paper), N m s/rad."""
+    inner_race_weight: bool = False
+    """Add m_i g to W in Eq. 22 (the paper leaves it out)."""
+    frame_spin_term: bool = True
+    """Add J_r psi_ddot to Eq. 17: spin of Eq. 17 is relative to the orbiting frame."""
+    derived: tuple[str, ...] = ()
+    notes: str = ''
+
+    def __post_init__(self) -> None:
+        positive = ('R_i', 'R_o', 'R_m', 'R_r', 'm_i', 'm_r', 'J_r', 'J_c', 'K_i', 'K_o', 'K_c')
+        if not isinstance(self.N_b, int) or isinstance(self.N_b, bool) or self.N_b < 2:
+            raise ParameterError(f'N_b must be an integer >= 2, got {self.N_b!r}')
+        if self.N_b > 200:
+            raise ParameterError(f'N_b must be <= 200, got {self.N_b}')
+        for name in positive:
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) \
+                    or not math.isfinite(value) or value <= 0.0:
+                raise ParameterError(f'{name} must be a finite number > 0, got {value!r}')
+        for name in ('mu_c', 'zeta', 'v_reg', 'c_rd', 'c_cd', 'n'):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) \
+                    or not math.isfinite(value) or value < 0.0:
+                raise ParameterError(f'{name} must be a finite number >= 0, got {value!r}')
+        if not 1.0 <= self.n <= 2.0:
+            raise ParameterError(f'n must be between 1 and 2 (3/2 ball, 10/9 roller), got {self.n}')
+        if self.v_reg <= 0.0:
+            raise ParameterError(f'v_reg must be > 0 m/s, got {self.v_reg}')
+        if self.R_i >= self.R_o:
+            raise ParameterError(f'R_i ({self.R_i} m) must be smaller than R_o ({self.R_o} m)')
+        if not self.R_i < self.R_m < self.R_o:
+            raise ParameterError(f'R_m ({self.R_m} m) must lie between R_i and R_o')
+        gap = self.R_o - self.R_i - 2.0 * self.R_r
+        if abs(gap) > 0.02 * self.R_r:
+            raise ParameterError(
+                f'R_o - R_i - 2 R_r = {gap * 1e3:.4f} mm: the model assumes zero radial '
+                'clearance (assumption 3), so the elements must fill the gap within 2 % of R_r')
+        if 2.0 * self.R_r * self.N_b > 2.0 * math.pi * self.R_m * 1.0001:
+            raise ParameterError(
+                f'{self.N_b} elements of radius {self.R_r} m do not fit on pitch radius {self.R_m} m')
+
+    # -- derived quantities ------------------------------------------------------------------
+    @property
+    def is_ball(self) -> bool:
+        """True for the ball exponent n = 3/2 (enables the fast power path)."""
+        return abs(self.n - 1.5) < 1e-12
+
+    @property
+    def G_r(self) -> float:
+        """Weight of one rolling element, N."""
+        return self.m_r * G
+
+    def omega_cr(self, omega_i: Any) -> Any:
+        """Kinematic (no-slip) cage speed of Eq. 25, rad/s, for shaft speed omega_i in rad/s."""
+        return 0.5 * omega_i * (1.0 - self.R_r / self.R_m)
+
+    def omega_rr(self, omega_i: Any) -> Any:
+        """Kinematic (no-slip) element spin of Eq. 24, rad/s, for shaft speed omega_i in rad/s."""
+        return 0.5 * omega_i * self.R_i * self.R_o / (self.R_r * self.R_m)
+
+    def replace(self, **changes: Any) -> 'BearingParams':
+        """Return a copy with fields changed (validated again)."""
+        if 'traction' in changes and isinstance(changes['traction'], dict):
+            changes['traction'] = _traction_from(changes['traction'], dataclasses.asdict(
+                self.traction))
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of every field, as written to a YAML file or a bag's metadata."""
+        out = dataclasses.asdict(self)
+        out['derived'] = list(self.derived)
+        return out
+
+
+_FIELDS = {f.name: f for f in dataclasses.fields(BearingParams)}
+_REQUIRED = [name for name, f in _FIELDS.items()
+             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+_INT_FIELDS = {'N_b'}
+_BOOL_FIELDS = {'inner_race_weight', 'frame_spin_term'}
+_STR_FIELDS = {'name', 'notes'}
+
+
+def _traction_from(raw: Any, base: dict[str, Any] | None = None) -> Traction:
+    if not isinstance(raw, dict):
+        raise ParameterError(f'traction must be a mapping with k0, km, um, kinf, got {raw!r}')
+    values = dict(base or dataclasses.asdict(Traction()))
+    for key, value in raw.items():
+        if key not in values:
+            raise ParameterError(
+                f'unknown field traction.{key} (expected one of k0, km, um, kinf)')
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f'traction.{key} must be a number, got {value!r}')
+        values[key] = float(value)
+    return Traction(**values)
+
+
+def params_from_dict(raw: Any, base: BearingParams | None = None,
+                     source: str = 'parameters') -> BearingParams:
+    """Build validated :class:`BearingParams` from a mapping.
+
+    With ``base`` the mapping overrides single fields of it; without, every required
+    field must be given. Errors name the field and the source.
+    """
+    if not isinstance(raw, dict):
+        raise ParameterError(f'{source}: expected a mapping of parameter names to values')
+    values: dict[str, Any] = base.to_dict() if base is not None else {}
+    if base is not None:
+        values['traction'] = base.traction
+        values['derived'] = tuple(base.derived)
+    for key, value in raw.items():
+        if key not in _FIELDS:
+            raise ParameterError(f'{source}: unknown field {key!r} '
+                                 f'(known: {", ".join(sorted(_FIELDS))})')
+        if key == 'traction':
+            base_tr = dataclasses.asdict(base.traction) if base is not None else None
+            try:
+                values[key] = _traction_from(value, base_tr)
+            except ParameterError as exc:
+                raise ParameterError(f'{source}: {exc}') from None
+            continue
+        if key == 'derived':
+            if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+                raise ParameterError(f'{source}: derived must be a list of field names')
+            values[key] = tuple(value)
+            continue
+        if key in _STR_FIELDS:
+            if not isinstance(value, str):
+                raise ParameterError(f'{source}: {key} must be a string, got {value!r}')
+        elif key in _BOOL_FIELDS:
+            if not isinstance(value, bool):
+                raise ParameterError(f'{source}: {key} must be true or false, got {value!r}')
+        elif key in _INT_FIELDS:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ParameterError(f'{source}: {key} must be an integer, got {value!r}')
+        else:
+            if isinstance(value, str):
+                try:
+                    value = float(value)
+                except ValueError:
+                    raise ParameterError(
+                        f'{source}: {key} must be a number, got {value!r}') from None
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f'{source}: {key} must be a number, got {value!r}')
+            value = float(value)
+        values[key] = value
+    missing = [name for name in _REQUIRED if name not in values]
+    if missing:
+        raise ParameterError(f'{source}: missing field(s) {", ".join(missing)}')
+    if 'traction' in values and isinstance(values['traction'], dict):
+        values['traction'] = _traction_from(values['traction'])
+    try:
+        return BearingParams(**values)
+    except ParameterError as exc:
+        raise ParameterError(f'{source}: {exc}') from None
+
+
+def load_yaml(path: str | Path, base: BearingParams | None = None) -> BearingParams:
+    """Load a bearing from a YAML file; a ``preset:`` key starts from that preset."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParameterError(f'cannot read parameter file {path}: {exc.strerror}') from None
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParameterError(f'{path}: not valid YAML ({exc})') from None
+    if raw is None:
+        raise ParameterError(f'{path}: the file is empty')
+    if not isinstance(raw, dict):
+        raise ParameterError(f'{path}: expected a mapping of parameter names to values')
+    raw = dict(raw)
+    preset_name = raw.pop('preset', None)
+    if preset_name is not None:
+        base = preset(str(preset_name))
+    return params_from_dict(raw, base=base, source=str(path))
+
+
+def preset_names() -> list[str]:
+    """Names of the shipped bearing presets."""
+    return sorted(p.stem for p in PRESET_DIR.glob('*.yaml'))
+
+
+def preset(name: str) -> BearingParams:
+    """Load a shipped preset by name ('6304', 'harris1966')."""
+    path = PRESET_DIR / f'{name}.yaml'
+    if not path.is_file():
+        raise ParameterError(f'unknown bearing preset {name!r} (known: {", ".join(preset_names())})')
+    raw = yaml.safe_load(path.read_text())
+    return params_from_dict(raw, source=f'preset {name}')
+
+
+def resolve(spec: str) -> BearingParams:
+    """A preset name or the path of a YAML file."""
+    if spec in preset_names():
+        return preset(spec)
+    if spec.endswith(('.yaml', '.yml')) or Path(spec).is_file():
+        return load_yaml(spec)
+    raise ParameterError(f'unknown bearing {spec!r}: give a preset ({", ".join(preset_names())}) '
+                         'or a YAML file')

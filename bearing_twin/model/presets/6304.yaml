@@ -1,0 +1,26 @@
+# NTN 6304 deep groove ball bearing, Table 2 of Tu, Shao, Mechefske (2012).
+# SI units: m, kg, kg m^2, N/m^1.5.
+name: NTN 6304 (Tu et al. 2012, Table 2)
+N_b: 7          # derived: the table cell is blank; ISO 76 C0 with Z = 7 gives 7.88 kN (catalogue 7.8-7.88 kN)
+R_i: 13.24e-3   # m
+R_o: 22.77e-3   # m
+R_m: 18.00e-3   # m
+R_r: 4.76e-3    # m
+m_i: 0.04       # kg
+m_r: 3.50e-3    # kg
+J_r: 3.18e-8    # kg m^2
+J_c: 0.82e-6    # kg m^2
+K_i: 3.19e10    # N/m^1.5
+K_o: 3.38e10    # N/m^1.5
+K_c: 6.06e9     # N/m^1.5
+n: 1.5
+mu_c: 0.08      # chosen: 0.05 (ADORE.jl) to 0.1 (Ghaisas et al. 2004)
+traction: {k0: 0.0, km: 0.08, um: 1.0, kinf: 0.04}   # chosen: Gupta-like curve (MODEL_NOTES 2)
+zeta: 0.2       # chosen: contact damping ratio, beyond the paper
+c_rd: 0.0       # N s/m, the paper has no lubricant drag
+c_cd: 0.0       # N m s/rad
+derived: [N_b, mu_c, traction, zeta]
+notes: >-
+  Geometry, masses and stiffnesses from Table 2. N_b = 7 from the ISO 76 static rating.
+  Traction curve, pocket friction and contact damping are not given by the paper and are chosen
+  (see docs/model.md).

@@ -1,0 +1,329 @@
+"""The stateful twin: one bearing's model state advanced over any span of time.
+
+The live node, the offline ``simulate`` and ``replay`` commands and the validation all drive
+this one object, so a replay that follows a recorded chunk timeline reproduces the live
+results to rounding.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import kernel as K
+from .equilibrium import initial_state
+from .inputs import Profile
+from .params import BearingParams
+
+
+class ModelDivergedError(RuntimeError):
+    """The model state became non-finite or left the physical range."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TwinConfig:
+    """Numerical settings of a twin.
+
+    Attributes:
+        dt: RK4 time step, s (paper: 1e-5 s).
+        output_rate: rate of the recorded outputs, Hz (rounded to a whole number of steps).
+        slip_min_speed: below this |shaft speed| the slip ratios are NaN, rad/s.
+        limit_disp: a displacement beyond this is a runaway, m (None: 5 % of R_r).
+        limit_speed: an orbital or cage speed beyond this is a runaway, rad/s.
+
+    """
+
+    dt: float = 1e-5
+    output_rate: float = 1000.0
+    slip_min_speed: float = 10.0
+    limit_disp: float | None = None
+    limit_speed: float = 1e5
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and 0.0 < self.dt <= 1e-3):
+            raise ValueError(f'dt must be in (0, 1e-3] s, got {self.dt}')
+        if not (math.isfinite(self.output_rate) and self.output_rate > 0.0):
+            raise ValueError(f'output rate must be > 0 Hz, got {self.output_rate}')
+        if self.output_rate * self.dt > 1.0 + 1e-9:
+            raise ValueError(f'output rate {self.output_rate} Hz is faster than one sample per '
+                             f'step (dt = {self.dt} s)')
+        if not (math.isfinite(self.slip_min_speed) and self.slip_min_speed >= 0.0):
+            raise ValueError(f'slip_min_speed must be >= 0 rad/s, got {self.slip_min_speed}')
+
+    @property
+    def out_every(self) -> int:
+        """Steps between recorded outputs."""
+        return max(1, int(round(1.0 / (self.output_rate * self.dt))))
+
+
+OUTPUT_FIELDS = {
+    # name: (unit, per element?)
+    't': ('s', False),
+    'omega_i': ('rad/s', False),
+    'W': ('N', False),
+    'omega_c': ('rad/s', False),
+    'omega_cr': ('rad/s', False),
+    'S_c': ('%', False),
+    'x': ('m', False),
+    'y': ('m', False),
+    'omega_r': ('rad/s', True),
+    'omega_rr': ('rad/s', False),
+    'psi_dot': ('rad/s', True),
+    'S_r': ('%', True),
+    'V_i': ('m/s', True),
+    'V_o': ('m/s', True),
+    'N_i': ('N', True),
+    'N_o': ('N', True),
+    'N_c1': ('N', True),
+    'N_c2': ('N', True),
+    'F_i': ('N', True),
+    'F_o': ('N', True),
+    'P_i': ('W', True),
+    'P_o': ('W', True),
+    'P_c': ('W', True),
+    'E_i': ('J', True),
+    'E_o': ('J', True),
+    'E_c': ('J', True),
+}
+"""Every output of the twin with its unit; per-element outputs have shape (samples, N_b)."""
+
+
+@dataclasses.dataclass
+class Outputs:
+    """Outputs sampled at the output rate (one row per sample); see :data:`OUTPUT_FIELDS`.
+
+    S_c and S_r are the slip ratios of Eqs. 27 and 26 in percent; omega_r is the spin of
+    Eq. 17 (relative to the orbiting frame, rolling sense positive); V_i, V_o the slip
+    velocities of Eqs. 9-10; P_* the friction powers and E_* the cumulated sliding energies
+    at the inner race, the outer race and the pockets.
+    """
+
+    t: np.ndarray
+    omega_i: np.ndarray
+    W: np.ndarray
+    omega_c: np.ndarray
+    omega_cr: np.ndarray
+    S_c: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    omega_r: np.ndarray
+    omega_rr: np.ndarray
+    psi_dot: np.ndarray
+    S_r: np.ndarray
+    V_i: np.ndarray
+    V_o: np.ndarray
+    N_i: np.ndarray
+    N_o: np.ndarray
+    N_c1: np.ndarray
+    N_c2: np.ndarray
+    F_i: np.ndarray
+    F_o: np.ndarray
+    P_i: np.ndarray
+    P_o: np.ndarray
+    P_c: np.ndarray
+    E_i: np.ndarray
+    E_o: np.ndarray
+    E_c: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def n_b(self) -> int:
+        return int(self.omega_r.shape[1])
+
+    @property
+    def power(self) -> np.ndarray:
+        """Total friction power of each element, W."""
+        return self.P_i + self.P_o + self.P_c
+
+    @property
+    def energy(self) -> np.ndarray:
+        """Cumulated sliding energy of each element (inner + outer + pocket), J."""
+        return self.E_i + self.E_o + self.E_c
+
+    @property
+    def energy_total(self) -> np.ndarray:
+        """Sliding energy of the whole bearing since the last reset, J."""
+        return np.sum(self.energy, axis=1)
+
+    def row(self, k: int) -> 'Outputs':
+        return Outputs(**{f: getattr(self, f)[k:k + 1] if k != -1 else getattr(self, f)[-1:]
+                          for f in OUTPUT_FIELDS})
+
+    @classmethod
+    def concat(cls, parts: list['Outputs']) -> 'Outputs':
+        parts = [p for p in parts if p is not None]
+        if not parts:
+            raise ValueError('nothing to concatenate')
+        return cls(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in OUTPUT_FIELDS})
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Flat SI columns, as in the CSV (names carry their units)."""
+        cols: dict[str, np.ndarray] = {
+            't_s': self.t,
+            'shaft_speed_rad_s': self.omega_i,
+            'radial_load_N': self.W,
+            'cage_speed_rad_s': self.omega_c,
+            'cage_kinematic_rad_s': self.omega_cr,
+            'cage_slip_pct': self.S_c,
+            'spin_kinematic_rad_s': self.omega_rr,
+        }
+        per = [('spin_{}_rad_s', self.omega_r), ('slip_{}_pct', self.S_r),
+               ('orbit_{}_rad_s', self.psi_dot), ('v_inner_{}_m_s', self.V_i),
+               ('v_outer_{}_m_s', self.V_o), ('n_inner_{}_N', self.N_i),
+               ('n_outer_{}_N', self.N_o), ('n_pocket_{}_N', self.N_c1 - self.N_c2),
+               ('power_{}_W', self.power), ('energy_{}_J', self.energy)]
+        for pattern, arr in per:
+            for j in range(self.n_b):
+                cols[pattern.format(j + 1)] = arr[:, j]
+        cols['sliding_energy_total_J'] = self.energy_total
+        cols['inner_x_m'] = self.x
+        cols['inner_y_m'] = self.y
+        return cols
+
+    def to_csv(self, path: str | Path) -> None:
+        cols = self.columns()
+        names = list(cols)
+        data = np.column_stack([cols[n] for n in names])
+        np.savetxt(path, data, delimiter=',', header=','.join(names), comments='', fmt='%.10g')
+
+
+class Twin:
+    """One bearing's model state, advanced in chunks of any length.
+
+    Model time is ``t_origin + k dt`` with an integer step counter k, so that one call over
+    1 s and a hundred calls over 10 ms take exactly the same steps.
+    """
+
+    def __init__(self, params: BearingParams, config: TwinConfig | None = None,
+                 omega_i: float = 0.0, W: float = 0.0, t: float = 0.0) -> None:
+        self.params = params
+        self.config = config or TwinConfig()
+        self._p = K.pack(params)
+        lim = self.config.limit_disp
+        self._limit_disp = 0.05 * params.R_r if lim is None else lim
+        self.reset(omega_i, W, t)
+
+    # ------------------------------------------------------------------------------------
+    def reset(self, omega_i: float = 0.0, W: float = 0.0, t: float = 0.0) -> None:
+        """Restart at time t (s): static equilibrium under W (N) at rest, or steady rolling."""
+        if not (math.isfinite(omega_i) and math.isfinite(W) and math.isfinite(t)):
+            raise ValueError('reset needs finite omega_i, W and t')
+        self.state = initial_state(self.params, omega_i, W)
+        self.t_origin = float(t)
+        self.k = 0
+        self._omega_i = float(omega_i)
+        self._W = float(W)
+
+    @property
+    def t(self) -> float:
+        """Model time, s."""
+        return self.t_origin + self.k * self.config.dt
+
+    def steps_until(self, t_end: float) -> int:
+        """Number of whole steps from now up to t_end (s); 0 if t_end is not ahead."""
+        target = int(math.floor((t_end - self.t_origin) / self.config.dt + 1e-6))
+        return max(0, target - self.k)
+
+    def advance(self, t_end: float, speed: Profile, load: Profile,
+                record: bool = True) -> Outputs | None:
+        """Integrate up to t_end (s) with the given input profiles (in the caller's clock).
+
+        Returns the outputs sampled on the global output grid inside the span (None when the
+        span holds no output sample or ``record`` is false). Raises
+        :class:`ModelDivergedError` if the state diverges; the state is then left at the
+        last finite step so the caller can inspect it, and must reset.
+        """
+        n_steps = self.steps_until(t_end)
+        return self.advance_steps(n_steps, speed, load, record)
+
+    def advance_steps(self, n_steps: int, speed: Profile, load: Profile,
+                      record: bool = True) -> Outputs | None:
+        cfg = self.config
+        every = cfg.out_every
+        n_out = ((self.k + n_steps) // every - self.k // every) if record else 0
+        out_states = np.empty((n_out, self.state.shape[0]))
+        out_inputs = np.empty((n_out, 2))
+        ts = speed.times - self.t_origin
+        tl = load.times - self.t_origin
+        before = self.state.copy()
+        code, done, written = K.rk4_run(
+            self.state, self.k, n_steps, cfg.dt, self._p, ts, speed.values, tl, load.values,
+            every if record else 2 ** 62, out_states, out_inputs, self._limit_disp,
+            cfg.limit_speed)
+        k_before = self.k
+        self.k += done
+        if done:
+            self._omega_i = float(speed.at(self.t))
+            self._W = float(load.at(self.t))
+        if code != K.OK:
+            self.state[:] = before if code == K.NONFINITE else self.state
+            self._raise(code, k_before + done, speed, load)
+        if not written:
+            return None
+        k_out = (k_before // every + 1 + np.arange(written)) * every
+        return self._outputs(out_states[:written], out_inputs[:written],
+                             self.t_origin + k_out * cfg.dt)
+
+    def _raise(self, code: int, k_fail: int, speed: Profile, load: Profile) -> None:
+        t_fail = self.t_origin + k_fail * self.config.dt
+        W = float(load.at(t_fail))
+        w = float(speed.at(t_fail))
+        what = 'became non-finite' if code == K.NONFINITE else 'left the physical range'
+        raise ModelDivergedError(
+            f'model state {what} at t = {t_fail:.6f} s (shaft speed {w:.4g} rad/s, load '
+            f'{W:.4g} N): the time step dt = {self.config.dt:.3g} s is likely too large for '
+            'this load and bearing (contact frequency times dt must stay below about 2.8 for '
+            'RK4; halve dt), or the inputs jump too hard')
+
+    # ------------------------------------------------------------------------------------
+    def sample(self) -> Outputs:
+        """Outputs of the current state (one row)."""
+        return self._outputs(self.state[None, :].copy(),
+                             np.array([[self._omega_i, self._W]]), np.array([self.t]))
+
+    def _outputs(self, states: np.ndarray, inputs: np.ndarray, t: np.ndarray) -> Outputs:
+        pr = self.params
+        n_b = pr.N_b
+        n = states.shape[0]
+        forces = np.empty((n, 9, n_b))
+        derivs = np.empty_like(states)
+        K.evaluate(states, inputs, self._p, forces, derivs)
+        omega_i = inputs[:, 0]
+        omega_cr = pr.omega_cr(omega_i)
+        omega_rr = pr.omega_rr(omega_i)
+        omega_c = states[:, K.IWC]
+        omega_r = K.block(states, 'omega_r', n_b)
+        armed = np.abs(omega_i) >= max(self.config.slip_min_speed, 1e-12)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            S_c = np.where(armed, (1.0 - omega_c / omega_cr) * 100.0, np.nan)
+            S_r = np.where(armed[:, None], (1.0 - omega_r / omega_rr[:, None]) * 100.0, np.nan)
+        F_i = forces[:, 4, :]
+        F_o = forces[:, 5, :]
+        V_i = forces[:, 6, :]
+        V_o = forces[:, 7, :]
+        return Outputs(
+            t=t.astype(float), omega_i=omega_i.copy(), W=inputs[:, 1].copy(),
+            omega_c=omega_c.copy(), omega_cr=omega_cr, S_c=S_c,
+            x=states[:, K.IX].copy(), y=states[:, K.IY].copy(),
+            omega_r=omega_r.copy(), omega_rr=omega_rr, psi_dot=K.block(states, 'psid', n_b).copy(),
+            S_r=S_r, V_i=V_i.copy(), V_o=V_o.copy(),
+            N_i=forces[:, 0, :].copy(), N_o=forces[:, 1, :].copy(),
+            N_c1=forces[:, 2, :].copy(), N_c2=forces[:, 3, :].copy(),
+            F_i=F_i.copy(), F_o=F_o.copy(),
+            P_i=F_i * V_i, P_o=F_o * V_o, P_c=forces[:, 8, :].copy(),
+            E_i=K.block(states, 'E_i', n_b).copy(), E_o=K.block(states, 'E_o', n_b).copy(),
+            E_c=K.block(states, 'E_c', n_b).copy())
+
+
+def simulate(params: BearingParams, speed: Profile, load: Profile, duration: float,
+             config: TwinConfig | None = None) -> Outputs:
+    """Run-up from static equilibrium at speed(0), load(0) over ``duration`` seconds."""
+    twin = Twin(params, config, omega_i=float(speed.at(0.0)), W=float(load.at(0.0)))
+    first = twin.sample()
+    out = twin.advance(duration, speed, load)
+    return Outputs.concat([first, out]) if out is not None else first

@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# bearing_twin developer entry point. On a fresh machine:
+#   ./dev.sh demo    set everything up, then run the main job on the embedded default
+#   ./dev.sh test    set everything up, then run the whole test suite
+# Other commands: setup, bench, shell CMD...  (see README.md)
+set -eo pipefail
+cd "$(dirname "$0")"
+ROOT=$(pwd)
+VENV="$ROOT/.venv"
+PY=${PYTHON:-python3}
+
+setup() {
+  if [ ! -x "$VENV/bin/python" ]; then
+    echo "[setup] creating $VENV"
+    "$PY" -m venv "$VENV"
+  fi
+  touch "$VENV/COLCON_IGNORE"
+  if [ ! -f "$VENV/.req-stamp" ] || ! cmp -s requirements.txt "$VENV/.req-stamp"; then
+    echo "[setup] installing pinned dependencies (requirements.txt)"
+    "$VENV/bin/python" -m pip install --disable-pip-version-check -q -r requirements.txt
+    cp requirements.txt "$VENV/.req-stamp"
+  fi
+  if ! "$VENV/bin/python" -c 'import bearing_twin' >/dev/null 2>&1 \
+      || [ ! -x "$VENV/bin/bearing-twin" ]; then
+    echo "[setup] installing bearing_twin (editable) into the venv"
+    "$VENV/bin/python" -m pip install --disable-pip-version-check -q --no-deps \
+      --no-build-isolation -e .
+  fi
+  echo "[setup] colcon build --symlink-install"
+  # shellcheck disable=SC1091
+  (source "$VENV/bin/activate" && colcon --log-base log build --symlink-install \
+      --base-paths "$ROOT" --build-base build --install-base install \
+      --event-handlers console_direct- >/dev/null)
+}
+
+activate() {
+  # shellcheck disable=SC1091
+  source "$VENV/bin/activate"
+  # shellcheck disable=SC1091
+  source "$ROOT/install/setup.bash"
+}
+
+cmd=${1:-help}
+shift || true
+case "$cmd" in
+  setup) setup ;;
+  demo)
+    setup; activate
+    bearing-twin demo "$@" ;;
+  test)
+    setup; activate
+    python -m pytest -q "$@" ;;
+  bench)
+    setup; activate
+    bearing-twin bench "$@" ;;
+  shell)
+    setup; activate
+    "$@" ;;
+  *)
+    echo "usage: ./dev.sh {demo|test|setup|bench|shell CMD...}"; exit 2 ;;
+esac

@@ -1,0 +1,37 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>bearing_twin</name>
+  <version>0.1.0</version>
+  <description>
+    Live digital twin of skidding in rolling element bearings (Tu, Shao, Mechefske 2012):
+    planar dynamics of every rolling element, the cage and the inner race, solved with a
+    compiled fixed-step RK4 kernel beside a running machine; rosbags-based recording, replay
+    and reporting.
+  </description>
+  <maintainer email="dev@bearing-twin.invalid">bearing_twin developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- No rosdep keys exist for these; install them with pip (requirements.txt). -->
+  <!-- numba (compiled RK4 kernel), rosbags (bag tooling) -->
+
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

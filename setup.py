@@ -1,0 +1,30 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'bearing_twin'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={'bearing_twin': ['model/presets/*.yaml']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools', 'numpy', 'numba', 'PyYAML', 'rosbags', 'matplotlib'],
+    zip_safe=True,
+    maintainer='bearing_twin developers',
+    maintainer_email='dev@bearing-twin.invalid',
+    description='Live digital twin of skidding in rolling element bearings.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'twin_node = bearing_twin.node:main',
+            'bearing-twin = bearing_twin.cli:main',
+        ],
+    },
+)
