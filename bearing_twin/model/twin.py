@@ -224,6 +224,10 @@ class Twin:
         """Model time, s."""
         return self.t_origin + self.k * self.config.dt
 
+    def jump_to(self, t: float) -> None:
+        """Move model time to t (s) without integrating (dropped time); the state is kept."""
+        self.t_origin = float(t) - self.k * self.config.dt
+
     def steps_until(self, t_end: float) -> int:
         """Number of whole steps from now up to t_end (s); 0 if t_end is not ahead."""
         target = int(math.floor((t_end - self.t_origin) / self.config.dt + 1e-6))
@@ -235,8 +239,7 @@ class Twin:
 
         Returns the outputs sampled on the global output grid inside the span (None when the
         span holds no output sample or ``record`` is false). Raises
-        :class:`ModelDivergedError` if the state diverges; the state is then left at the
-        last finite step so the caller can inspect it, and must reset.
+        :class:`ModelDivergedError` if the state diverges; the caller must then reset.
         """
         n_steps = self.steps_until(t_end)
         return self.advance_steps(n_steps, speed, load, record)
@@ -261,7 +264,7 @@ class Twin:
             self._omega_i = float(speed.at(self.t))
             self._W = float(load.at(self.t))
         if code != K.OK:
-            self.state[:] = before if code == K.NONFINITE else self.state
+            self.state[:] = before
             self._raise(code, k_before + done, speed, load)
         if not written:
             return None
