@@ -1,4 +1,5 @@
-"""The ``bearing-twin`` command line: one sub-command per module in bearing_twin/commands/.
+"""
+The ``bearing-twin`` command line: one sub-command per module in bearing_twin/commands/.
 
 Speeds on the command line are in rpm, as engineers state them; everything written (CSV,
 bags, topics) is SI. Bad arguments give a one-line error and exit code 2, no traceback.
@@ -22,6 +23,7 @@ class CommandError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
+
     def error(self, message: str) -> None:  # one line, no usage dump
         sys.stderr.write(f'{self.prog}: error: {message}\n')
         raise SystemExit(2)

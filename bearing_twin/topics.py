@@ -1,4 +1,5 @@
-"""The twin's ROS interface as plain data: topic names, message types, units, field values.
+"""
+The twin's ROS interface as plain data: topic names, message types, units, field values.
 
 No rclpy and no rosbags here. The live node turns :func:`output_messages` into rclpy
 messages; the bag tooling turns the same dicts into rosbags messages, so a replayed bag has
@@ -20,7 +21,7 @@ class Topic:
     """One topic of the twin: relative name, ROS type (``pkg/msg/Name``), unit, meaning."""
 
     name: str
-    type: str
+    msgtype: str
     unit: str
     doc: str
     latched: bool = False
@@ -56,13 +57,13 @@ SLIDING_ENERGY = Topic('sliding_energy', 'std_msgs/msg/Float64', 'J',
 SKID = Topic('skid', 'std_msgs/msg/Bool', '-', 'true while the skid alarm is raised',
              latched=True)
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', '-',
-                    'skid alarm level and key values, and the twin\'s own health')
+                    "skid alarm level and key values, and the twin's own health")
 OUTPUT_TOPICS = (CAGE_SPEED, CAGE_SLIP, ELEMENT_SPIN, ELEMENT_ORBIT, ELEMENT_SLIP,
                  FRICTION_POWER, SLIDING_ENERGY)
 """Topics whose values come straight from the model outputs (skid and diagnostics do not)."""
 
 EVENTS = Topic('~/events', 'std_msgs/msg/String', '-',
-               'recorded only: the twin\'s input/chunk event log, JSON per message')
+               "recorded only: the twin's input/chunk event log, JSON per message")
 
 
 def element_names(n_b: int) -> list[str]:
@@ -74,7 +75,8 @@ def _finite_or_nan(value: float) -> float:
 
 
 def output_messages(out: Outputs, k: int = -1) -> dict[str, dict]:
-    """Field values of every output topic for sample k of ``out``, by relative topic name.
+    """
+    Field values of every output topic for sample k of ``out``, by relative topic name.
 
     JointState and header fields use ``stamp`` (seconds, float) for the header stamp; the
     caller converts it into its own Time type. Float64MultiArray values carry a layout with

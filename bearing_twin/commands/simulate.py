@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
+import time
 
 import numpy as np
 

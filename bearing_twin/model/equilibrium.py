@@ -1,4 +1,5 @@
-"""Initial states: static equilibrium at rest, or steady rolling at a given shaft speed.
+"""
+Initial states: static equilibrium at rest, or steady rolling at a given shaft speed.
 
 The paper starts its run-ups from rest but does not say in which state. Starting with every
 contact unloaded drops the inner race and the elements onto each other and sets the contacts
@@ -18,7 +19,8 @@ from .params import BearingParams, G
 
 def _radial_solve(pr: BearingParams, x: float, y: float, cos_t: np.ndarray, sin_t: np.ndarray,
                   f_out: np.ndarray) -> np.ndarray:
-    """Solve N_i(r) - N_o(r) + f_out = 0 for every element's r (vectorised bisection), m.
+    """
+    Solve N_i(r) - N_o(r) + f_out = 0 for every element's r (vectorised bisection), m.
 
     g(r) = K_i [x cos + y sin - r]+^n - K_o [r]+^n + f_out falls monotonically in r.
     """
@@ -39,7 +41,8 @@ def _radial_solve(pr: BearingParams, x: float, y: float, cos_t: np.ndarray, sin_
 
 
 def initial_state(pr: BearingParams, omega_i: float = 0.0, W: float = 0.0) -> np.ndarray:
-    """State vector in equilibrium under load W (N) at shaft speed omega_i (rad/s).
+    """
+    State vector in equilibrium under load W (N) at shaft speed omega_i (rad/s).
 
     At omega_i = 0 this is the exact static equilibrium: the pockets hold each element's
     tangential weight, each element is in radial equilibrium between the races, and the inner

@@ -1,4 +1,5 @@
-"""Input timelines of the twin: shaft speed (rad/s) and radial load (N) over time (s).
+"""
+Input timelines of the twin: shaft speed (rad/s) and radial load (N) over time (s).
 
 A :class:`Profile` is a piecewise linear function given by knots; the kernel evaluates it at
 every RK4 stage and holds the end values outside the knots. A :class:`SampleBuffer` turns a
@@ -8,9 +9,9 @@ node and the offline replay both use it, so both see the same inputs.
 
 from __future__ import annotations
 
+from collections import deque
 import dataclasses
 import math
-from collections import deque
 from typing import Iterable
 
 import numpy as np
@@ -84,7 +85,8 @@ def parse_ramp(text: str) -> tuple[float, float]:
 
 @dataclasses.dataclass
 class SampleBuffer:
-    """Validated stream of (time s, value) samples of one input, as a piecewise linear profile.
+    """
+    Validated stream of (time s, value) samples of one input, as a piecewise linear profile.
 
     Rejected, with a reason, and counted: non-finite values, values outside [low, high], and
     times that do not increase. Accepted samples are kept for ``keep`` seconds behind the
@@ -147,7 +149,7 @@ class SampleBuffer:
         return self._v[-1] if self._v else self.default
 
     def profile(self) -> Profile:
-        """The accepted samples as a profile (the default value if there are none)."""
+        """Return the accepted samples as a Profile (the default value if there are none)."""
         if not self._t:
             return Profile.constant(self.default)
         return Profile(np.fromiter(self._t, float), np.fromiter(self._v, float))

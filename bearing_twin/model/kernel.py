@@ -1,4 +1,5 @@
-"""Compiled right-hand side and fixed-step RK4 integrator of the skid model (numba, nopython).
+"""
+Compiled right-hand side and fixed-step RK4 integrator of the skid model (numba, nopython).
 
 One equation per line, named after the paper (Tu, Shao, Mechefske 2012, Eqs. 1-23).
 Units are SI throughout: m, m/s, rad, rad/s, N, N m, J, kg.
@@ -80,7 +81,8 @@ _JIT = {'cache': True, 'error_model': 'numpy',
 
 @nb.njit(**_JIT)
 def hertz(delta, delta_dot, k, c_fac, n, ball):
-    """Contact force K delta^n + c(delta) delta_dot, clipped at 0; zero out of contact, N.
+    """
+    Contact force K delta^n + c(delta) delta_dot, clipped at 0; zero out of contact, N.
 
     c(delta) = 2 zeta sqrt(n K delta^(n-1) m_eff) = c_fac delta^((n-1)/2): the damping of a
     linearised contact with damping ratio zeta, so it vanishes at first touch.
@@ -136,7 +138,8 @@ def input_at(t, knots_t, knots_v):
 
 @nb.njit(**_JIT)
 def rhs(s, omega_i, W, p, ds, forces, want_forces, psi_ref, cos_ref, sin_ref):
-    """Time derivative ds of state s at shaft speed omega_i (rad/s) and radial load W (N).
+    """
+    Time derivative ds of state s at shaft speed omega_i (rad/s) and radial load W (N).
 
     ``cos_ref, sin_ref`` are cos and sin of an angle ``psi_ref`` near the cage angle (within
     about 0.01 rad); theta_j is formed from them and a series in the small remainder, so
@@ -308,7 +311,8 @@ def _runaway(s, n_b, limit_disp, limit_speed):
 @nb.njit(**_JIT)
 def rk4_run(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
             out_states, out_inputs, limit_disp, limit_speed):
-    """Advance state ``s`` in place by ``n_steps`` fixed RK4 steps of ``dt`` seconds.
+    """
+    Advance state ``s`` in place by ``n_steps`` fixed RK4 steps of ``dt`` seconds.
 
     The model time of step k is ``k * dt`` (integer step counter, no drift); the shaft speed
     (knots_ts, knots_w) and the load (knots_tl, knots_W) are evaluated at every RK4 stage from
@@ -373,7 +377,8 @@ def rk4_run(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_eve
 
 @nb.njit(**_JIT)
 def evaluate(states, inputs, p, forces_out, derivs_out):
-    """Contact forces and state derivatives for a batch of recorded states.
+    """
+    Contact forces and state derivatives for a batch of recorded states.
 
     ``forces_out[k]`` gets the 9 x N_b table of :func:`rhs`; ``derivs_out[k]`` the derivative.
     """
@@ -384,7 +389,8 @@ def evaluate(states, inputs, p, forces_out, derivs_out):
 
 
 def pack(params) -> np.ndarray:
-    """Parameter vector of the kernel for a :class:`~bearing_twin.model.params.BearingParams`.
+    """
+    Parameter vector of the kernel for a :class:`~bearing_twin.model.params.BearingParams`.
 
     The damping factors are c_fac = 2 zeta sqrt(n K m_eff) per contact type, with the
     effective masses m_eff of the contact: 1 / (1/m_r + N_b/m_i) at the inner race (all

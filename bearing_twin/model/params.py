@@ -1,4 +1,5 @@
-"""Bearing parameters of the Tu-Shao-Mechefske skid model, presets and YAML loading.
+"""
+Bearing parameters of the Tu-Shao-Mechefske skid model, presets and YAML loading.
 
 Symbols follow the paper (Tu, Shao, Mechefske, J. Mech. Sci. Technol. 26(8) 2012, Table 2):
 
@@ -47,16 +48,12 @@ class ParameterError(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class Traction:
-    """Gupta's traction curve kappa(u) = (A + B u) exp(-C u) + D, u = |slip velocity| in m/s.
+    """
+    Gupta's traction curve kappa(u) = (A + B u) exp(-C u) + D, u = |slip velocity| in m/s.
 
-    Set by its four physical inputs; mu(V) = sign(V) kappa(|V|).
-
-    Attributes:
-        k0: traction coefficient at zero slip, -.
-        km: peak traction coefficient, -.
-        um: slip velocity of the peak, m/s.
-        kinf: traction coefficient at large slip, -.
-
+    Set by its four physical inputs; mu(V) = sign(V) kappa(|V|): ``k0`` the traction
+    coefficient at zero slip, ``km`` the peak, reached at slip velocity ``um`` (m/s), and
+    ``kinf`` the value at large slip (all dimensionless but ``um``).
     """
 
     k0: float = 0.0
@@ -102,7 +99,7 @@ class Traction:
         return a, b, c, d
 
     def mu(self, v: Any) -> Any:
-        """Traction coefficient mu(V) for slip velocity V in m/s (numpy-friendly)."""
+        """Return the traction coefficient for slip velocity V in m/s (numpy-friendly)."""
         import numpy as np
         a, b, c, d = self.coefficients()
         u = np.abs(v)
@@ -111,7 +108,8 @@ class Traction:
 
 @dataclasses.dataclass(frozen=True)
 class BearingParams:
-    """Geometry, masses, stiffnesses and tribology of one bearing.
+    """
+    Geometry, masses, stiffnesses and tribology of one bearing.
 
     Lengths are in m, masses in kg, inertias in kg m^2, stiffnesses in N/m^n.
     ``derived`` lists the fields that are not in the source but derived or chosen;
@@ -167,7 +165,8 @@ class BearingParams:
                     or not math.isfinite(value) or value < 0.0:
                 raise ParameterError(f'{name} must be a finite number >= 0, got {value!r}')
         if not 1.0 <= self.n <= 2.0:
-            raise ParameterError(f'n must be between 1 and 2 (3/2 ball, 10/9 roller), got {self.n}')
+            raise ParameterError(
+                f'n must be between 1 and 2 (3/2 ball, 10/9 roller), got {self.n}')
         if self.v_reg <= 0.0:
             raise ParameterError(f'v_reg must be > 0 m/s, got {self.v_reg}')
         if self.R_i >= self.R_o:
@@ -181,12 +180,13 @@ class BearingParams:
                 'clearance (assumption 3), so the elements must fill the gap within 2 % of R_r')
         if 2.0 * self.R_r * self.N_b > 2.0 * math.pi * self.R_m * 1.0001:
             raise ParameterError(
-                f'{self.N_b} elements of radius {self.R_r} m do not fit on pitch radius {self.R_m} m')
+                f'{self.N_b} elements of radius {self.R_r} m do not fit on pitch radius '
+                f'{self.R_m} m')
 
     # -- derived quantities ------------------------------------------------------------------
     @property
     def is_ball(self) -> bool:
-        """True for the ball exponent n = 3/2 (enables the fast power path)."""
+        """Say whether n = 3/2, the ball exponent (it enables the fast power path)."""
         return abs(self.n - 1.5) < 1e-12
 
     @property
@@ -240,7 +240,8 @@ def _traction_from(raw: Any, base: dict[str, Any] | None = None) -> Traction:
 
 def params_from_dict(raw: Any, base: BearingParams | None = None,
                      source: str = 'parameters') -> BearingParams:
-    """Build validated :class:`BearingParams` from a mapping.
+    """
+    Build validated :class:`BearingParams` from a mapping.
 
     With ``base`` the mapping overrides single fields of it; without, every required
     field must be given. Errors name the field and the source.
@@ -329,13 +330,14 @@ def preset(name: str) -> BearingParams:
     """Load a shipped preset by name ('6304', 'harris1966')."""
     path = PRESET_DIR / f'{name}.yaml'
     if not path.is_file():
-        raise ParameterError(f'unknown bearing preset {name!r} (known: {", ".join(preset_names())})')
+        known = ', '.join(preset_names())
+        raise ParameterError(f'unknown bearing preset {name!r} (known: {known})')
     raw = yaml.safe_load(path.read_text())
     return params_from_dict(raw, source=f'preset {name}')
 
 
 def resolve(spec: str) -> BearingParams:
-    """A preset name or the path of a YAML file."""
+    """Return the bearing named by a preset name or the path of a YAML file."""
     if spec in preset_names():
         return preset(spec)
     if spec.endswith(('.yaml', '.yml')) or Path(spec).is_file():

@@ -1,4 +1,5 @@
-"""The stateful twin: one bearing's model state advanced over any span of time.
+"""
+The stateful twin: one bearing's model state advanced over any span of time.
 
 The live node, the offline ``simulate`` and ``replay`` commands and the validation all drive
 this one object, so a replay that follows a recorded chunk timeline reproduces the live
@@ -25,15 +26,13 @@ class ModelDivergedError(RuntimeError):
 
 @dataclasses.dataclass(frozen=True)
 class TwinConfig:
-    """Numerical settings of a twin.
+    """
+    Numerical settings of a twin.
 
-    Attributes:
-        dt: RK4 time step, s (paper: 1e-5 s).
-        output_rate: rate of the recorded outputs, Hz (rounded to a whole number of steps).
-        slip_min_speed: below this |shaft speed| the slip ratios are NaN, rad/s.
-        limit_disp: a displacement beyond this is a runaway, m (None: 5 % of R_r).
-        limit_speed: an orbital or cage speed beyond this is a runaway, rad/s.
-
+    ``dt`` is the RK4 time step, s (paper: 1e-5 s); ``output_rate`` the rate of the recorded
+    outputs, Hz (rounded to a whole number of steps); below ``slip_min_speed`` (rad/s) of
+    shaft speed the slip ratios are NaN; a displacement beyond ``limit_disp`` (m, None: 5 %
+    of R_r) or an orbital or cage speed beyond ``limit_speed`` (rad/s) is a runaway.
     """
 
     dt: float = 1e-5
@@ -55,7 +54,7 @@ class TwinConfig:
 
     @property
     def out_every(self) -> int:
-        """Steps between recorded outputs."""
+        """Return the number of steps between recorded outputs."""
         return max(1, int(round(1.0 / (self.output_rate * self.dt))))
 
 
@@ -93,7 +92,8 @@ OUTPUT_FIELDS = {
 
 @dataclasses.dataclass
 class Outputs:
-    """Outputs sampled at the output rate (one row per sample); see :data:`OUTPUT_FIELDS`.
+    """
+    Outputs sampled at the output rate (one row per sample); see :data:`OUTPUT_FIELDS`.
 
     S_c and S_r are the slip ratios of Eqs. 27 and 26 in percent; omega_r is the spin of
     Eq. 17 (relative to the orbiting frame, rolling sense positive); V_i, V_o the slip
@@ -193,7 +193,8 @@ class Outputs:
 
 
 class Twin:
-    """One bearing's model state, advanced in chunks of any length.
+    """
+    One bearing's model state, advanced in chunks of any length.
 
     Model time is ``t_origin + k dt`` with an integer step counter k, so that one call over
     1 s and a hundred calls over 10 ms take exactly the same steps.
@@ -229,13 +230,14 @@ class Twin:
         self.t_origin = float(t) - self.k * self.config.dt
 
     def steps_until(self, t_end: float) -> int:
-        """Number of whole steps from now up to t_end (s); 0 if t_end is not ahead."""
+        """Return the number of whole steps from now up to t_end (s); 0 if it is not ahead."""
         target = int(math.floor((t_end - self.t_origin) / self.config.dt + 1e-6))
         return max(0, target - self.k)
 
     def advance(self, t_end: float, speed: Profile, load: Profile,
                 record: bool = True) -> Outputs | None:
-        """Integrate up to t_end (s) with the given input profiles (in the caller's clock).
+        """
+        Integrate up to t_end (s) with the given input profiles (in the caller's clock).
 
         Returns the outputs sampled on the global output grid inside the span (None when the
         span holds no output sample or ``record`` is false). Raises
@@ -285,7 +287,7 @@ class Twin:
 
     # ------------------------------------------------------------------------------------
     def sample(self) -> Outputs:
-        """Outputs of the current state (one row)."""
+        """Return the outputs of the current state (one row)."""
         return self._outputs(self.state[None, :].copy(),
                              np.array([[self._omega_i, self._W]]), np.array([self.t]))
 
