@@ -20,7 +20,6 @@ setup(
     maintainer_email='dev@bearing-twin.invalid',
     description='Live digital twin of skidding in rolling element bearings.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'twin_node = bearing_twin.node:main',
