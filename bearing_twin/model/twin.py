@@ -176,7 +176,9 @@ class Outputs:
                ('orbit_{}_rad_s', self.psi_dot), ('v_inner_{}_m_s', self.V_i),
                ('v_outer_{}_m_s', self.V_o), ('n_inner_{}_N', self.N_i),
                ('n_outer_{}_N', self.N_o), ('n_pocket_{}_N', self.N_c1 - self.N_c2),
-               ('power_{}_W', self.power), ('energy_{}_J', self.energy)]
+               ('power_inner_{}_W', self.P_i), ('power_outer_{}_W', self.P_o),
+               ('power_pocket_{}_W', self.P_c), ('power_{}_W', self.power),
+               ('energy_{}_J', self.energy)]
         for pattern, arr in per:
             for j in range(self.n_b):
                 cols[pattern.format(j + 1)] = arr[:, j]
