@@ -1,0 +1,42 @@
+"""``bearing-twin validate``: regenerate the validation report (Markdown, PNG, CSV)."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..cli import CommandError
+
+NAME = 'validate'
+HELP = ("regenerate the validation report: the paper's Figs. 7-13 and claims, sensitivity, "
+        'skid map')
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--out', default='docs/validation',
+                   help='folder of the report (default docs/validation)')
+    p.add_argument('--quick', action='store_true',
+                   help='reduced sweeps (a few seconds; for CI, not for the committed report)')
+    p.add_argument('--workers', type=int, default=None,
+                   help='worker processes (default: all cores)')
+    p.add_argument('--cluster', default=None,
+                   help='run the sweeps on local-dask, ray, tcp://HOST:PORT (Dask) or '
+                        'ray://HOST:PORT instead of a local process pool')
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.workers is not None and args.workers < 1:
+        raise CommandError(f'--workers must be >= 1, got {args.workers}')
+    from ..validation.parallel import BackendError
+    from ..validation.report import validate
+    try:
+        result = validate(args.out, quick=args.quick, workers=args.workers,
+                          cluster=args.cluster)
+    except BackendError as exc:
+        raise CommandError(str(exc)) from None
+    claims = result['claims']
+    unexpected = [c for c in claims if c.passed != c.expected]
+    print(f'{sum(c.passed for c in claims)}/{len(claims)} claims pass; '
+          f'{len(unexpected)} unexpected verdict(s)')
+    for c in unexpected:
+        print(f'  unexpected: {c.key}: {c.verdict} ({c.measured})')
+    return 1 if unexpected else 0

@@ -1,0 +1,199 @@
+"""Plots of the validation (matplotlib, Agg); units on every axis."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..model import Outputs
+
+TITLE = 'NTN 6304, 0 -> 5000 rpm in 1 s'
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _save(fig, path: Path) -> str:
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    _plt().close(fig)
+    return path.name
+
+
+def _per_load(runs: dict[float, Outputs], path: Path, title: str, ylabel: str, draw) -> str:
+    plt = _plt()
+    loads = sorted(runs)
+    fig, axes = plt.subplots(1, len(loads), figsize=(4.2 * len(loads), 3.6), squeeze=False)
+    for ax, W in zip(axes[0], loads):
+        draw(ax, runs[W])
+        ax.set_title(f'W = {W:g} N')
+        ax.set_xlabel('time t [s]')
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(f'{title} ({TITLE})', fontsize=10)
+    return _save(fig, path)
+
+
+def fig8(runs: dict[float, Outputs], out_dir: Path) -> str:
+    """Slip velocity V_i (Eq. 9) of every element at the inner race."""
+    def draw(ax, o):
+        for j in range(o.n_b):
+            ax.plot(o.t, o.V_i[:, j], lw=0.8, label=f'element {j + 1}')
+        if o.n_b <= 8:
+            ax.legend(fontsize=6, ncol=2)
+    return _per_load(runs, out_dir / 'fig08_inner_slip_velocity.png',
+                     'Fig. 8: slip velocity at the inner race, every element',
+                     'slip velocity V_i [m/s]', draw)
+
+
+def fig9(runs: dict[float, Outputs], out_dir: Path) -> str:
+    """Slip velocity V_o (Eq. 10) of element 1 at the outer race."""
+    def draw(ax, o):
+        ax.plot(o.t, o.V_o[:, 0], lw=0.8, label='element 1')
+        ax.axhline(0.0, color='k', lw=0.5)
+        ax.legend(fontsize=7)
+    return _per_load(runs, out_dir / 'fig09_outer_slip_velocity.png',
+                     'Fig. 9: slip velocity of one element at the outer race',
+                     'slip velocity V_o [m/s]', draw)
+
+
+def fig10(runs: dict[float, Outputs], out_dir: Path) -> str:
+    """Spin of element 1 against the kinematic spin of Eq. 24."""
+    def draw(ax, o):
+        ax.plot(o.t, o.omega_r[:, 0], lw=0.9, label='element 1 (model)')
+        ax.plot(o.t, o.omega_rr, 'k--', lw=0.9, label='kinematic, Eq. 24')
+        ax.legend(fontsize=7)
+    return _per_load(runs, out_dir / 'fig10_element_spin.png',
+                     'Fig. 10: element spin speed', 'spin speed omega_r [rad/s]', draw)
+
+
+def fig11(runs: dict[float, Outputs], out_dir: Path) -> str:
+    """Cage speed of every load against the kinematic cage speed of Eq. 25."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for W in sorted(runs):
+        o = runs[W]
+        ax.plot(o.t, o.omega_c, label=f'W = {W:g} N')
+    o = runs[min(runs)]
+    ax.plot(o.t, o.omega_cr, 'k--', label='kinematic, Eq. 25')
+    ax.set_xlabel('time t [s]')
+    ax.set_ylabel('cage speed omega_c [rad/s]')
+    ax.set_title(f'Fig. 11: cage speed ({TITLE})', fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return _save(fig, out_dir / 'fig11_cage_speed.png')
+
+
+def fig12(runs: dict[float, Outputs], out_dir: Path) -> str:
+    """Slip ratio S_r (Eq. 26) of every element."""
+    def draw(ax, o):
+        for j in range(o.n_b):
+            ax.plot(o.t, o.S_r[:, j], lw=0.8)
+        ax.set_ylim(-20, 105)
+    return _per_load(runs, out_dir / 'fig12_element_slip_ratio.png',
+                     'Fig. 12: element slip ratio, every element (armed above 10 rad/s)',
+                     'slip ratio S_r [%]', draw)
+
+
+def fig13(runs: dict[float, Outputs], out_dir: Path) -> str:
+    """Cage slip ratio S_c (Eq. 27) of every load."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for W in sorted(runs):
+        ax.plot(runs[W].t, runs[W].S_c, label=f'W = {W:g} N')
+    ax.set_xlabel('time t [s]')
+    ax.set_ylabel('cage slip ratio S_c [%]')
+    ax.set_ylim(-5, 105)
+    ax.set_title(f'Fig. 13: cage slip ratio ({TITLE})', fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return _save(fig, out_dir / 'fig13_cage_slip_ratio.png')
+
+
+PAPER_FIGURES = {'Fig. 8': fig8, 'Fig. 9': fig9, 'Fig. 10': fig10, 'Fig. 11': fig11,
+                 'Fig. 12': fig12, 'Fig. 13': fig13}
+
+
+def cage_compare(sets: dict[str, dict[float, Outputs]], out_dir: Path, name: str) -> str:
+    """Cage slip ratio of several model variants (line style per variant, colour per load)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    styles = ['-', '--', ':', '-.']
+    colours = {}
+    for k, (label, runs) in enumerate(sets.items()):
+        for W in sorted(runs):
+            c = colours.setdefault(W, f'C{len(colours)}')
+            ax.plot(runs[W].t, runs[W].S_c, color=c, ls=styles[k % 4],
+                    label=f'{label}, W = {W:g} N')
+    ax.set_xlabel('time t [s]')
+    ax.set_ylabel('cage slip ratio S_c [%]')
+    ax.set_ylim(-5, 105)
+    ax.set_title(f'cage slip ratio, model variants ({TITLE})', fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, out_dir / name)
+
+
+def harris(results: list[dict], out_dir: Path, kinematic_rpm: float) -> str:
+    """Steady cage speed against radial load for each drag scale."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    scales = sorted({r.get('drag_scale', 1.0) for r in results})
+    for s in scales:
+        rows = sorted((r for r in results if r.get('drag_scale', 1.0) == s), key=lambda r: r['W'])
+        W = [r['W'] for r in rows]
+        c = [r['cage_steady_rpm'] for r in rows]
+        mk = ['o' if r['converged'] else 'x' for r in rows]
+        line, = ax.plot(W, c, '-', lw=2 if s == 1.0 else 1,
+                        label=f'model, drag x {s:g}' + (' (preset)' if s == 1.0 else ''))
+        for w, v, m in zip(W, c, mk):
+            ax.plot(w, v, m, color=line.get_color())
+    ax.axhline(kinematic_rpm, color='k', ls='--',
+               label=f'epicyclic (no-slip) speed {kinematic_rpm:.1f} rpm')
+    ax.set_xscale('log')
+    ax.set_xlabel('radial load W [N]')
+    ax.set_ylabel('steady cage speed [rpm]')
+    ax.set_title('Harris (1966) roller bearing, 36 rollers, shaft 5000 rpm (Fig. 7)\n'
+                 "Harris's measured points are not available and not shown", fontsize=9)
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, out_dir / 'fig07_harris_cage_speed.png')
+
+
+def sensitivity(rows: list[dict], out_dir: Path) -> str:
+    """Cage slip ratio at 1 s against each varied input, one panel per input."""
+    plt = _plt()
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(r['input'], []).append(r)
+    n = len(groups)
+    cols = 3
+    nrows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.2 * nrows), squeeze=False)
+    for ax, (name, rs) in zip(axes.ravel(), groups.items()):
+        values = []
+        for r in rs:
+            if r['value_label'] not in values:
+                values.append(r['value_label'])
+        x = np.arange(len(values))
+        for W in sorted({r['W'] for r in rs}):
+            y = [next(r['S_c_end_pct'] for r in rs if r['W'] == W and r['value_label'] == v)
+                 for v in values]
+            ax.plot(x, y, 'o-', label=f'W = {W:g} N')
+        ax.set_xticks(x)
+        ax.set_xticklabels(values, fontsize=7)
+        ax.set_xlabel(rs[0]['input_label'])
+        ax.set_ylabel('cage slip ratio S_c at 1 s [%]')
+        ax.set_ylim(-2, 100)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    fig.suptitle(f'Sensitivity of the cage slip ratio at the end of the run-up ({TITLE})',
+                 fontsize=10)
+    return _save(fig, out_dir / 'sensitivity.png')
