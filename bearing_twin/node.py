@@ -1,0 +1,396 @@
+"""
+``twin_node``: the live digital twin of one bearing on ROS 2 topics (``ros2 run``).
+
+The node turns every input sample, timer tick, ``~/reset`` call and run-time parameter
+change into an event and hands it to a :class:`~bearing_twin.runner.TwinRunner`; it
+publishes what the runner returns. With ``record_dir`` set it records the exact wire bytes of
+every input, every message it publishes and the event log (JSON on ``~/events``) to a
+directory of bag segments, from which the offline replay reproduces the live outputs.
+
+Topics, parameters, services and diagnostics: ``docs/node.md``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import sys
+import time
+from typing import Any, Callable
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
+                       ReliabilityPolicy)
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64, MultiArrayDimension, String
+from std_srvs.srv import Trigger
+
+from . import runner as R
+from . import topics as T
+
+OUTPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        history=HistoryPolicy.KEEP_LAST)
+"""QoS of the model outputs and /diagnostics: reliable, volatile, depth 10."""
+
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""QoS of the skid Bool: latched (transient local), depth 1."""
+
+NUMERIC_LOOKING = ('bearing', 'joint_name', 'hardware_id')
+"""Text parameters whose values may look like numbers on the command line."""
+
+PADDED_TYPES = ('sensor_msgs/msg/JointState',)
+"""Types that rclpy serialises with trailing garbage padding (empty float64 sequence)."""
+
+
+def message_class(msgtype: str) -> type:
+    """Return the rclpy class of a ``pkg/msg/Name`` type string."""
+    pkg, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+def stamp_fields(t: float) -> tuple[int, int]:
+    """(sec, nanosec) of a time in seconds (float), rounded to the nanosecond."""
+    sec = math.floor(t)
+    nanosec = int(round((t - sec) * 1e9))
+    if nanosec >= 1_000_000_000:
+        sec += 1
+        nanosec -= 1_000_000_000
+    return int(sec), nanosec
+
+
+def _set_stamp(header: Any, t: float) -> None:
+    header.stamp.sec, header.stamp.nanosec = stamp_fields(t)
+
+
+def stamp_seconds(stamp: Any) -> float:
+    """Seconds of a builtin_interfaces/Time (0.0 for an unset stamp)."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def fill_message(msgtype: str, fields: dict) -> Any:
+    """Build an rclpy message of one of the twin's output types from its field dict."""
+    msg = message_class(msgtype)()
+    if msgtype in ('std_msgs/msg/Float64', 'std_msgs/msg/Bool'):
+        msg.data = fields['data']
+    elif msgtype == 'sensor_msgs/msg/JointState':
+        _set_stamp(msg.header, fields['stamp'])
+        msg.header.frame_id = fields['frame_id']
+        msg.name = list(fields['name'])
+        msg.position = list(fields['position'])
+        msg.velocity = list(fields['velocity'])
+        msg.effort = list(fields['effort'])
+    elif msgtype == 'std_msgs/msg/Float64MultiArray':
+        layout = fields['layout']
+        msg.layout.dim = [MultiArrayDimension(label=d['label'], size=d['size'],
+                                              stride=d['stride']) for d in layout['dim']]
+        msg.layout.data_offset = layout['data_offset']
+        msg.data = list(fields['data'])
+    elif msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
+        _set_stamp(msg.header, fields['stamp'])
+        msg.header.frame_id = fields['frame_id']
+        msg.status = [DiagnosticStatus(
+            level=bytes([s['level']]), name=s['name'], message=s['message'],
+            hardware_id=s['hardware_id'],
+            values=[KeyValue(key=v['key'], value=v['value']) for v in s['values']])
+            for s in fields['status']]
+    elif msgtype == 'std_msgs/msg/String':
+        msg.data = fields['data']
+    else:
+        raise ValueError(f'no field filler for {msgtype}')
+    return msg
+
+
+def _rosbags_joint_state(fields: dict) -> bytes:
+    """CDR bytes of a JointState field dict, serialised with the rosbags type store."""
+    import numpy as np
+    from .bag.recorder import typestore
+    store = typestore()
+    sec, nanosec = stamp_fields(fields['stamp'])
+    header = store.types['std_msgs/msg/Header'](
+        stamp=store.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
+        frame_id=fields['frame_id'])
+    msg = store.types['sensor_msgs/msg/JointState'](
+        header=header, name=list(fields['name']),
+        position=np.array(fields['position'], dtype=np.float64),
+        velocity=np.array(fields['velocity'], dtype=np.float64),
+        effort=np.array(fields['effort'], dtype=np.float64))
+    return bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
+
+
+def _descriptor(spec: R.ParamSpec) -> ParameterDescriptor:
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    extra = ' (read-only)' if spec.read_only else ' (changeable at run time)'
+    desc = ParameterDescriptor(description=spec.description + unit + extra,
+                               read_only=spec.read_only)
+    if spec.name in NUMERIC_LOOKING:
+        # `-p bearing:=6304` arrives as an integer: accept it and read it as text
+        desc.dynamic_typing = True
+    if isinstance(spec.default, float) and spec.low is not None:
+        desc.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    elif isinstance(spec.default, int) and not isinstance(spec.default, bool) \
+            and spec.low is not None:
+        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                           step=1)]
+    if spec.choices:
+        desc.additional_constraints = 'one of: ' + ', '.join(spec.choices)
+    return desc
+
+
+class TwinNode(Node):
+    """The live twin of one bearing (see the module docstring and ``docs/node.md``)."""
+
+    def __init__(self, node_name: str = 'twin_node', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        for spec in R.PARAMETERS:
+            self.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        values = {spec.name: self.get_parameter(spec.name).value for spec in R.PARAMETERS}
+        for name in NUMERIC_LOOKING:
+            values[name] = str(values[name])
+        values['node_name'] = self.get_fully_qualified_name()
+        self.parameter_values = R.complete_parameters(values)
+        self.runner = R.runner_from_parameters(self.parameter_values)
+        self.warm_up_s = self.runner.warm_up()
+        self.chunk_count = 0
+        self.published = 0
+        self.last_result: R.StepResult | None = None
+        self._compute_s: float | None = None
+        self._lag_s: float | None = None
+        self._ignored_logged = 0.0
+        self.recorder = None
+        self._seq = 0
+        self._events_topic = self.get_fully_qualified_name().rstrip('/') + '/events'
+        if values['record_dir']:
+            self._open_recorder(values)
+
+        self._outputs = {}
+        for topic in T.OUTPUT_TOPICS:
+            pub = self.create_publisher(message_class(topic.msgtype), topic.name, OUTPUT_QOS)
+            self._outputs[topic.name] = (topic.msgtype, pub)
+        self._skid_pub = self.create_publisher(Bool, T.SKID.name, LATCHED_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, OUTPUT_QOS)
+
+        self._joint_name = values['joint_name']
+        self._load_axes = values['load_axes']
+        if values['speed_source'] == 'joint_state':
+            self._subscribe(T.JOINT_STATES, JointState, self._on_joint_state)
+        else:
+            self._subscribe(T.SHAFT_SPEED, Float64, self._on_speed)
+        if values['load_source'] == 'wrench':
+            self._subscribe(T.LOAD_WRENCH, WrenchStamped, self._on_wrench)
+        else:
+            self._subscribe(T.RADIAL_LOAD, Float64, self._on_load)
+
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.timer = self.create_timer(values['chunk_period'], self._on_timer)
+        recording = f', recording to {values["record_dir"]}' if self.recorder else ''
+        self.get_logger().info(
+            f'twinning {self.runner.params.name}: dt = {values["dt"]:g} s, chunk '
+            f'{values["chunk_period"] * 1e3:g} ms, speed from {values["speed_source"]}, load '
+            f'from {values["load_source"]}{recording}')
+
+    # ------------------------------------------------------------------------------------
+    def _open_recorder(self, values: dict) -> None:
+        from .bag.recorder import SegmentedRecorder
+        metadata = R.recording_metadata(self.parameter_values, self.runner.params)
+        metadata['node'] = self.get_fully_qualified_name()
+        metadata['events_topic'] = self._events_topic
+        self.recorder = SegmentedRecorder(values['record_dir'], storage=values['record_storage'],
+                                          segment_s=values['record_segment_s'],
+                                          metadata=metadata)
+
+    def _now(self) -> tuple[int, float]:
+        ns = self.get_clock().now().nanoseconds
+        return ns, ns * 1e-9
+
+    def _record(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
+        try:
+            self.recorder.write(topic, msgtype, t_ns, data)
+        except Exception as exc:  # a full disk must not stop the twin
+            self.get_logger().error(f'recording stopped: {exc}', once=True)
+            self.recorder = None
+
+    def _subscribe(self, topic: T.Topic, msg_class: type, handler: Callable) -> None:
+        holder = {}
+
+        def callback(data: bytes) -> None:
+            t_ns, t = self._now()
+            if self.recorder is not None:
+                self._record(holder['sub'].topic_name, topic.msgtype, t_ns, data)
+            try:
+                msg = deserialize_message(data, msg_class)
+            except Exception as exc:
+                self.get_logger().warning(f'{topic.name}: undecodable message ({exc})',
+                                          throttle_duration_sec=5.0)
+                return
+            handler(msg, t)
+
+        holder['sub'] = self.create_subscription(msg_class, topic.name, callback,
+                                                 qos_profile_sensor_data, raw=True)
+
+    def apply(self, event: dict) -> R.StepResult | None:
+        """Record one event and apply it to the runner (the only way state changes)."""
+        if self.recorder is not None:
+            # seq keeps the order of application: a bag is read back in time order, and an
+            # input stamped by its header may be older than the chunk before it
+            self._seq += 1
+            event['seq'] = self._seq
+            data = serialize_message(String(data=json.dumps(event, sort_keys=True)))
+            self._record(self._events_topic, 'std_msgs/msg/String',
+                         self.get_clock().now().nanoseconds, data)
+        return self.runner.apply(event)
+
+    # ------------------------------------------------------------------------------------
+    def _ignore(self, why: str) -> None:
+        self.get_logger().warning(f'input ignored: {why}', throttle_duration_sec=5.0)
+
+    def _sample(self, kind: str, t: float, value: float) -> None:
+        try:
+            self.apply({'kind': kind, 't': t, 'value': float(value)})
+        except Exception as exc:  # noqa: B902 - the node stays up
+            self.get_logger().error(f'{kind} sample: {exc}')
+
+    def _on_speed(self, msg: Float64, t: float) -> None:
+        self._sample('speed', t, msg.data)
+
+    def _on_load(self, msg: Float64, t: float) -> None:
+        self._sample('load', t, msg.data)
+
+    def _on_joint_state(self, msg: JointState, t: float) -> None:
+        if self._joint_name:
+            try:
+                k = list(msg.name).index(self._joint_name)
+            except ValueError:
+                return self._ignore(f'joint_states has no joint {self._joint_name!r}')
+        else:
+            k = 0
+        if len(msg.velocity) <= k:
+            return self._ignore('joint_states message without velocity of the shaft joint')
+        stamp = stamp_seconds(msg.header.stamp)
+        self._sample('speed', stamp if stamp > 0.0 else t, msg.velocity[k])
+
+    def _on_wrench(self, msg: WrenchStamped, t: float) -> None:
+        force = msg.wrench.force
+        radial = math.sqrt(sum(getattr(force, axis) ** 2 for axis in self._load_axes))
+        if not all(math.isfinite(getattr(force, axis)) for axis in self._load_axes):
+            radial = math.nan
+        stamp = stamp_seconds(msg.header.stamp)
+        self._sample('load', stamp if stamp > 0.0 else t, radial)
+
+    def _on_timer(self) -> None:
+        wall0 = time.perf_counter()
+        t_ns, t = self._now()
+        event = {'kind': 'chunk', 't': t}
+        if self._compute_s is not None:
+            event['compute_s'] = self._compute_s
+            event['lag_s'] = self._lag_s
+        try:
+            result = self.apply(event)
+        except Exception as exc:  # noqa: B902 - the node stays up
+            self.get_logger().error(f'chunk at t = {t:.6f} s failed: {exc}')
+            return
+        self.chunk_count += 1
+        if result is not None:
+            self.publish(result)
+            self._compute_s = time.perf_counter() - wall0
+            self._lag_s = self._now()[1] - t
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        result = self.apply({'kind': 'reset', 't': self._now()[1], 'reason': '~/reset service'})
+        self.publish(result)
+        response.success = True
+        response.message = (f'twin reset at t = {result.t:.6f} s, shaft speed '
+                            f'{result.outputs.omega_i[0]:.6g} rad/s, load '
+                            f'{result.outputs.W[0]:.6g} N')
+        return response
+
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        values = {p.name: p.value for p in params if p.name in R.PARAMETER_SPECS}
+        if not values:
+            return SetParametersResult(successful=True)
+        reason = self.runner.check_params(values)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        self.apply({'kind': 'params', 't': self._now()[1], 'values': values})
+        self.parameter_values.update(values)
+        self.get_logger().info('parameters changed: ' + ', '.join(
+            f'{k} = {v}' for k, v in values.items()))
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------------------------
+    def _send(self, pub: Any, topic: str, msgtype: str, fields: dict, t_ns: int) -> None:
+        msg = fill_message(msgtype, fields)
+        pub.publish(msg)
+        if self.recorder is not None:
+            if msgtype in PADDED_TYPES:
+                data = _rosbags_joint_state(fields)
+            else:
+                data = serialize_message(msg)
+            self._record(pub.topic_name, msgtype, t_ns, data)
+
+    def publish(self, result: R.StepResult) -> None:
+        """Publish the outputs of one result (and the skid Bool and diagnostics when due)."""
+        t_ns = int(round(result.t * 1e9))
+        for name, fields in R.output_fields(result).items():
+            msgtype, pub = self._outputs[name]
+            self._send(pub, name, msgtype, fields, t_ns)
+        if result.skid_changed:
+            self._send(self._skid_pub, T.SKID.name, T.SKID.msgtype, R.skid_fields(result), t_ns)
+        if result.publish_diagnostics:
+            self._send(self._diag_pub, T.DIAGNOSTICS.name, T.DIAGNOSTICS.msgtype,
+                       R.diagnostics_fields(result), t_ns)
+        if result.reset_reason:
+            log = self.get_logger().error if result.reset_reason == 'model failure' \
+                else self.get_logger().warning
+            detail = f': {result.health.last_failure}' \
+                if result.reset_reason == 'model failure' else ''
+            log(f'twin reset ({result.reset_reason}){detail}')
+        if result.alarm.changed:
+            self.get_logger().info(f'skid alarm {result.alarm.name} '
+                                   f'({result.alarm.source} slip {result.alarm.slip_pct:.3g} %)')
+        self.last_result = result
+        self.published += 1
+
+    def close(self) -> None:
+        """Close the recording (idempotent)."""
+        recorder, self.recorder = self.recorder, None
+        if recorder is not None:
+            recorder.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run bearing_twin twin_node``; SIGINT and SIGTERM exit 0."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = TwinNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (R.ParameterError, ParameterException, ValueError) as exc:
+        sys.stderr.write(f'twin_node: error: {exc}\n')
+        code = 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,34 @@
+# Parameters of twin_node (docs/node.md). Keyed /** so that they also match namespaced
+# instances, e.g. one per bearing of a gearbox:
+#   ros2 run bearing_twin twin_node --ros-args -r __ns:=/gearbox/input \
+#     --params-file install/bearing_twin/share/bearing_twin/config/twin_node.yaml
+# Give floats with a decimal point (10.0, not 10): parameter types are strict.
+/**:
+  ros__parameters:
+    # structural (read-only)
+    bearing: '6304'            # preset (6304, harris1966) or a bearing YAML file
+    dt: 1.0e-05                # RK4 time step, s
+    chunk_period: 0.01         # timer period, s (node clock; follows /clock with use_sim_time)
+    max_catchup_s: 0.1         # longest span integrated per chunk, s; the rest is dropped
+    slip_min_speed: 10.0       # slip ratios are NaN below this shaft speed, rad/s
+    speed_source: float64      # float64 (shaft_speed) or joint_state (joint_states)
+    joint_name: ''             # joint of joint_states; empty: the first joint
+    load_source: float64       # float64 (radial_load) or wrench (radial_load_wrench)
+    load_axes: xy              # wrench force components forming the radial load
+    diagnostics_period: 1.0    # /diagnostics period (model time), s; sent at once on a change
+    error_hold_s: 2.0          # health stays ERROR this long after a model failure, s
+    hardware_id: ''            # empty: the bearing name
+    record_dir: ''             # empty: no recording
+    record_storage: mcap       # mcap or sqlite3
+    record_segment_s: 5.0      # life of one bag segment, s (wall clock)
+    # changeable at run time (validated; a refusal gives the reason)
+    max_shaft_speed: 2000.0    # |speed| samples above this are rejected, rad/s
+    max_radial_load: 10000.0   # load samples above this are rejected, N
+    input_timeout_s: 0.5       # an input without samples this long is stale, s
+    alarm:
+      warn_pct: 10.0           # cage slip raising WARN, %
+      error_pct: 30.0          # cage slip raising ERROR, %
+      hysteresis_pct: 2.0      # a level clears below threshold - hysteresis, %
+      hold_s: 0.2              # a level change must be called for this long, s
+      min_speed: 50.0          # armed only at |shaft speed| >= this, rad/s
+      include_element_slip: false

@@ -1,0 +1,368 @@
+"""
+twin_node in-process over real rclpy topics, driven by a simulated /clock.
+
+Each test owns a namespace; the module runs on a random ROS domain so that parallel test
+processes do not cross-talk. The clock is advanced in lock-step with the inputs, so the
+results do not depend on the machine's load.
+"""
+
+import math
+import os
+import random
+import time
+
+from bearing_twin import runner as R
+from bearing_twin.model import preset, Profile, Twin, TwinConfig
+from bearing_twin.node import LATCHED_QOS, TwinNode
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import SetParameters
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64
+from std_srvs.srv import Trigger
+
+pytestmark = pytest.mark.ros
+
+T_START = 100.0  # sim time of the first chunk, s
+
+
+@pytest.fixture(scope='module')
+def context():
+    domain_id = random.randint(50, 200)
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id)  # for the demo's own context
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+def stamp(t):
+    sec = math.floor(t)
+    return Time(sec=int(sec), nanosec=int(round((t - sec) * 1e9)))
+
+
+class Rig:
+    """A twin node, a rig node feeding it and listening, one executor, a sim clock."""
+
+    def __init__(self, context, ns, sim=True, **params):
+        overrides = [Parameter(k, value=v) for k, v in params.items()]
+        if sim:
+            overrides.append(Parameter('use_sim_time', value=True))
+        self.twin = TwinNode(namespace=ns, context=context, parameter_overrides=overrides)
+        self.events = []
+        apply = self.twin.apply
+
+        def logged(event):
+            self.events.append(dict(event))
+            return apply(event)
+
+        self.twin.apply = logged
+        self.io = rclpy.create_node('rig', namespace=ns, context=context)
+        self.clock_pub = self.io.create_publisher(Clock, '/clock', 10)
+        self.speed_pub = self.io.create_publisher(Float64, 'shaft_speed', 10)
+        self.load_pub = self.io.create_publisher(Float64, 'radial_load', 10)
+        self.joint_pub = self.io.create_publisher(JointState, 'joint_states', 10)
+        self.wrench_pub = self.io.create_publisher(WrenchStamped, 'radial_load_wrench', 10)
+        self.got = {'cage_speed': [], 'element_orbit': [], 'skid': [], 'diag': []}
+        self.io.create_subscription(Float64, 'cage_speed',
+                                    lambda m: self.got['cage_speed'].append(m.data), 100)
+        self.io.create_subscription(JointState, 'element_orbit',
+                                    lambda m: self.got['element_orbit'].append(m), 100)
+        self.io.create_subscription(Bool, 'skid', lambda m: self.got['skid'].append(m.data),
+                                    LATCHED_QOS)
+        name = self.twin.get_fully_qualified_name()
+        self.io.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: self.got['diag'].extend(s for s in m.status if s.name.startswith(name)),
+            100)
+        self.ex = SingleThreadedExecutor(context=context)
+        self.ex.add_node(self.twin)
+        self.ex.add_node(self.io)
+        self.t = None
+        self.spin_until(lambda: self.clock_pub.get_subscription_count() > 0
+                        or not sim)
+
+    def close(self):
+        self.ex.shutdown()
+        self.twin.close()
+        self.twin.destroy_node()
+        self.io.destroy_node()
+
+    def spin_until(self, condition, timeout=10.0):
+        end = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > end:
+                raise AssertionError('timed out waiting for the node')
+            self.ex.spin_once(timeout_sec=0.01)
+
+    def set_clock(self, t):
+        """Publish sim time t and wait until the twin's clock shows it."""
+        self.t = t
+        ns = int(round(t * 1e9))
+        self.clock_pub.publish(Clock(clock=stamp(t)))
+        self.spin_until(lambda: self.twin.get_clock().now().nanoseconds == ns)
+
+    def chunk(self, t):
+        """Advance the clock to t and wait for the chunk it triggers."""
+        self.set_clock(t)
+        self.spin_until(lambda: self.twin.last_result is not None
+                        and self.twin.last_result.t >= t - 2e-5)
+
+    def speed(self, value):
+        n = self.twin.runner.speed.accepted + self.twin.runner.speed.rejected
+        self.speed_pub.publish(Float64(data=float(value)))
+        self.spin_until(lambda: self.twin.runner.speed.accepted
+                        + self.twin.runner.speed.rejected > n)
+
+    def load(self, value):
+        n = self.twin.runner.load.accepted + self.twin.runner.load.rejected
+        self.load_pub.publish(Float64(data=float(value)))
+        self.spin_until(lambda: self.twin.runner.load.accepted
+                        + self.twin.runner.load.rejected > n)
+
+    def joint(self, t, value):
+        n = self.twin.runner.speed.accepted + self.twin.runner.speed.rejected
+        msg = JointState(name=['motor', 'shaft'], velocity=[999.0, float(value)])
+        msg.header.stamp = stamp(t)
+        self.joint_pub.publish(msg)
+        self.spin_until(lambda: self.twin.runner.speed.accepted
+                        + self.twin.runner.speed.rejected > n)
+
+
+@pytest.fixture
+def rig(context, request):
+    made = []
+
+    def make(**params):
+        ns = f'/t{os.getpid()}_{request.node.name[5:25]}_{len(made)}'
+        made.append(Rig(context, ns, **params))
+        return made[-1]
+
+    yield make
+    for r in made:
+        r.close()
+
+
+def test_ramp_matches_kinematic_and_offline(rig):
+    r = rig(speed_source='joint_state', joint_name='shaft', load_source='wrench',
+            load_axes='xy')
+    wrench = WrenchStamped()
+    wrench.header.stamp = stamp(T_START)
+    wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = 3.0, -4.0, 7.0
+    r.wrench_pub.publish(wrench)
+    r.spin_until(lambda: r.twin.runner.load.accepted == 1)
+    r.joint(T_START, 0.0)
+    r.chunk(T_START)
+    ramp_s, omega_end, n = 0.5, 300.0, 80
+    for k in range(1, n + 1):
+        t = T_START + 0.01 * k
+        r.joint(t, omega_end * min(1.0, (t - T_START) / ramp_s))
+        r.chunk(t)
+    last = r.twin.last_result
+    r.spin_until(lambda: len(r.got['cage_speed']) == len(r.got['element_orbit'])
+                 == r.twin.published)
+    assert r.twin.runner.speed.rejected == 0
+    assert last.outputs.W[0] == pytest.approx(5.0)  # |(3, -4)|
+    assert last.outputs.omega_i[0] == pytest.approx(omega_end)
+    # published = the runner's result, stamped with model time
+    assert r.got['cage_speed'][-1] == last.outputs.omega_c[0]
+    orbit = r.got['element_orbit'][-1]
+    assert orbit.header.stamp.sec + orbit.header.stamp.nanosec * 1e-9 == \
+        pytest.approx(last.t, abs=1e-8)
+    assert list(orbit.velocity) == pytest.approx(list(last.outputs.psi_dot[0]))
+    # 5 N: the cage runs close to its kinematic speed (Eq. 25)
+    bearing = preset('6304')
+    kinematic = bearing.omega_cr(omega_end)
+    assert r.got['cage_speed'][-1] == pytest.approx(kinematic, rel=0.03)
+    # offline: one Twin over the same ramp from the first chunk on
+    first_chunk = next(e['t'] for e in r.events if e['kind'] == 'chunk')
+    assert first_chunk == pytest.approx(T_START, abs=1e-9)
+    twin = Twin(bearing, TwinConfig(), omega_i=0.0, W=5.0, t=0.0)
+    twin.advance(last.t - T_START + 1e-9, Profile.ramp(0.0, omega_end, ramp_s),
+                 Profile.constant(5.0), record=False)
+    offline = twin.sample()
+    assert offline.t[0] + T_START == pytest.approx(last.t, abs=1e-9)
+    assert r.got['cage_speed'][-1] == pytest.approx(offline.omega_c[0], rel=1e-6)
+    # replay: the logged events on a fresh runner give the very same result
+    replay = R.runner_from_parameters(r.twin.parameter_values)
+    results = [x for x in map(replay.apply, r.events) if x is not None]
+    np.testing.assert_array_equal(results[-1].outputs.omega_c, last.outputs.omega_c)
+    np.testing.assert_array_equal(results[-1].outputs.omega_r, last.outputs.omega_r)
+
+
+def test_alarm_raises_and_clears_without_flicker(rig):
+    r = rig(**{'alarm.hold_s': 0.03, 'alarm.min_speed': 50.0, 'alarm.hysteresis_pct': 2.0,
+               'diagnostics_period': 0.05})
+    r.set_clock(T_START)
+    r.load(0.1)
+    r.speed(0.0)
+    r.chunk(T_START + 0.01)
+    for k in range(2, 71):
+        t = T_START + 0.01 * k
+        r.speed(min(300.0, 300.0 * k / 20))
+        if k == 35:
+            r.load(5.0)
+        r.chunk(t)
+    r.spin_until(lambda: len(r.got['skid']) >= 3, timeout=5.0)
+    assert r.got['skid'] == [False, True, False]
+    levels = [ord(s.level) for s in r.got['diag'] if s.name.endswith(': skid')]
+    assert max(levels) >= 1 and levels[-1] == 0
+    changes = sum(1 for a, b in zip(levels, levels[1:]) if a != b)
+    assert changes <= 3  # OK -> WARN -> ERROR -> OK at most, no flicker
+    # the skid topic is latched: a late subscriber gets the current value
+    late = []
+    r.io.create_subscription(Bool, 'skid', lambda m: late.append(m.data), LATCHED_QOS)
+    r.spin_until(lambda: late, timeout=5.0)
+    assert late == [False]
+
+
+def test_bad_samples_rejected_and_reported(rig):
+    r = rig(speed_source='joint_state', joint_name='shaft', max_shaft_speed=1000.0,
+            diagnostics_period=0.05)
+    r.set_clock(T_START)
+    r.load(1.0)
+    r.joint(T_START, 100.0)
+    r.chunk(T_START + 0.01)
+    r.joint(T_START + 0.02, float('nan'))
+    r.joint(T_START + 0.02, 5000.0)
+    r.joint(T_START - 0.005, 100.0)  # stamp older than the last accepted one
+    r.load(-2.0)
+    for k in range(2, 12):
+        r.chunk(T_START + 0.01 * k)
+
+    def latest():
+        statuses = [s for s in r.got['diag'] if s.name.endswith('twin health')]
+        return statuses[-1] if statuses else None
+
+    def values_of(status):
+        return {v.key: v.value for v in status.values}
+
+    # diagnostics go out every 0.05 s of model time: wait for one after the last rejection
+    r.spin_until(lambda: latest() is not None and ord(latest().level) == 1
+                 and values_of(latest())['load_samples_rejected'] == '1')
+    health = latest()
+    values = values_of(health)
+    assert values['speed_samples_rejected'] == '3'
+    assert values['load_samples_rejected'] == '1'
+    assert values['rejected[speed: not finite]'] == '1'
+    assert values['rejected[speed: above limit]'] == '1'
+    assert values['rejected[speed: time not increasing]'] == '1'
+    assert values['rejected[load: below limit]'] == '1'
+    assert 'rejected samples' in health.message
+    # the twin keeps running on the last good input
+    assert r.twin.last_result.outputs.omega_i[0] == 100.0
+    assert r.twin.last_result.outputs.W[0] == 1.0
+
+
+def test_parameters_validated_with_reason_and_reset_service(rig):
+    r = rig()
+    client = r.io.create_client(SetParameters, r.twin.get_fully_qualified_name()
+                                + '/set_parameters')
+    r.spin_until(client.service_is_ready)
+
+    def set_remote(name, value):
+        p = Parameter(name, value=value).to_parameter_msg()
+        assert isinstance(p, ParameterMsg)
+        future = client.call_async(SetParameters.Request(parameters=[p]))
+        r.spin_until(future.done)
+        return future.result().results[0]
+
+    refused = set_remote('alarm.warn_pct', 50.0)
+    assert not refused.successful and 'error_pct' in refused.reason
+    refused = set_remote('dt', 1e-6)
+    assert not refused.successful and 'read-only' in refused.reason.lower()
+    refused = set_remote('alarm.hold_s', -1.0)
+    assert not refused.successful and refused.reason
+    accepted = set_remote('alarm.warn_pct', 12.0)
+    assert accepted.successful
+    assert r.twin.runner.settings.alarm.warn_pct == 12.0
+    assert r.twin.get_parameter('alarm.warn_pct').value == 12.0
+    assert [e['values'] for e in r.events if e['kind'] == 'params'] == [{'alarm.warn_pct': 12.0}]
+    # descriptors carry ranges and read-only flags
+    dt = r.twin.describe_parameter('dt')
+    assert dt.read_only and dt.floating_point_range[0].to_value == 1e-3
+    assert not r.twin.describe_parameter('alarm.error_pct').read_only
+    # ~/reset
+    r.set_clock(T_START)
+    reset = r.io.create_client(Trigger, r.twin.get_fully_qualified_name() + '/reset')
+    r.spin_until(reset.service_is_ready)
+    future = reset.call_async(Trigger.Request())
+    r.spin_until(future.done)
+    assert future.result().success
+    assert r.twin.runner.resets == 1
+
+
+def test_namespaced_instances_side_by_side(rig):
+    a = rig(sim=False)
+    b = rig(sim=False)
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        for r, speed in ((a, 100.0), (b, 200.0)):
+            r.speed_pub.publish(Float64(data=speed))
+            r.load_pub.publish(Float64(data=2.0))
+        a.ex.spin_once(timeout_sec=0.002)
+        b.ex.spin_once(timeout_sec=0.002)
+    a.spin_until(lambda: a.twin.last_result is not None and a.twin.last_result.health.chunks > 3)
+    b.spin_until(lambda: b.twin.last_result is not None and b.twin.last_result.health.chunks > 3)
+    assert a.twin.last_result.outputs.omega_i[0] == 100.0
+    assert b.twin.last_result.outputs.omega_i[0] == 200.0
+    assert a.twin.get_fully_qualified_name() != b.twin.get_fully_qualified_name()
+
+
+def test_recording_replays_to_the_live_outputs(rig, tmp_path):
+    replay_mod = pytest.importorskip('bearing_twin.bag.replay')
+    reader = pytest.importorskip('bearing_twin.bag.reader')
+    record = tmp_path / 'rec'
+    r = rig(speed_source='joint_state', joint_name='shaft', record_dir=str(record),
+            diagnostics_period=0.05)
+    r.set_clock(T_START)
+    r.load(1.0)
+    r.joint(T_START, 0.0)
+    r.chunk(T_START + 0.01)
+    for k in range(2, 31):
+        t = T_START + 0.01 * k
+        # stamped samples a little older than the clock: recorded order != stamp order
+        r.joint(t - 0.004, 200.0 * min(1.0, k / 20))
+        r.chunk(t)
+    published = r.twin.published
+    r.twin.close()
+    with reader.open_bag(record) as rec:
+        topics = set(rec.topics)
+        counts = dict.fromkeys(topics, 0)
+        for topic, _msgtype, _t_ns, _data in rec.messages():
+            counts[topic] += 1
+    name = r.twin.get_fully_qualified_name()
+    ns = name.rsplit('/', 1)[0]
+    assert counts[f'{ns}/cage_speed'] == published
+    assert counts[f'{ns}/element_spin'] == published
+    assert counts[f'{ns}/joint_states'] == 30
+    assert counts[f'{ns}/radial_load'] == 1
+    assert counts['/diagnostics'] >= 2
+    assert counts[f'{name}/events'] == len(r.events)
+    result = replay_mod.replay(record)
+    assert result.source == 'events'
+    assert result.diffs
+    for diff in result.diffs:
+        assert diff.ok(1e-9), diff
+
+
+def test_live_demo_runs_and_summarises(context, capsys, tmp_path):
+    from bearing_twin.cli import main
+    csv = tmp_path / 'demo.csv'
+    code = main(['demo', '--time-scale', '0.5', '--namespace', f'/demo{os.getpid()}',
+                 '--csv', str(csv)])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert 'summary (times' in out and 'skid alarm raised at' in out
+    assert 'ERROR' in out  # the light-load run-up skids grossly
+    final = next(line for line in out.splitlines() if line.strip().startswith('final:'))
+    assert 'alarm OK' in final  # and the load step clears it
+    assert csv.stat().st_size > 1000
