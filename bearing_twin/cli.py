@@ -15,6 +15,12 @@ import sys
 COMMANDS = (
     'bearing_twin.commands.simulate',
     'bearing_twin.commands.demo',
+    'bearing_twin.commands.bench_node',
+    'bearing_twin.commands.replay',
+    'bearing_twin.commands.report',
+    'bearing_twin.commands.play',
+    'bearing_twin.commands.validate',
+    'bearing_twin.commands.skid_map',
 )
 
 

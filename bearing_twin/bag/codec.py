@@ -1,0 +1,332 @@
+"""
+CDR encoding and decoding of the twin's messages with the rosbags Jazzy type store.
+
+:func:`encode` turns the plain field dicts of :mod:`bearing_twin.topics` (and of the
+runner's diagnostics) into CDR bytes, the same bytes a live rclpy publisher sends; a few
+hot types take a fast path that skips the generic serialiser. Times given as float seconds
+become ``builtin_interfaces/msg/Time``; a ``stamp``/``frame_id`` pair at the top of a dict
+fills the message's ``header``.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Any, Callable
+
+import numpy as np
+
+from .errors import BagError
+from .recorder import typestore
+
+_LE = b'\x00\x01\x00\x00'
+_NUMPY = {'float64': np.float64, 'float32': np.float32, 'int8': np.int8, 'uint8': np.uint8,
+          'int16': np.int16, 'uint16': np.uint16, 'int32': np.int32, 'uint32': np.uint32,
+          'int64': np.int64, 'uint64': np.uint64, 'byte': np.uint8, 'char': np.uint8}
+_DEFAULTS = {'string': '', 'bool': False, 'float64': 0.0, 'float32': 0.0}
+TIME = 'builtin_interfaces/msg/Time'
+HEADER = 'std_msgs/msg/Header'
+
+
+def stamp_ns(t: float) -> int:
+    """Float seconds to integer nanoseconds (rounded)."""
+    return int(round(t * 1e9))
+
+
+def time_msg(t: float | int | dict, as_ns: bool = False) -> Any:
+    """builtin_interfaces/msg/Time from float seconds (or ns if ``as_ns``, or a dict)."""
+    cls = typestore().types[TIME]
+    if isinstance(t, dict):
+        return cls(sec=int(t.get('sec', 0)), nanosec=int(t.get('nanosec', 0)))
+    ns = int(t) if as_ns else stamp_ns(float(t))
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return cls(sec=int(sec), nanosec=int(nsec))
+
+
+def build(msgtype: str, value: Any) -> Any:
+    """Build a rosbags message of ``msgtype`` from a (possibly nested) dict of field values."""
+    store = typestore()
+    if msgtype not in store.fielddefs:
+        raise BagError(f'unsupported message type {msgtype}')
+    cls = store.types[msgtype]
+    if isinstance(value, cls):
+        return value
+    if msgtype == TIME:
+        return time_msg(value)
+    if not isinstance(value, dict):
+        raise BagError(f'cannot build a {msgtype} from {type(value).__name__}')
+    kwargs = {}
+    for name, (nodetype, detail) in store.fielddefs[msgtype][1]:
+        kind = int(nodetype)
+        if kind == 2:  # NAME: a nested message
+            if name == 'header' and detail == HEADER and name not in value:
+                sub = {'stamp': value.get('stamp', 0.0), 'frame_id': value.get('frame_id', '')}
+            else:
+                sub = value.get(name, {})
+            kwargs[name] = build(detail, sub)
+        elif kind == 1:  # BASE
+            base = detail[0]
+            raw = value.get(name, _DEFAULTS.get(base, 0))
+            if base == 'string':
+                kwargs[name] = str(raw)
+            elif base == 'bool':
+                kwargs[name] = bool(raw)
+            elif base.startswith('float'):
+                kwargs[name] = float(raw)
+            else:
+                kwargs[name] = raw[0] if isinstance(raw, (bytes, bytearray)) else int(raw)
+        else:  # SEQUENCE or ARRAY
+            (subkind, subdetail), _ = detail
+            raw = value.get(name, [])
+            if int(subkind) == 2:
+                kwargs[name] = [build(subdetail, v) for v in raw]
+            elif subdetail[0] == 'string':
+                kwargs[name] = [str(v) for v in raw]
+            elif subdetail[0] == 'bool':
+                kwargs[name] = np.array(raw, dtype=bool)
+            else:
+                kwargs[name] = np.array(raw, dtype=_NUMPY[subdetail[0]])
+    return cls(**kwargs)
+
+
+class _Cdr:
+    """Little-endian CDR body writer (offsets relative to the body, as CDR aligns)."""
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = [_LE]
+        self.pos = 0
+
+    def align(self, n: int) -> None:
+        pad = -self.pos % n
+        if pad:
+            self.parts.append(b'\x00' * pad)
+            self.pos += pad
+
+    def raw(self, data: bytes) -> None:
+        self.parts.append(data)
+        self.pos += len(data)
+
+    def u32(self, value: int) -> None:
+        self.align(4)
+        self.raw(struct.pack('<I', value))
+
+    def string(self, text: str) -> None:
+        data = text.encode() + b'\x00'
+        self.u32(len(data))
+        self.raw(data)
+
+    def doubles(self, values: Any) -> None:
+        values = [float(v) for v in values]
+        self.u32(len(values))
+        if values:
+            self.align(8)
+            self.raw(struct.pack(f'<{len(values)}d', *values))
+
+    def header(self, fields: dict) -> None:
+        sec, nsec = divmod(stamp_ns(float(fields.get('stamp', 0.0))), 1_000_000_000)
+        self.raw(struct.pack('<iI', sec, nsec))
+        self.string(str(fields.get('frame_id', '')))
+
+    def getvalue(self) -> bytes:
+        return b''.join(self.parts)
+
+
+_PREFIX: dict[tuple, tuple[bytes, int]] = {}
+
+
+def _prefix(key: tuple, build_prefix: Callable[['_Cdr'], None]) -> tuple[bytes, int]:
+    """Return the cached CDR bytes (and end offset) of the constant part of a message."""
+    hit = _PREFIX.get(key)
+    if hit is None:
+        out = _Cdr()
+        out.pos = 8  # after the stamp (sec, nanosec)
+        build_prefix(out)
+        hit = (b''.join(out.parts[1:]), out.pos)
+        if len(_PREFIX) < 256:
+            _PREFIX[key] = hit
+    return hit
+
+
+def _stamp_bytes(fields: dict) -> bytes:
+    sec, nsec = divmod(stamp_ns(float(fields.get('stamp', 0.0))), 1_000_000_000)
+    return struct.pack('<iI', sec, nsec)
+
+
+def _tail(parts: list[bytes], pos: int, seqs: list) -> None:
+    for values in seqs:
+        n = len(values)
+        pad = -pos % 4
+        parts.append(b'\x00' * pad + struct.pack('<I', n))
+        pos += pad + 4
+        if n:
+            pad = -pos % 8
+            parts.append(b'\x00' * pad + struct.pack(f'<{n}d', *values))
+            pos += pad + 8 * n
+
+
+def _joint_state(fields: dict) -> bytes:
+    frame = str(fields.get('frame_id', ''))
+    names = tuple(str(n) for n in fields.get('name', ()))
+
+    def build_prefix(out: '_Cdr') -> None:
+        out.string(frame)
+        out.u32(len(names))
+        for name in names:
+            out.string(name)
+
+    prefix, pos = _prefix(('js', frame, names), build_prefix)
+    parts = [_LE, _stamp_bytes(fields), prefix]
+    _tail(parts, pos, [[float(v) for v in fields.get(k, ())]
+                       for k in ('position', 'velocity', 'effort')])
+    return b''.join(parts)
+
+
+def _float64_multi_array(fields: dict) -> bytes:
+    layout = fields.get('layout', {})
+    dims = tuple((str(d.get('label', '')), int(d.get('size', 0)), int(d.get('stride', 0)))
+                 for d in layout.get('dim', ()))
+    offset = int(layout.get('data_offset', 0))
+
+    def build_prefix(out: '_Cdr') -> None:
+        out.u32(len(dims))
+        for label, size, stride in dims:
+            out.string(label)
+            out.u32(size)
+            out.u32(stride)
+        out.u32(offset)
+
+    prefix, pos = _prefix(('fma', dims, offset), build_prefix)  # offsets as if stamped
+    parts = [_LE, prefix]
+    _tail(parts, pos - 8, [[float(v) for v in fields.get('data', ())]])
+    return b''.join(parts)
+
+
+_FAST = {'sensor_msgs/msg/JointState': _joint_state,
+         'std_msgs/msg/Float64MultiArray': _float64_multi_array}
+
+
+def encode(msgtype: str, value: Any) -> bytes:
+    """
+    CDR bytes (little endian) of a message given as a field dict or rosbags message.
+
+    The twin's hot types (Float64, Bool, JointState, Float64MultiArray) are written
+    directly; the bytes equal those of the rosbags serialiser (tested).
+    """
+    if isinstance(value, dict):
+        if msgtype == 'std_msgs/msg/Float64':
+            return _LE + struct.pack('<d', float(value.get('data', 0.0)))
+        if msgtype == 'std_msgs/msg/Bool':
+            return _LE + (b'\x01' if value.get('data') else b'\x00')
+        fast = _FAST.get(msgtype)
+        if fast is not None:
+            return fast(value)
+    return bytes(typestore().serialize_cdr(build(msgtype, value), msgtype))
+
+
+def encode_generic(msgtype: str, value: Any) -> bytes:
+    """CDR bytes through the rosbags serialiser only (reference for the fast paths)."""
+    return bytes(typestore().serialize_cdr(build(msgtype, value), msgtype))
+
+
+def decode_float64(data: bytes) -> float:
+    """Value of a std_msgs/msg/Float64 from its CDR bytes (fast path)."""
+    if len(data) < 12:
+        raise BagError(f'corrupt std_msgs/msg/Float64: {len(data)} bytes, expected 12')
+    return struct.unpack_from('<d' if data[1] == 1 else '>d', data, 4)[0]
+
+
+def _header(data: bytes, end: str) -> tuple[int, int]:
+    """Stamp (ns) and the offset after the header's frame_id, of CDR bytes."""
+    sec, nsec, n = struct.unpack_from(end + 'iII', data, 4)
+    return sec * 1_000_000_000 + nsec, 12 + n  # offsets relative to the CDR body
+
+
+def parse_joint_state(data: bytes) -> tuple[int, list[str], list[float]]:
+    """
+    Stamp (ns), joint names and velocities of sensor_msgs/msg/JointState CDR bytes.
+
+    A fast path that skips the generic deserialiser and tolerates the trailing padding
+    rclpy adds to some messages; raises ValueError (or struct.error) on malformed data.
+    """
+    end = '<' if data[1] == 1 else '>'
+    size = len(data) - 4
+    stamp, pos = _header(data, end)
+    unpack = struct.unpack_from
+
+    def count(pos: int) -> tuple[int, int]:
+        pos += -pos % 4
+        (n,) = unpack(end + 'I', data, 4 + pos)
+        return n, pos + 4
+
+    n_names, pos = count(pos)
+    if n_names > size:
+        raise ValueError('bad name count')
+    names = []
+    for _ in range(n_names):
+        n, pos = count(pos)
+        if pos + n > size or n == 0:
+            raise ValueError('bad string')
+        names.append(data[4 + pos:4 + pos + n - 1].decode())
+        pos += n
+    arrays = []
+    for _ in range(2):  # position, velocity
+        n, pos = count(pos)
+        if n:
+            pos += -pos % 8
+        if pos + 8 * n > size:
+            raise ValueError('bad sequence')
+        arrays.append(unpack(f'{end}{n}d', data, 4 + pos))
+        pos += 8 * n
+    return stamp, names, list(arrays[1])
+
+
+def parse_wrench(data: bytes) -> tuple[int, tuple[float, float, float]]:
+    """Stamp (ns) and force (x, y, z) in N of geometry_msgs/msg/WrenchStamped CDR bytes."""
+    end = '<' if data[1] == 1 else '>'
+    stamp, pos = _header(data, end)
+    pos += -pos % 8
+    if pos + 48 > len(data) - 4:
+        raise ValueError('truncated wrench')
+    return stamp, struct.unpack_from(end + '3d', data, 4 + pos)
+
+
+def decode(data: bytes, msgtype: str, topic: str = '') -> Any:
+    """Deserialise CDR bytes; BagError naming the topic if they are corrupt."""
+    try:
+        return typestore().deserialize_cdr(data, msgtype)
+    except Exception as exc:
+        where = f' on {topic}' if topic else ''
+        text = ' '.join(str(exc).split())[:120] or type(exc).__name__
+        raise BagError(f'cannot decode a {msgtype} message{where}: corrupt data ({text})') \
+            from None
+
+
+def stamp_of(msg: Any) -> float:
+    """Header stamp of a decoded message, s (0.0 when it has no header)."""
+    header = getattr(msg, 'header', None)
+    if header is None:
+        return 0.0
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+def values_of(msgtype: str, data: bytes, topic: str = '') -> np.ndarray:
+    """Numbers carried by an output message, for comparisons (NaN-safe)."""
+    if msgtype == 'std_msgs/msg/Float64':
+        return np.array([decode_float64(data)])
+    msg = decode(data, msgtype, topic)
+    if msgtype == 'sensor_msgs/msg/JointState':
+        return np.asarray(msg.velocity, dtype=float)
+    if msgtype in ('std_msgs/msg/Float64MultiArray',):
+        return np.asarray(msg.data, dtype=float)
+    if msgtype == 'std_msgs/msg/Bool':
+        return np.array([1.0 if msg.data else 0.0])
+    if msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
+        out = []
+        for status in msg.status:
+            out.append(float(status.level))
+            for kv in status.values:
+                try:
+                    out.append(float(kv.value))
+                except ValueError:
+                    continue
+        return np.array(out)
+    raise BagError(f'cannot compare messages of type {msgtype}')

@@ -1,0 +1,49 @@
+"""``bearing-twin play``: publish a bag's inputs and ``/clock`` with rclpy (no ros2 bag needed)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+NAME = 'play'
+HELP = 'publish the inputs of a bag and /clock to a live twin, at real speed or a chosen rate'
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument('bag', metavar='BAG', help='bag directory, .mcap/.db3 file, or a directory '
+                   'of recorded segments')
+    p.add_argument('--rate', type=float, default=1.0,
+                   help='playback speed relative to the recording (default 1.0 = real speed)')
+    p.add_argument('--loop', action='store_true', help='play again from the start at the end')
+    p.add_argument('--topics', nargs='+', metavar='T',
+                   help='topics to publish (default: the inputs of a twin recording, else the '
+                   'shaft speed and load topics found as by replay, or --all)')
+    p.add_argument('--all', action='store_true', help='publish every topic of the bag')
+    p.add_argument('--no-clock', action='store_true', help='do not publish /clock')
+    p.add_argument('--clock-rate', type=float, default=100.0,
+                   help='rate of /clock messages in bag time, Hz (default 100)')
+    p.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO',
+                   help='publish topic FROM under the name TO')
+    p.add_argument('--quiet', action='store_true', help='no progress line')
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..bag.play import play, PlayOptions
+    if not (args.rate > 0.0):
+        raise ValueError(f'--rate must be > 0, got {args.rate}')
+    if not (args.clock_rate > 0.0):
+        raise ValueError(f'--clock-rate must be > 0 Hz, got {args.clock_rate}')
+    remap = {}
+    for item in args.remap:
+        if ':=' not in item:
+            raise ValueError(f'--remap wants FROM:=TO, got {item!r}')
+        a, b = item.split(':=', 1)
+        remap[a] = b
+    opts = PlayOptions(rate=args.rate, loop=args.loop, topics=args.topics, all_topics=args.all,
+                       clock=not args.no_clock, clock_rate=args.clock_rate, remap=remap)
+    stats = play(args.bag, opts, warn=lambda line: sys.stderr.write(
+        f'bearing-twin play: warning: {line}\n'), say=None if args.quiet else print)
+    if not args.quiet:
+        print(f'published {stats.messages} messages and {stats.clocks} /clock messages over '
+              f'{stats.bag_s:.3f} s of bag time in {stats.wall_s:.3f} s wall')
+    return 0

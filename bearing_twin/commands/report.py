@@ -1,0 +1,59 @@
+"""
+``bearing-twin report``: PNG plots and a Markdown summary of a run in a bag.
+
+A twin recording or a replay output bag is reported from its recorded outputs; any other
+bag is first replayed offline (same input options as ``replay``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+
+from .replay import add_input_arguments, bearing_and_overrides, input_options
+
+NAME = 'report'
+HELP = 'plot a run (speeds, slip, spin, energy, alarms) and summarise it in Markdown'
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument('bag', metavar='BAG', help='bag directory, .mcap/.db3 file, or a directory '
+                   'of recorded segments')
+    p.add_argument('--out', metavar='DIR', help='folder for the PNG files and summary.md '
+                   '(default: report_<bag name> beside the bag)')
+    p.add_argument('--replay', action='store_true',
+                   help='replay the bag offline even if it holds recorded outputs')
+    add_input_arguments(p)
+
+
+def _warn(line: str) -> None:
+    sys.stderr.write(f'bearing-twin report: warning: {line}\n')
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..bag import open_bag
+    from ..bag.replay import replay, topic_map
+    from ..report import run_from_bag, run_from_results, summary, write_report
+    bag = Path(args.bag)
+    rec = open_bag(bag, warn=_warn)
+    names = topic_map(rec.metadata or {})
+    cage = names.outputs['cage_speed'][0]
+    if cage in rec.topics and rec.counts.get(cage) and not args.replay:
+        run_data = run_from_bag(rec)
+        rec.close()
+    else:
+        rec.close()
+        bearing, overrides = bearing_and_overrides(args)
+        res = replay(bag, None, opts=input_options(args), bearing=bearing, overrides=overrides,
+                     keep_results=True)
+        run_data = run_from_results(res.results, res.metadata.get('bearing', {}).get('name', ''),
+                                    source=f'offline replay of {bag}')
+    out = Path(args.out) if args.out else bag.parent / f'report_{bag.name}'
+    path = write_report(run_data, out, title=f'Run {bag.name}')
+    f = summary(run_data)
+    print(f'{run_data.bearing or "bearing"}: {f["duration_s"]:.3f} s, peak cage slip '
+          f'{f["cage_slip_peak_pct"]:.2f} %, mean {f["cage_slip_mean_pct"]:.2f} %, time in '
+          f'skid {f["time_in_skid_s"]:.3f} s, sliding energy {f["sliding_energy_J"] * 1e3:.4g} mJ')
+    print(f'wrote {path} and 6 PNG plots in {out}')
+    return 0

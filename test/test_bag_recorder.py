@@ -1,0 +1,128 @@
+"""SegmentedRecorder: segments, metadata, durability under SIGKILL."""
+
+import os
+from pathlib import Path
+import signal
+import struct
+import subprocess
+import sys
+import textwrap
+import time
+
+from bearing_twin.bag import codec, open_bag, SegmentedRecorder
+from bearing_twin.bag.recorder import typestore
+from bearing_twin.model import preset, Twin
+from bearing_twin.topics import output_messages, OUTPUT_TOPICS
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+F64 = 'std_msgs/msg/Float64'
+
+
+def f64(value: float) -> bytes:
+    return bytes(typestore().serialize_cdr(typestore().types[F64](data=value), F64))
+
+
+class FakeClock:
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_segments_rotate_and_read_back(tmp_path, storage):
+    clock = FakeClock()
+    meta = {'params': {'joint_name': 'shaft'}, 'bearing': {'name': '6304', 'N_b': 7}}
+    rec = SegmentedRecorder(tmp_path / 'rec', storage=storage, segment_s=1.0, metadata=meta,
+                            clock=clock, background=False)
+    for k in range(50):
+        clock.t = k * 0.1  # 5 s of wall time: 5 segments
+        rec.write('/shaft_speed', F64, 1_000_000_000 + k * 1_000_000, f64(float(k)))
+    rec.close()
+    rec.close()  # idempotent
+    assert len(rec.segments) == 5
+    bag = open_bag(tmp_path / 'rec')
+    assert bag.segments == rec.segments
+    assert bag.metadata == meta
+    assert bag.topics == {'/shaft_speed': F64}
+    values = [decode(d) for _, _, _, d in bag.messages()]
+    assert values == [float(k) for k in range(50)]
+    # each segment is a self-describing bag on its own
+    one = open_bag(rec.segments[2])
+    assert one.metadata == meta
+    assert one.message_count == 10
+
+
+def decode(data: bytes) -> float:
+    return struct.unpack_from('<d', data, 4)[0]
+
+
+def test_refuses_non_empty_directory(tmp_path):
+    (tmp_path / 'x').write_text('')
+    with pytest.raises(ValueError, match='not empty'):
+        SegmentedRecorder(tmp_path)
+
+
+CHILD = textwrap.dedent("""
+    import struct, sys, time
+    from bearing_twin.bag import SegmentedRecorder
+    rec = SegmentedRecorder(sys.argv[1], storage=sys.argv[2], segment_s=0.15,
+                            metadata={'who': 'child'})
+    k = 0
+    while True:
+        data = b'\\x00\\x01\\x00\\x00' + struct.pack('<d', float(k))
+        rec.write('/shaft_speed', 'std_msgs/msg/Float64', 10**9 + k * 10**6, data)
+        k += 1
+        time.sleep(0.0005)
+""")
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_sigkill_keeps_closed_segments(tmp_path, storage):
+    out = tmp_path / 'rec'
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    child = subprocess.Popen([sys.executable, '-c', CHILD, str(out), storage], env=env)
+    try:
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:
+            closed = list(out.glob('seg_*/metadata.yaml')) if out.exists() else []
+            if len(closed) >= 3:
+                break
+            time.sleep(0.05)
+        else:
+            pytest.fail('the child closed no segments')
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait(5)
+    assert child.returncode == -signal.SIGKILL
+    warnings = []
+    bag = open_bag(out, warn=warnings.append)
+    closed = sorted(p.parent for p in out.glob('seg_*/metadata.yaml'))
+    assert bag.segments == closed
+    assert bag.metadata == {'who': 'child'}
+    values = [decode(d) for _, _, _, d in bag.messages()]
+    # everything up to the last closed segment is there, in order, without gaps
+    assert len(values) >= 3
+    assert values == [float(k) for k in range(len(values))]
+    segs = sorted(out.glob('seg_*'))
+    if len(segs) > len(closed):
+        assert warnings and 'never closed' in warnings[0]
+
+
+def test_fast_encoders_equal_the_rosbags_serialiser():
+    out = Twin(preset('6304'), omega_i=100.0, W=1.0).sample()
+    for topic in OUTPUT_TOPICS:
+        fields = output_messages(out)[topic.name]
+        data = codec.encode(topic.msgtype, fields)
+        assert data == codec.encode_generic(topic.msgtype, fields), topic.name
+        assert typestore().deserialize_cdr(data, topic.msgtype) is not None
+    for names, pos, eff in (([], [], []), (['x'], [1.0], [2.0]), (['ab', 'c'], [], [])):
+        js = {'stamp': 1.25, 'frame_id': 'ab' * len(names), 'name': names, 'position': pos,
+              'velocity': [3.0] * len(names), 'effort': eff}
+        data = codec.encode('sensor_msgs/msg/JointState', js)
+        assert data == codec.encode_generic('sensor_msgs/msg/JointState', js)
+        stamp, got_names, vel = codec.parse_joint_state(data)
+        assert stamp == 1_250_000_000 and got_names == names and vel == js['velocity']
