@@ -20,12 +20,6 @@ setup() {
     "$VENV/bin/python" -m pip install --disable-pip-version-check -q -r requirements.txt
     cp requirements.txt "$VENV/.req-stamp"
   fi
-  if ! "$VENV/bin/python" -c 'import bearing_twin' >/dev/null 2>&1 \
-      || [ ! -x "$VENV/bin/bearing-twin" ]; then
-    echo "[setup] installing bearing_twin (editable) into the venv"
-    "$VENV/bin/python" -m pip install --disable-pip-version-check -q --no-deps \
-      --no-build-isolation -e .
-  fi
   echo "[setup] colcon build --symlink-install"
   # shellcheck disable=SC1091
   (source "$VENV/bin/activate" && colcon --log-base log build --symlink-install \
@@ -38,6 +32,8 @@ activate() {
   source "$VENV/bin/activate"
   # shellcheck disable=SC1091
   source "$ROOT/install/setup.bash"
+  # The executables live where `ros2 run bearing_twin ...` looks for them.
+  export PATH="$ROOT/install/bearing_twin/lib/bearing_twin:$PATH"
 }
 
 cmd=${1:-help}
