@@ -77,17 +77,30 @@ def initial_state(pr: BearingParams, omega_i: float = 0.0, W: float = 0.0) -> np
         N_i = pr.K_i * np.clip(x * cos_t + y * sin_t - r, 0.0, None) ** pr.n
         return np.array([W_total - np.sum(N_i * cos_t), -np.sum(N_i * sin_t)]), r
 
-    # Bisection on x (y = 0), then Newton on (x, y) for the small asymmetry left by eps.
+    # Bracketed secant (Illinois) on x with y = 0: the residual falls monotonically in x.
+    # Then Newton on (x, y) for the small asymmetry left by eps.
     lo, hi = -0.05 * pr.R_r, 0.05 * pr.R_r
+    f_lo, f_hi = residual(lo, 0.0)[0][0], residual(hi, 0.0)[0][0]
+    x = 0.5 * (lo + hi)
+    side = 0
     for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if residual(mid, 0.0)[0][0] > 0.0:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-18:
+        x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        f_x = residual(x, 0.0)[0][0]
+        if f_x == 0.0 or hi - lo < 1e-18:
             break
-    x, y = 0.5 * (lo + hi), 0.0
+        if f_x > 0.0:
+            lo, f_lo = x, f_x
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        else:
+            hi, f_hi = x, f_x
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+        if abs(f_x) < 1e-13 * max(W_total, pr.m_r * G):
+            break
+    y = 0.0
     res, r = residual(x, y)
     scale = max(W_total, G_r)
     for _ in range(20):
