@@ -15,6 +15,7 @@ import sys
 COMMANDS = (
     'bearing_twin.commands.simulate',
     'bearing_twin.commands.demo',
+    'bearing_twin.commands.bench',
     'bearing_twin.commands.bench_node',
     'bearing_twin.commands.replay',
     'bearing_twin.commands.report',

@@ -26,13 +26,21 @@ slot                        meaning                                             
 Keeping ``eps`` instead of ``psi_j`` avoids the cancellation of two large angles in the
 pocket deflection (psi_j - psi_c) R_m on long runs, and lets theta_j be formed from one
 sin/cos of psi_c plus a series in the small eps.
+
+Speed (docs/performance.md): the element loop is written branch-free (compute, then select)
+with plain-arithmetic exp and log so that LLVM compiles it to SIMD code, 4 elements per
+instruction; ``rk4_run`` calls the element pass directly, one compiled version for balls and
+one for rollers. ``bearing-twin bench`` measures it.
 """
 
 from __future__ import annotations
 
 import math
 
+from llvmlite import ir as llvm_ir
 import numba as nb
+from numba.core import types
+from numba.extending import intrinsic
 import numpy as np
 
 # ---- state layout ------------------------------------------------------------------------
@@ -79,38 +87,123 @@ _JIT = {'cache': True, 'error_model': 'numpy',
         'fastmath': {'nsz', 'arcp', 'contract', 'afn', 'reassoc'}}
 
 
-@nb.njit(**_JIT)
+# ---- elementary functions the compiler can vectorise --------------------------------------
+# rhs() evaluates all elements in one loop that LLVM compiles to SIMD code (several elements
+# per instruction). It can do so only if the loop body holds nothing but arithmetic, selects,
+# sqrt and fabs: the libm exp and log are scalar calls (numba has no SVML here) and a branch
+# around a call stops it too. _exp and _log are plain-arithmetic versions, accurate to about
+# 1 ulp, and every branch of the element loop is written as a select (compute, then choose).
+# They are compiled without 'reassoc', so that their rounding steps are kept as written.
+_JIT_EXACT = {'cache': True, 'error_model': 'numpy', 'fastmath': {'nsz', 'arcp', 'contract'}}
+
+
+@intrinsic
+def _bits(typingctx, x):
+    """Reinterpret the bits of a float64 as an int64 (IEEE 754 pattern; free)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], llvm_ir.IntType(64))
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _float(typingctx, b):
+    """Reinterpret the bits of an int64 as a float64 (IEEE 754 pattern; free)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], llvm_ir.DoubleType())
+    return types.float64(types.int64), codegen
+
+
+_LN2_HI = 6.93147180369123816490e-01  # ln 2 = _LN2_HI + _LN2_LO; k _LN2_HI is exact for |k| < 2^20
+_LN2_LO = 1.90821492927058770002e-10
+_LOG2_E = 1.4426950408889634
+_SHIFT = 6755399441055744.0           # 1.5 2^52: x + _SHIFT rounds x to an integer in the low bits
+_SQRT_HALF_BITS = 0x3FE6A09E667F3BCD  # bits of sqrt(1/2)
+_EXPONENT = -(1 << 52)                 # 0xFFF0000000000000: sign and exponent bits
+# fdlibm e_log.c: log(1 + f) = 2 atanh(s), s = f / (2 + f), minimax in s^2 (error < 2^-58.45).
+_LG1 = 6.666666666666735130e-01
+_LG2 = 3.999999999940941908e-01
+_LG3 = 2.857142874366239149e-01
+_LG4 = 2.222219843214978396e-01
+_LG5 = 1.818357216161805012e-01
+_LG6 = 1.531383769920937332e-01
+_LG7 = 1.479819860511658591e-01
+
+
+@nb.njit(**_JIT_EXACT)
+def _exp(x):
+    """
+    Return e^x within 2 ulp for -708 <= x <= 709 (x clamped to that range; NaN stays NaN).
+
+    x = k ln 2 + r with |r| <= ln 2 / 2; e^r by its Taylor series to r^13 (truncation below
+    4e-18); 2^k put straight into the exponent bits.
+    """
+    x = -708.0 if x < -708.0 else x
+    x = 709.0 if x > 709.0 else x
+    t = x * _LOG2_E + _SHIFT
+    k = t - _SHIFT
+    r = (x - k * _LN2_HI) - k * _LN2_LO
+    # Estrin's scheme: the same polynomial as Horner's, but a chain of about 5 dependent
+    # operations instead of 13, which the processor overlaps better.
+    r2 = r * r
+    r4 = r2 * r2
+    p = ((1.0 + r) + (1.0 / 2 + r * (1.0 / 6)) * r2
+         + ((1.0 / 24 + r * (1.0 / 120)) + (1.0 / 720 + r * (1.0 / 5040)) * r2) * r4
+         + (((1.0 / 40320 + r * (1.0 / 362880)) + (1.0 / 3628800 + r * (1.0 / 39916800)) * r2)
+            + (1.0 / 479001600 + r * (1.0 / 6227020800)) * r4) * (r4 * r4))
+    two_k = _float((_bits(t) - _bits(_SHIFT) + 1023) << 52)
+    return p * two_k
+
+
+@nb.njit(**_JIT_EXACT)
+def _log(x):
+    """
+    Return ln x within 1 ulp for a normal x > 0 (x >= 2.2e-308).
+
+    A subnormal x gives about -709 in place of its own logarithm (-709 to -744); a zero,
+    negative or non-finite x gives a finite value, to be discarded by the caller. For a
+    contact deflection below 1e-308 m either is immaterial (a force below 1e-15 N), and not
+    rescaling subnormals keeps the dependency chain short.
+    """
+    b = _bits(x)
+    # x = z 2^k with sqrt(1/2) <= z < sqrt(2), by integer arithmetic on the bits (as in musl).
+    t = b - _SQRT_HALF_BITS
+    k = float(t >> 52)
+    z = _float(b - (t & _EXPONENT))
+    f = z - 1.0
+    s = f / (2.0 + f)
+    w = s * s
+    w2 = w * w
+    w4 = w2 * w2
+    R = w * ((_LG1 + w * _LG2) + (_LG3 + w * _LG4) * w2 + ((_LG5 + w * _LG6) + w2 * _LG7) * w4)
+    hfsq = 0.5 * f * f
+    return k * _LN2_HI - ((hfsq - (s * (hfsq + R) + k * _LN2_LO)) - f)
+
+
+# ---- contact laws --------------------------------------------------------------------------
+@nb.njit(inline='always', **_JIT)
 def hertz(delta, delta_dot, k, c_fac, n, ball):
     """
     Contact force K delta^n + c(delta) delta_dot, clipped at 0; zero out of contact, N.
 
     c(delta) = 2 zeta sqrt(n K delta^(n-1) m_eff) = c_fac delta^((n-1)/2): the damping of a
     linearised contact with damping ratio zeta, so it vanishes at first touch.
+    Branch-free: computed for any delta, then zeroed out of contact (NaN passes through).
     """
-    if delta <= 0.0:
-        return 0.0
     # q = delta^((n-1)/2); then delta^n = delta q^2: one root (ball) or one power (roller).
-    if ball:
-        q = math.sqrt(math.sqrt(delta))
-    else:
-        q = math.exp(0.5 * (n - 1.0) * math.log(delta))
+    q = math.sqrt(math.sqrt(delta)) if ball else _exp(0.5 * (n - 1.0) * _log(delta))
     f = (k * delta * q + c_fac * delta_dot) * q
-    if f < 0.0:
-        return 0.0
-    return f
+    return 0.0 if (delta <= 0.0 or f < 0.0) else f
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline='always', **_JIT)
 def traction(v, a, b, c, d):
     """Race traction coefficient mu(V) = sign(V) [(A + B|V|) exp(-C|V|) + D] (Eq. 8), -."""
     u = abs(v)
-    kappa = (a + b * u) * math.exp(-c * u) + d
-    if v < 0.0:
-        return -kappa
-    return kappa
+    kappa = (a + b * u) * _exp(-c * u) + d
+    return -kappa if v < 0.0 else kappa
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline='always', **_JIT)
 def smooth_sign(v, v_reg):
     """sign(v), smoothed over |v| < v_reg so that pocket friction has no jump at rest."""
     return v / math.sqrt(v * v + v_reg * v_reg)
@@ -136,6 +229,178 @@ def input_at(t, knots_t, knots_v):
     return knots_v[lo] + w * (knots_v[hi] - knots_v[lo])
 
 
+# ---- right-hand side -----------------------------------------------------------------------
+LANES = 4
+"""Elements per SIMD instruction the element loop is laid out for (4 doubles: AVX2)."""
+
+ETA_SERIES = 1e-2
+"""Below this |eta| (rad) theta_j is rotated by a series in eta instead of a sin/cos."""
+
+
+@nb.njit(inline='always', **_JIT)
+def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, ball, exact):
+    """
+    Equations of motion of one rolling element (Eqs. 2-19); see :func:`rhs`.
+
+    ``g`` holds the shared state and inputs, ``c`` the constants. With ``exact`` false the
+    series rotation by eta is used whatever |eta| (the caller checks the range).
+    Returns (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
+    v_c1, v_c2, cos_t, sin_t, |eta|).
+    """
+    x, y, xd, yd, psi_c, omega_c, omega_i, psi_ref, cos_ref, sin_ref = g
+    (R_i, R_o, R_m, R_r, m_r, J_r, K_i, K_o, K_c, n, G_r, mu_A, mu_B, mu_C, mu_D, mu_c, v_reg,
+     cd_i, cd_o, cd_c, frame, c_rd) = c
+
+    # Eq. 18: theta_j = (j-1) 2 pi / N_b + psi_j, psi_j = psi_c + eps_j = psi_ref + eta.
+    cos_b = cos_0 * cos_ref - sin_0 * sin_ref
+    sin_b = sin_0 * cos_ref + cos_0 * sin_ref
+    eta = psi_c - psi_ref + eps
+    e2 = eta * eta
+    e4 = e2 * e2
+    cos_e = (1.0 - 0.5 * e2) + (1.0 / 24.0 - e2 / 720.0) * e4
+    sin_e = eta * ((1.0 - e2 / 6.0) + (1.0 / 120.0 - e2 / 5040.0) * e4)
+    if exact and abs(eta) >= ETA_SERIES:
+        cos_e = math.cos(eta)
+        sin_e = math.sin(eta)
+    cos_t = cos_b * cos_e - sin_b * sin_e
+    sin_t = sin_b * cos_e + cos_b * sin_e
+
+    # Eqs. 2-5: Hertz contacts with the inner and the outer race (+ viscous damping).
+    delta_i = x * cos_t + y * sin_t - r
+    delta_i_dot = xd * cos_t + yd * sin_t + (-x * sin_t + y * cos_t) * psid - rd
+    N_i = hertz(delta_i, delta_i_dot, K_i, cd_i, n, ball)
+    N_o = hertz(r, rd, K_o, cd_o, n, ball)
+
+    # Eqs. 6-7: front (N_c1, d_c > 0) or rear (N_c2, d_c < 0) pocket contact.
+    d_c = eps * R_m
+    d_c_dot = (psid - omega_c) * R_m
+    N_c = hertz(abs(d_c), d_c_dot if d_c > 0.0 else -d_c_dot, K_c, cd_c, n, ball)
+    N_c1 = N_c if d_c > 0.0 else 0.0
+    N_c2 = 0.0 if d_c > 0.0 else N_c
+
+    # Eqs. 9-10: slip velocities, with the element's own orbital speed psi_dot_j.
+    V_i = (omega_i - psid) * R_i - omega_r * R_r
+    V_o = psid * R_o - omega_r * R_r
+
+    # Eqs. 11-12: race friction, traction curve of Eq. 8 (zero out of contact).
+    F_i = traction(V_i, mu_A, mu_B, mu_C, mu_D) * N_i if N_i > 0.0 else 0.0
+    F_o = traction(V_o, mu_A, mu_B, mu_C, mu_D) * N_o if N_o > 0.0 else 0.0
+
+    # Eqs. 13-14: pocket friction opposes the radial sliding of the element surface on
+    # the pocket wall; its direction follows the sign of that sliding. Only the pocket in
+    # contact (front or rear) has friction, so it is computed once.
+    Omega = psid - omega_r  # absolute spin of the element, counter-clockwise
+    v_c1 = rd - Omega * R_r
+    v_c2 = rd + Omega * R_r
+    v_c = v_c1 if d_c > 0.0 else v_c2
+    F_cp = mu_c * N_c * smooth_sign(v_c, v_reg) if N_c > 0.0 else 0.0
+    F_c1 = F_cp if d_c > 0.0 else 0.0
+    F_c2 = 0.0 if d_c > 0.0 else F_cp
+
+    # Eq. 19: centrifugal force.
+    F_c = m_r * psid * psid * R_m
+
+    # Eq. 15 (radial), Eq. 16 (tangential), Eq. 17 (spin).
+    rdd = (N_i - N_o - F_c1 - F_c2 + F_c + G_r * cos_t) / m_r
+    psidd = (F_i - F_o - N_c1 + N_c2 - G_r * sin_t - c_rd * psid * R_m) / (m_r * R_m)
+    omega_r_dot = ((F_i + F_o) * R_r - (F_c1 - F_c2) * R_r) / J_r + frame * psidd
+    return (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
+            v_c1, v_c2, cos_t, sin_t, abs(eta))
+
+
+@nb.njit(**_JIT)
+def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces, exact, ball):
+    """
+    Run :func:`_element` over all elements, writing the element blocks of ds.
+
+    Returns the sums of Eqs. 20 and 22-23 and the number of elements whose |eta| is beyond
+    the series range.
+
+    Called with ``want_forces`` and ``exact`` false it compiles to SIMD code (one version for
+    balls and one for rollers, each with only its own power law); with either true
+    (evaluate(), or the rare fall-back to sin/cos) it runs element by element.
+    """
+    n_b = int(p[P_NB])
+    omega_c = s[IWC]
+    g = (s[IX], s[IY], s[IXD], s[IYD], s[IPSIC], omega_c, omega_i, psi_ref, cos_ref, sin_ref)
+    c = (p[P_RI], p[P_RO], p[P_RM], p[P_RR], p[P_MR], p[P_JR], p[P_KI], p[P_KO], p[P_KC],
+         p[P_N], p[P_GR], p[P_MUA], p[P_MUB], p[P_MUC], p[P_MUD], p[P_MUCP], p[P_VREG],
+         p[P_CDI], p[P_CDO], p[P_CDC], p[P_FRAME], p[P_CRD])
+    # Unsigned offsets and index: no negative-index wrap-around, so that the compiler sees
+    # plain unit-stride accesses to each block and vectorises the loop.
+    u = np.uint64(n_b)
+    o_r = np.uint64(HEAD + B_R * n_b)
+    o_rd = o_r + u
+    o_eps = o_rd + u
+    o_psid = o_eps + u
+    o_wr = o_psid + u
+    o_ei = o_wr + u
+    o_eo = o_ei + u
+    o_ec = o_eo + u
+    o_cos = np.uint64(P_TABLE)
+    o_sin = o_cos + u
+    # The compiler runs the loop LANES elements at a time and any remainder one by one,
+    # which is slow. So the elements run as two segments: [0, n_vec) with n_vec a multiple
+    # of LANES, then the last LANES elements [n_b - LANES, n_b); the elements that the second
+    # segment repeats are written again with the same values but not summed again.
+    n_vec = n_b - n_b % LANES
+    sum_x = 0.0
+    sum_y = 0.0
+    sum_cage = 0.0
+    n_far = 0.0
+    for segment in range(2):
+        if segment == 0:
+            lo, hi, new_from = 0, n_vec, 0
+        else:
+            lo, hi, new_from = max(n_b - LANES, 0), n_b if n_vec < n_b else 0, n_vec
+        new_from = np.uint64(new_from)
+        for j in range(np.uint64(lo), np.uint64(hi)):
+            rd = s[o_rd + j]
+            psid = s[o_psid + j]
+            (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
+             v_c1, v_c2, cos_t, sin_t, eta_abs) = _element(
+                s[o_r + j], rd, s[o_eps + j], psid, s[o_wr + j], p[o_cos + j], p[o_sin + j],
+                g, c, ball, exact)
+            P_c = F_c1 * v_c1 + F_c2 * v_c2
+            ds[o_r + j] = rd
+            ds[o_rd + j] = rdd
+            ds[o_eps + j] = psid - omega_c
+            ds[o_psid + j] = psidd
+            ds[o_wr + j] = omega_r_dot
+            ds[o_ei + j] = F_i * V_i
+            ds[o_eo + j] = F_o * V_o
+            ds[o_ec + j] = P_c
+            # Eq. 20 (cage) and Eqs. 22-23 (inner race) sums, each element once.
+            new = j >= new_from
+            sum_cage += N_c1 - N_c2 if new else 0.0
+            sum_x += N_i * cos_t - F_i * sin_t if new else 0.0
+            sum_y += N_i * sin_t + F_i * cos_t if new else 0.0
+            n_far += 1.0 if eta_abs >= ETA_SERIES else 0.0
+            if want_forces:
+                forces[0, j] = N_i
+                forces[1, j] = N_o
+                forces[2, j] = N_c1
+                forces[3, j] = N_c2
+                forces[4, j] = F_i
+                forces[5, j] = F_o
+                forces[6, j] = V_i
+                forces[7, j] = V_o
+                forces[8, j] = P_c
+    return sum_x, sum_y, sum_cage, n_far
+
+
+@nb.njit(**_JIT)
+def _shared_rates(s, W, p, ds, sum_x, sum_y, sum_cage):
+    """Rates of the inner race (Eqs. 22-23) and the cage (Eq. 20) from the element sums."""
+    omega_c = s[IWC]
+    ds[IX] = s[IXD]
+    ds[IY] = s[IYD]
+    ds[IXD] = (W + p[P_WEXTRA] - sum_x) / p[P_MI]
+    ds[IYD] = -sum_y / p[P_MI]
+    ds[IPSIC] = omega_c
+    ds[IWC] = (p[P_RM] * sum_cage - p[P_CCD] * omega_c) / p[P_JC]
+
+
 @nb.njit(**_JIT)
 def rhs(s, omega_i, W, p, ds, forces, want_forces, psi_ref, cos_ref, sin_ref):
     """
@@ -147,165 +412,42 @@ def rhs(s, omega_i, W, p, ds, forces, want_forces, psi_ref, cos_ref, sin_ref):
 
     With ``want_forces`` it also fills ``forces[9, N_b]`` with, per element: N_i, N_o, N_c1,
     N_c2 (N), F_i, F_o (N), V_i, V_o (m/s), and the pocket friction power P_c (W).
+    (:func:`rk4_run` does the same as this function, with its calls laid out for speed.)
     """
-    n_b = int(p[P_NB])
-    R_i = p[P_RI]
-    R_o = p[P_RO]
-    R_m = p[P_RM]
-    R_r = p[P_RR]
-    m_i = p[P_MI]
-    m_r = p[P_MR]
-    J_r = p[P_JR]
-    J_c = p[P_JC]
-    K_i = p[P_KI]
-    K_o = p[P_KO]
-    K_c = p[P_KC]
-    n = p[P_N]
-    G_r = p[P_GR]
-    mu_A = p[P_MUA]
-    mu_B = p[P_MUB]
-    mu_C = p[P_MUC]
-    mu_D = p[P_MUD]
-    mu_c = p[P_MUCP]
-    v_reg = p[P_VREG]
-    cd_i = p[P_CDI]
-    cd_o = p[P_CDO]
-    cd_c = p[P_CDC]
     ball = p[P_BALL] > 0.5
-    frame = p[P_FRAME]
-    c_rd = p[P_CRD]
-
-    x = s[IX]
-    y = s[IY]
-    xd = s[IXD]
-    yd = s[IYD]
-    psi_c = s[IPSIC]
-    omega_c = s[IWC]
-
-    sum_x = 0.0
-    sum_y = 0.0
-    sum_cage = 0.0
-    o_r = HEAD + B_R * n_b
-    o_rd = HEAD + B_RD * n_b
-    o_eps = HEAD + B_EPS * n_b
-    o_psid = HEAD + B_PSID * n_b
-    o_wr = HEAD + B_WR * n_b
-    o_ei = HEAD + B_EI * n_b
-    o_eo = HEAD + B_EO * n_b
-    o_ec = HEAD + B_EC * n_b
-    for j in range(n_b):
-        r = s[o_r + j]
-        rd = s[o_rd + j]
-        eps = s[o_eps + j]
-        psid = s[o_psid + j]
-        omega_r = s[o_wr + j]
-
-        # Eq. 18: theta_j = (j-1) 2 pi / N_b + psi_j, psi_j = psi_c + eps_j = psi_ref + eta.
-        cos_0 = p[P_TABLE + j]
-        sin_0 = p[P_TABLE + n_b + j]
-        cos_b = cos_0 * cos_ref - sin_0 * sin_ref
-        sin_b = sin_0 * cos_ref + cos_0 * sin_ref
-        eta = psi_c - psi_ref + eps
-        if abs(eta) < 1e-2:
-            e2 = eta * eta
-            cos_e = 1.0 - e2 * (0.5 - e2 * (1.0 / 24.0 - e2 / 720.0))
-            sin_e = eta * (1.0 - e2 * (1.0 / 6.0 - e2 * (1.0 / 120.0 - e2 / 5040.0)))
-        else:
-            cos_e = math.cos(eta)
-            sin_e = math.sin(eta)
-        cos_t = cos_b * cos_e - sin_b * sin_e
-        sin_t = sin_b * cos_e + cos_b * sin_e
-
-        # Eqs. 2-5: Hertz contacts with the inner and the outer race (+ viscous damping).
-        delta_i = x * cos_t + y * sin_t - r
-        delta_i_dot = xd * cos_t + yd * sin_t + (-x * sin_t + y * cos_t) * psid - rd
-        N_i = hertz(delta_i, delta_i_dot, K_i, cd_i, n, ball)
-        N_o = hertz(r, rd, K_o, cd_o, n, ball)
-
-        # Eqs. 6-7: front (N_c1) and rear (N_c2) pocket contact.
-        d_c = eps * R_m
-        d_c_dot = (psid - omega_c) * R_m
-        if d_c > 0.0:
-            N_c1 = hertz(d_c, d_c_dot, K_c, cd_c, n, ball)
-            N_c2 = 0.0
-        else:
-            N_c1 = 0.0
-            N_c2 = hertz(-d_c, -d_c_dot, K_c, cd_c, n, ball)
-
-        # Eqs. 9-10: slip velocities, with the element's own orbital speed psi_dot_j.
-        V_i = (omega_i - psid) * R_i - omega_r * R_r
-        V_o = psid * R_o - omega_r * R_r
-
-        # Eqs. 11-12: race friction, traction curve of Eq. 8 (zero out of contact).
-        F_i = traction(V_i, mu_A, mu_B, mu_C, mu_D) * N_i if N_i > 0.0 else 0.0
-        F_o = traction(V_o, mu_A, mu_B, mu_C, mu_D) * N_o if N_o > 0.0 else 0.0
-
-        # Eqs. 13-14: pocket friction opposes the radial sliding of the element surface on
-        # the pocket wall; its direction follows the sign of that sliding.
-        Omega = psid - omega_r  # absolute spin of the element, counter-clockwise
-        v_c1 = rd - Omega * R_r
-        v_c2 = rd + Omega * R_r
-        F_c1 = mu_c * N_c1 * smooth_sign(v_c1, v_reg) if N_c1 > 0.0 else 0.0
-        F_c2 = mu_c * N_c2 * smooth_sign(v_c2, v_reg) if N_c2 > 0.0 else 0.0
-
-        # Eq. 19: centrifugal force.
-        F_c = m_r * psid * psid * R_m
-
-        # Eq. 15 (radial), Eq. 16 (tangential), Eq. 17 (spin).
-        rdd = (N_i - N_o - F_c1 - F_c2 + F_c + G_r * cos_t) / m_r
-        psidd = (F_i - F_o - N_c1 + N_c2 - G_r * sin_t - c_rd * psid * R_m) / (m_r * R_m)
-        omega_r_dot = ((F_i + F_o) * R_r - (F_c1 - F_c2) * R_r) / J_r + frame * psidd
-
-        ds[o_r + j] = rd
-        ds[o_rd + j] = rdd
-        ds[o_eps + j] = psid - omega_c
-        ds[o_psid + j] = psidd
-        ds[o_wr + j] = omega_r_dot
-        P_c = F_c1 * v_c1 + F_c2 * v_c2
-        ds[o_ei + j] = F_i * V_i
-        ds[o_eo + j] = F_o * V_o
-        ds[o_ec + j] = P_c
-
-        # Eq. 20 (cage) and Eqs. 22-23 (inner race) sums.
-        sum_cage += N_c1 - N_c2
-        sum_x += N_i * cos_t - F_i * sin_t
-        sum_y += N_i * sin_t + F_i * cos_t
-
-        if want_forces:
-            forces[0, j] = N_i
-            forces[1, j] = N_o
-            forces[2, j] = N_c1
-            forces[3, j] = N_c2
-            forces[4, j] = F_i
-            forces[5, j] = F_o
-            forces[6, j] = V_i
-            forces[7, j] = V_o
-            forces[8, j] = P_c
-
-    ds[IX] = xd
-    ds[IY] = yd
-    ds[IXD] = (W + p[P_WEXTRA] - sum_x) / m_i
-    ds[IYD] = -sum_y / m_i
-    ds[IPSIC] = omega_c
-    ds[IWC] = (R_m * sum_cage - p[P_CCD] * omega_c) / J_c
+    if want_forces:
+        sums = _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, True, True, ball)
+    else:
+        sums = _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, False, False,
+                         ball)
+        if sums[3] > 0.0:
+            sums = _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, False, True,
+                             ball)
+    _shared_rates(s, W, p, ds, sums[0], sums[1], sums[2])
 
 
 @nb.njit(**_JIT)
-def _runaway(s, n_b, limit_disp, limit_speed):
-    """Error code for a state that is non-finite or has left the physical range."""
-    total = 0.0
-    for k in range(s.shape[0]):
-        total += s[k]
+def _runaway(s, total, n_b, limit_disp, limit_speed):
+    """Error code for a state that is non-finite (``total``: the sum of s) or out of range."""
     if not math.isfinite(total):
         return NONFINITE
     if abs(s[IX]) > limit_disp or abs(s[IY]) > limit_disp or abs(s[IWC]) > limit_speed:
         return RUNAWAY
-    o_r = HEAD + B_R * n_b
-    o_psid = HEAD + B_PSID * n_b
-    for j in range(n_b):
-        if abs(s[o_r + j]) > limit_disp or abs(s[o_psid + j]) > limit_speed:
-            return RUNAWAY
-    return OK
+    u = np.uint64(n_b)
+    o_r = np.uint64(HEAD + B_R * n_b)
+    o_psid = np.uint64(HEAD + B_PSID * n_b)
+    n_out = 0.0  # a count rather than an early exit, so that the loop is vectorised
+    for j in range(u):
+        n_out += 1.0 if abs(s[o_r + j]) > limit_disp else 0.0
+        n_out += 1.0 if abs(s[o_psid + j]) > limit_speed else 0.0
+    return RUNAWAY if n_out > 0.0 else OK
+
+
+# RK4 tableau: stage k is evaluated at t + C_STAGE[k] dt on s + A_NEXT[k - 1] dt k_(k-1);
+# the step adds dt/6 sum_k B_STAGE[k] k_k.
+C_STAGE = (0.0, 0.5, 0.5, 1.0)
+A_NEXT = (0.5, 0.5, 1.0)
+B_STAGE = (1.0, 2.0, 2.0, 1.0)
 
 
 @nb.njit(**_JIT)
@@ -322,55 +464,76 @@ def rk4_run(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_eve
 
     Returns (error code, steps done, outputs written).
     """
+    # One compiled integrator for balls and one for rollers (each with its own power law).
+    if p[P_BALL] > 0.5:
+        return _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                    out_states, out_inputs, limit_disp, limit_speed, True)
+    return _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                out_states, out_inputs, limit_disp, limit_speed, False)
+
+
+@nb.njit(**_JIT)
+def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+         out_states, out_inputs, limit_disp, limit_speed, ball):
+    """
+    Run :func:`rk4_run` for balls or rollers; the stages call :func:`rhs`'s parts directly.
+
+    Calls that pass arrays from inside a compiled function cost reference counting
+    (atomic operations, some 10 ns each), so the stages call the element pass themselves.
+    """
     m = s.shape[0]
     n_b = int(p[P_NB])
-    k1 = np.empty(m)
-    k2 = np.empty(m)
-    k3 = np.empty(m)
-    k4 = np.empty(m)
-    tmp = np.empty(m)
+    k = np.empty(m)  # derivative of the current stage
+    acc = np.empty(m)  # sum of B_STAGE[k] k_k
+    tmp = np.empty(m)  # state of the current stage
     forces = np.empty((9, 1))
     n_out = 0
-    half = 0.5 * dt
     sixth = dt / 6.0
+    for q in range(m):
+        tmp[q] = s[q]
+        acc[q] = 0.0
     for step in range(n_steps):
-        k = k0 + step
-        t = k * dt
-        th = t + half
-        t1 = (k + 1) * dt
-        w0 = input_at(t, knots_ts, knots_w)
-        wh = input_at(th, knots_ts, knots_w)
-        w1 = input_at(t1, knots_ts, knots_w)
-        W0 = input_at(t, knots_tl, knots_W)
-        Wh = input_at(th, knots_tl, knots_W)
-        W1 = input_at(t1, knots_tl, knots_W)
+        kk = k0 + step
+        t = kk * dt
         psi_ref = s[IPSIC]
         cos_ref = math.cos(psi_ref)
         sin_ref = math.sin(psi_ref)
-        rhs(s, w0, W0, p, k1, forces, False, psi_ref, cos_ref, sin_ref)
+        # Here tmp = s and acc = 0 (set up by the previous step's last loop).
+        for stage in range(4):
+            t_stage = (kk + 1) * dt if stage == 3 else t + C_STAGE[stage] * dt
+            omega_i = input_at(t_stage, knots_ts, knots_w)
+            W = input_at(t_stage, knots_tl, knots_W)
+            sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
+                             False, ball)
+            if sums[3] > 0.0:
+                sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
+                                 True, ball)
+            _shared_rates(tmp, W, p, k, sums[0], sums[1], sums[2])
+            b = B_STAGE[stage]
+            if stage < 3:
+                a = A_NEXT[stage] * dt
+                for q in range(m):
+                    acc[q] += b * k[q]
+                    tmp[q] = s[q] + a * k[q]
+        total = 0.0
         for q in range(m):
-            tmp[q] = s[q] + half * k1[q]
-        rhs(tmp, wh, Wh, p, k2, forces, False, psi_ref, cos_ref, sin_ref)
-        for q in range(m):
-            tmp[q] = s[q] + half * k2[q]
-        rhs(tmp, wh, Wh, p, k3, forces, False, psi_ref, cos_ref, sin_ref)
-        for q in range(m):
-            tmp[q] = s[q] + dt * k3[q]
-        rhs(tmp, w1, W1, p, k4, forces, False, psi_ref, cos_ref, sin_ref)
-        for q in range(m):
-            s[q] += sixth * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
+            s[q] += sixth * (acc[q] + k[q])
+            total += s[q]
+            tmp[q] = s[q]
+            acc[q] = 0.0
         if s[IPSIC] >= TWO_PI:
             s[IPSIC] -= TWO_PI
         elif s[IPSIC] < 0.0:
             s[IPSIC] += TWO_PI
-        code = _runaway(s, n_b, limit_disp, limit_speed)
+        tmp[IPSIC] = s[IPSIC]
+        code = _runaway(s, total, n_b, limit_disp, limit_speed)
         if code != OK:
             return code, step + 1, n_out
-        if (k + 1) % out_every == 0 and n_out < out_states.shape[0]:
+        if (kk + 1) % out_every == 0 and n_out < out_states.shape[0]:
             for q in range(m):
                 out_states[n_out, q] = s[q]
-            out_inputs[n_out, 0] = w1
-            out_inputs[n_out, 1] = W1
+            out_inputs[n_out, 0] = omega_i
+            out_inputs[n_out, 1] = W
             n_out += 1
     return OK, n_steps, n_out
 
