@@ -287,11 +287,12 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, ball, exact):
     F_o = traction(V_o, mu_A, mu_B, mu_C, mu_D) * N_o if N_o > 0.0 else 0.0
 
     # Eqs. 13-14: pocket friction opposes the radial sliding of the element surface on
-    # the pocket wall; its direction follows the sign of that sliding. Only the pocket in
+    # the pocket wall; its direction follows the sign of that sliding. The wall turns with
+    # the cage, so the sliding comes from the spin relative to the cage. Only the pocket in
     # contact (front or rear) has friction, so it is computed once.
-    Omega = psid - omega_r  # absolute spin of the element, counter-clockwise
-    v_c1 = rd - Omega * R_r
-    v_c2 = rd + Omega * R_r
+    Omega_c = psid - omega_r - omega_c  # spin relative to the cage, counter-clockwise
+    v_c1 = rd - Omega_c * R_r
+    v_c2 = rd + Omega_c * R_r
     v_c = v_c1 if d_c > 0.0 else v_c2
     F_cp = mu_c * N_c * smooth_sign(v_c, v_reg) if N_c > 0.0 else 0.0
     F_c1 = F_cp if d_c > 0.0 else 0.0
@@ -344,6 +345,7 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
     # of LANES, then the last LANES elements [n_b - LANES, n_b); the elements that the second
     # segment repeats are written again with the same values but not summed again.
     n_vec = n_b - n_b % LANES
+    r_ratio = p[P_RR] / p[P_RM]
     sum_x = 0.0
     sum_y = 0.0
     sum_cage = 0.0
@@ -370,9 +372,12 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
             ds[o_ei + j] = F_i * V_i
             ds[o_eo + j] = F_o * V_o
             ds[o_ec + j] = P_c
-            # Eq. 20 (cage) and Eqs. 22-23 (inner race) sums, each element once.
+            # Eq. 20 (cage) and Eqs. 22-23 (inner race) sums, each element once. The pocket
+            # friction acts on the wall R_r off the element's radial line: it adds
+            # -R_r (F_c1 - F_c2) to the cage torque (left out by Eq. 20), which keeps the
+            # angular momentum of element spin plus cage balanced.
             new = j >= new_from
-            sum_cage += N_c1 - N_c2 if new else 0.0
+            sum_cage += (N_c1 - N_c2) - r_ratio * (F_c1 - F_c2) if new else 0.0
             sum_x += N_i * cos_t - F_i * sin_t if new else 0.0
             sum_y += N_i * sin_t + F_i * cos_t if new else 0.0
             n_far += 1.0 if eta_abs >= ETA_SERIES else 0.0
