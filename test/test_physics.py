@@ -152,3 +152,41 @@ def test_harris_roller_bearing_runs_and_approaches_epicyclic_speed():
                    TwinConfig(dt=5e-6))
     assert out.omega_c[-1] / RPM == pytest.approx(2308.7, rel=0.01)
     assert np.all(np.isfinite(out.omega_r))
+
+
+@pytest.mark.parametrize('name', ['6304', 'harris1966'])
+def test_angular_momentum_balance_of_elements_and_cage(name):
+    """
+    d/dt of the angular momentum of elements + cage equals the external torques.
+
+    L = sum(m_r R_m^2 psi_dot + J_r (psi_dot - omega_r)) + J_c omega_c; the race tractions
+    act at R_m - R_r and R_m + R_r (the contact points; Table 2's R_o is 0.01 mm larger),
+    gravity and the lubricant drag at R_m, the cage drag on the cage. Pocket forces are
+    internal and must cancel, which they do only if the pocket friction also torques the cage.
+    """
+    pr = preset(name)
+    n_b = pr.N_b
+    cfg = TwinConfig(dt=5e-6 if name == 'harris1966' else 1e-5)
+    W = 500.0 if name == 'harris1966' else 1.0
+    twin = Twin(pr, cfg, W=W)
+    out = twin.advance(0.05, Profile.ramp(0.0, 5000 * RPM, 0.2), Profile.constant(W))
+    assert out is not None
+    states = np.array([twin.state])
+    inputs = np.array([[twin._omega_i, W]])
+    forces = np.empty((1, 9, n_b))
+    derivs = np.empty_like(states)
+    K.evaluate(states, inputs, twin._p, forces, derivs)
+    s, d, f = states[0], derivs[0], forces[0]
+    psidd = K.block(d, 'psid', n_b)
+    omega_r_dot = K.block(d, 'omega_r', n_b)
+    dL = np.sum(pr.m_r * pr.R_m ** 2 * psidd + pr.J_r * (psidd - omega_r_dot)) \
+        + pr.J_c * d[K.IWC]
+    theta = 2 * math.pi * np.arange(n_b) / n_b + s[K.IPSIC] + K.block(s, 'eps', n_b)
+    F_i, F_o = f[4], f[5]
+    psid = K.block(s, 'psid', n_b)
+    torque = np.sum(F_i * (pr.R_m - pr.R_r) - F_o * (pr.R_m + pr.R_r)
+                    - pr.G_r * np.sin(theta) * pr.R_m - pr.c_rd * psid * pr.R_m ** 2) \
+        - pr.c_cd * s[K.IWC]
+    scale = np.sum(np.abs(F_i) * pr.R_i + np.abs(F_o) * pr.R_o) + pr.N_b * pr.G_r * pr.R_m
+    assert abs(dL - torque) < 1e-9 * scale, (dL, torque)
+    assert np.any(f[2] + f[3] > 0.0)  # the pockets were loaded
