@@ -387,7 +387,7 @@ CHECKS: tuple[Callable[[dict], Claim], ...] = (
 )
 """Every check, in the order of the paper."""
 
-_STALL = ('Under 0.1 N the cage stalls near 18 rad/s. The 7 balls weigh 0.24 N, more than the '
+_STALL = ('Under 0.1 N the cage stalls at 15-20 rad/s. The 7 balls weigh 0.24 N, more than the '
           'load: at rest the upper balls rest on the inner race and their weight carries most '
           'of the drive. Once the centrifugal force m_r omega_c^2 R_m approaches the weight '
           '(omega_c = (g / R_m)^0.5 = 23 rad/s) they lift off the inner race (sum of N_i falls '

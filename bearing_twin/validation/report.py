@@ -200,7 +200,7 @@ def _report(quick, runs, claims, irw_claims, csv_runs, figs, harris, kin, sens, 
         'the paper says about 1 N and 5 N is reproduced. The checks that fail are the creep '
         'left under 5 N at the inner race (0.06 m/s, not zero; a consequence of a traction '
         "curve continuous through zero slip) and five claims about 0.1 N, where the model's "
-        'cage stalls near 18 rad/s: the 7 balls weigh 0.24 N, more than the load, and the '
+        'cage stalls at 15-20 rad/s: the 7 balls weigh 0.24 N, more than the load, and the '
         'drive that their weight gives is lost as centrifugal force lifts them off the inner '
         'race. With the inner race weight added to Eq. 22 (which the paper leaves out), '
         f'{sum(c.passed for c in irw_claims)} of {len(irw_claims)} pass.'
@@ -456,10 +456,10 @@ def _report(quick, runs, claims, irw_claims, csv_runs, figs, harris, kin, sens, 
     add('')
     add(f'`bearing-twin validate --out docs/validation` (about {timings["total"]:.0f} s here: '
         + ', '.join(f'{k} {v:.0f} s' for k, v in timings.items() if k != 'total')
-        + '); `--quick` runs reduced sweeps in a few seconds, and `test/test_validation.py` '
+        + '); `--quick` runs reduced sweeps in about 20 s, and `test/test_validation.py` '
         'checks the claims on every CI run. `--workers N` and `--cluster` as for the skid map. '
-        'A 1 s 6304 run-up costs about 0.1 s wall; a 1 s Harris run (36 rollers, dt = 5e-6 s) '
-        'about 1.4 s.')
+        'A 1 s 6304 run-up costs about 0.05 s wall; a 1 s Harris run (36 rollers, '
+        'dt = 5e-6 s) about 0.5 s (`bearing-twin bench`, docs/performance.md).')
     add('')
     add('## 6. What is not covered')
     add('')
