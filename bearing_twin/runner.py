@@ -553,7 +553,8 @@ class TwinRunner:
         self.alarm.configure(self.settings.alarm)
 
     def _inputs_at(self, t_rel: float) -> tuple[float, float]:
-        return (float(self.speed.profile().at(t_rel)), float(self.load.profile().at(t_rel)))
+        return (float(self.speed.profile(since=t_rel).at(t_rel)),
+                float(self.load.profile(since=t_rel).at(t_rel)))
 
     def _restart(self, t: float) -> None:
         speed, load = self._inputs_at(self._rel(t))
@@ -606,9 +607,9 @@ class TwinRunner:
         self._span = span
         self._dropped_last = dropped
         self.chunks += 1
-        speed_profile = self.speed.profile()
-        load_profile = self.load.profile()
         t_before = self.twin.t
+        speed_profile = self.speed.profile(since=t_before)
+        load_profile = self.load.profile(since=t_before)
         try:
             self.twin.advance(t_before + run, speed_profile, load_profile, record=False)
         except ModelDivergedError as exc:

@@ -190,3 +190,26 @@ def test_angular_momentum_balance_of_elements_and_cage(name):
     scale = np.sum(np.abs(F_i) * pr.R_i + np.abs(F_o) * pr.R_o) + pr.N_b * pr.G_r * pr.R_m
     assert abs(dL - torque) < 1e-9 * scale, (dL, torque)
     assert np.any(f[2] + f[3] > 0.0)  # the pockets were loaded
+
+
+def test_kernel_input_cursor_matches_bisection():
+    """The forward-searching input lookup of the RK4 loop equals the bisection (to 1 ulp)."""
+    rng = np.random.default_rng(7)
+    knots_t = np.cumsum(rng.uniform(1e-4, 2e-3, 500))
+    knots_v = rng.normal(300.0, 5.0, knots_t.size)
+    times = np.sort(rng.uniform(knots_t[0] - 0.05, knots_t[-1] + 0.05, 20000))
+    times = np.r_[times[:100], knots_t[:50], times[100:]]  # exactly on knots too
+    times.sort()
+
+    @K.nb.njit
+    def run(times, knots_t, knots_v):
+        out = np.empty((times.size, 2))
+        lo = 0
+        for q in range(times.size):
+            out[q, 0], lo = K._input_from(times[q], knots_t, knots_v, lo)
+            out[q, 1] = K.input_at(times[q], knots_t, knots_v)
+        return out
+
+    out = run(times, knots_t, knots_v)
+    # 1 ulp apart at most: fused multiply-add may round the interpolation differently.
+    np.testing.assert_allclose(out[:, 0], out[:, 1], rtol=4.5e-16, atol=0.0)

@@ -9,7 +9,7 @@ node and the offline replay both use it, so both see the same inputs.
 
 from __future__ import annotations
 
-from collections import deque
+from bisect import bisect_right
 import dataclasses
 import math
 from typing import Iterable
@@ -99,8 +99,9 @@ class SampleBuffer:
     high: float
     keep: float = 1.0
     default: float = 0.0
-    _t: deque = dataclasses.field(default_factory=deque, repr=False)
-    _v: deque = dataclasses.field(default_factory=deque, repr=False)
+    _t: list = dataclasses.field(default_factory=list, repr=False)
+    _v: list = dataclasses.field(default_factory=list, repr=False)
+    _start: int = dataclasses.field(default=0, repr=False)
     accepted: int = 0
     rejected: int = 0
     last_reason: str = ''
@@ -115,9 +116,15 @@ class SampleBuffer:
         self._t.append(float(t))
         self._v.append(float(value))
         self.accepted += 1
-        while len(self._t) > 2 and self._t[1] < self._t[-1] - self.keep:
-            self._t.popleft()
-            self._v.popleft()
+        # Forget samples older than `keep` behind the newest (lists with a moving start:
+        # appending and pruning stay O(1), and profile() can bisect).
+        newest = self._t[-1]
+        while len(self._t) - self._start > 2 and self._t[self._start + 1] < newest - self.keep:
+            self._start += 1
+        if self._start > 4096:
+            del self._t[:self._start]
+            del self._v[:self._start]
+            self._start = 0
         return None
 
     def check(self, t: float, value: float) -> str | None:
@@ -131,32 +138,41 @@ class SampleBuffer:
         if value > self.high:
             return f'{self.name}: {value:.6g} {self.unit} is above the limit {self.high:.6g} ' \
                    f'{self.unit}'
-        if self._t and t <= self._t[-1]:
+        if len(self._t) > self._start and t <= self._t[-1]:
             return f'{self.name}: sample time {t:.9f} s does not increase ' \
                    f'(last {self._t[-1]:.9f} s)'
         return None
 
     @property
     def empty(self) -> bool:
-        return not self._t
+        return len(self._t) <= self._start
 
     @property
     def last_time(self) -> float:
-        return self._t[-1] if self._t else -math.inf
+        return self._t[-1] if not self.empty else -math.inf
 
     @property
     def last_value(self) -> float:
-        return self._v[-1] if self._v else self.default
+        return self._v[-1] if not self.empty else self.default
 
-    def profile(self) -> Profile:
-        """Return the accepted samples as a Profile (the default value if there are none)."""
-        if not self._t:
+    def profile(self, since: float | None = None) -> Profile:
+        """
+        Return the accepted samples as a Profile (the default value if there are none).
+
+        With ``since`` (s) only the samples from the last one at or before it are given:
+        the same values at and after ``since``, and a short profile for the kernel.
+        """
+        if self.empty:
             return Profile.constant(self.default)
-        return Profile(np.fromiter(self._t, float), np.fromiter(self._v, float))
+        lo = self._start
+        if since is not None:
+            lo = max(lo, bisect_right(self._t, since, lo) - 1)
+        return Profile(np.array(self._t[lo:]), np.array(self._v[lo:]))
 
     def clear(self) -> None:
         self._t.clear()
         self._v.clear()
+        self._start = 0
 
 
 def profile_from_samples(samples: Iterable[tuple[float, float]]) -> Profile:

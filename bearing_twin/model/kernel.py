@@ -229,6 +229,25 @@ def input_at(t, knots_t, knots_v):
     return knots_v[lo] + w * (knots_v[hi] - knots_v[lo])
 
 
+@nb.njit(inline='always', **_JIT)
+def _input_from(t, knots_t, knots_v, lo):
+    """
+    Return (input at t, knot index) as :func:`input_at`, searching forward from knot lo.
+
+    Inside a run t never decreases, so the search moves on by at most a knot or two per
+    stage instead of bisecting all the knots at each of the four stages of every step.
+    """
+    m = knots_t.shape[0]
+    while lo + 1 < m and knots_t[lo + 1] <= t:
+        lo += 1
+    if t <= knots_t[0]:
+        return knots_v[0], lo
+    if lo + 1 >= m:
+        return knots_v[m - 1], lo
+    w = (t - knots_t[lo]) / (knots_t[lo + 1] - knots_t[lo])
+    return knots_v[lo] + w * (knots_v[lo + 1] - knots_v[lo]), lo
+
+
 # ---- right-hand side -----------------------------------------------------------------------
 LANES = 4
 """Elements per SIMD instruction the element loop is laid out for (4 doubles: AVX2)."""
@@ -497,6 +516,8 @@ def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
     for q in range(m):
         tmp[q] = s[q]
         acc[q] = 0.0
+    i_w = 0  # knot cursors of the shaft speed and the load
+    i_W = 0
     for step in range(n_steps):
         kk = k0 + step
         t = kk * dt
@@ -506,8 +527,8 @@ def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
         # Here tmp = s and acc = 0 (set up by the previous step's last loop).
         for stage in range(4):
             t_stage = (kk + 1) * dt if stage == 3 else t + C_STAGE[stage] * dt
-            omega_i = input_at(t_stage, knots_ts, knots_w)
-            W = input_at(t_stage, knots_tl, knots_W)
+            omega_i, i_w = _input_from(t_stage, knots_ts, knots_w, i_w)
+            W, i_W = _input_from(t_stage, knots_tl, knots_W, i_W)
             sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
                              False, ball)
             if sums[3] > 0.0:

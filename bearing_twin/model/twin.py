@@ -255,6 +255,11 @@ class Twin:
         n_out = ((self.k + n_steps) // every - self.k // every) if record else 0
         out_states = np.empty((n_out, self.state.shape[0]))
         out_inputs = np.empty((n_out, 2))
+        # Only the knots around the span: the kernel searches them at every RK4 stage.
+        t0 = self.t
+        t1 = self.t_origin + (self.k + n_steps) * cfg.dt
+        speed = _window(speed, t0, t1)
+        load = _window(load, t0, t1)
         ts = speed.times - self.t_origin
         tl = load.times - self.t_origin
         before = self.state.copy()
@@ -325,6 +330,16 @@ class Twin:
             P_i=F_i * V_i, P_o=F_o * V_o, P_c=forces[:, 8, :].copy(),
             E_i=K.block(states, 'E_i', n_b).copy(), E_o=K.block(states, 'E_o', n_b).copy(),
             E_c=K.block(states, 'E_c', n_b).copy())
+
+
+def _window(profile: Profile, t0: float, t1: float) -> Profile:
+    """Return the part of a profile that decides its values over [t0, t1] (s)."""
+    times = profile.times
+    if times.size <= 16:
+        return profile
+    lo = max(int(np.searchsorted(times, t0, side='right')) - 1, 0)
+    hi = min(int(np.searchsorted(times, t1, side='left')) + 1, times.size)
+    return Profile(times[lo:hi], profile.values[lo:hi])
 
 
 def simulate(params: BearingParams, speed: Profile, load: Profile, duration: float,
