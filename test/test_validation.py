@@ -11,6 +11,7 @@ from bearing_twin.validation import claims as C
 from bearing_twin.validation import skidmap as M
 from bearing_twin.validation.parallel import run_points
 from bearing_twin.validation.runs import harris_point, paper_runs
+import numpy as np
 import pytest
 
 
@@ -60,7 +61,9 @@ def test_skid_map_dask_equals_serial():
     kwargs = {'accels': (5000.0,), 'loads': (5.0, 50.0), 'threshold': 5.0, 'arm_rpm': 500.0}
     serial = M.sweep(workers=1, **kwargs)
     dask = M.sweep(workers=2, cluster='local-dask', **kwargs)
-    assert (serial.grid() == dask.grid()).all()
+    # Same to rounding: a Dask worker is a fresh process that loads the kernel from numba's
+    # cache; once in a fresh clone it differed from the in-process run in the last digits.
+    np.testing.assert_allclose(serial.grid(), dask.grid(), rtol=1e-9, atol=0.0)
 
 
 def test_harris_heavy_load_approaches_epicyclic():
