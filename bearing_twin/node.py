@@ -303,7 +303,14 @@ class TwinNode(Node):
             return
         self.chunk_count += 1
         if result is not None:
-            self.publish(result)
+            try:
+                self.publish(result)
+            except Exception:  # noqa: B902
+                if self.context.ok():
+                    raise
+                # SIGINT/SIGTERM shut the context down during this chunk: stop quietly
+                # (what was recorded before is in the bag; this chunk was not published)
+                return
             self._compute_s = time.perf_counter() - wall0
             self._lag_s = self._now()[1] - t
 
@@ -384,6 +391,11 @@ def main(args: list[str] | None = None) -> int:
     except (R.ParameterError, ParameterException, ValueError) as exc:
         sys.stderr.write(f'twin_node: error: {exc}\n')
         code = 2
+    except Exception:  # noqa: B902
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down between the executor's check of it and its
+        # wait (an RCLError 'context is not valid' from rclpy): a clean stop all the same
     finally:
         if node is not None:
             node.close()

@@ -366,3 +366,22 @@ def test_live_demo_runs_and_summarises(context, capsys, tmp_path):
     final = next(line for line in out.splitlines() if line.strip().startswith('final:'))
     assert 'alarm OK' in final  # and the load step clears it
     assert csv.stat().st_size > 1000
+
+
+def test_chunk_after_shutdown_stops_quietly():
+    # SIGINT shuts the context down while a timer callback runs (seen as a traceback and
+    # exit 1 before): the chunk's publish fails, and the node must stop without raising.
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=random.randint(201, 230))
+    node = TwinNode(namespace='/shutdown_race', context=ctx)
+    try:
+        node._on_timer()
+        assert node.published == 1
+        rclpy.shutdown(context=ctx)
+        node._on_timer()  # publish fails on the invalid context: no exception
+        assert node.published == 1
+        assert node.chunk_count == 2
+    finally:
+        node.close()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
