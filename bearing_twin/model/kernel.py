@@ -179,7 +179,102 @@ def _log(x):
     return k * _LN2_HI - ((hfsq - (s * (hfsq + R) + k * _LN2_LO)) - f)
 
 
+# x^(1/18), the power of the roller law n = 10/9, without a log, an exp or a division.
+# An estimate u of x^(-1/18) (error below 2e-5) comes from two short polynomials: y = -log2(x)/18
+# from the exponent and a polynomial in the reduced mantissa, u = 2^y from the exponent bits
+# and a polynomial in the fraction. Then q0 = x u^17 and e = q0 u - 1 = x u^18 - 1 (one fused
+# operation, |e| < 4e-4), and x^(1/18) = q0 (1 + e)^(-17/18) exactly, whatever u: the error of u
+# cancels, the rounding of q0 enters divided by 18, and the binomial series in e to e^4 leaves
+# below 1e-18. The coefficients of the estimate need no precision of their own.
+_R18_L1 = -0.08012816966  # -log2(1 + f)/18 ~ f (L1 + L2 f + L3 f^2 + L4 f^3), |f| < 0.42
+_R18_L2 = 0.04026110263
+_R18_L3 = -0.02834351318
+_R18_L4 = 0.01792353282
+_R18_E1 = 0.6931367339    # 2^g ~ 1 + g (E1 + E2 g + E3 g^2 + E4 g^3), |g| <= 1/2
+_R18_E2 = 0.2402253010
+_R18_E3 = 0.05583828295
+_R18_E4 = 0.009656710289
+_R18_C1 = -17.0 / 18.0                # (1 + e)^(-17/18) - 1 = C1 e + C2 e^2 + C3 e^3 + C4 e^4
+_R18_C2 = 595.0 / 648.0
+_R18_C3 = -31535.0 / 34992.0
+_R18_C4 = 2238985.0 / 2519424.0
+_EIGHTEENTH_HI = 1.0 / 18.0           # 1/18 = _EIGHTEENTH_HI + _EIGHTEENTH_LO
+_EIGHTEENTH_LO = 3.0839528461809902e-18
+_SHIFT_OF_ROOT = -18.0 * math.log(2.0)  # x^da = 1 + da ln x, ln x = -18 ln 2 y (y above)
+
+
+@nb.njit(**_JIT_EXACT)
+def _root18(x, da):
+    """
+    Return x^(1/18 + da) within 1 ulp for a normal x > 0 and |da| < 1e-12.
+
+    The power of the roller law: n = 10/9 rounds to a double that makes (n - 1)/2 exceed 1/18
+    by da = 2.5e-17, and x^da = 1 + da ln x is applied to first order (a relative 7e-16 at
+    x = 1e-12), so that the result is x^((n - 1)/2) for the n given. The same limits as
+    :func:`_log`: a subnormal x gives a value below 2^(-1022/18), a zero, negative or
+    non-finite x a finite value or NaN, to be discarded by the caller.
+    """
+    b = _bits(x)
+    # x = z 2^k with sqrt(1/2) <= z < sqrt(2) (as in _log); y = -log2(x)/18 to about 1e-5.
+    t = b - _SQRT_HALF_BITS
+    k = float(t >> 52)
+    f = _float(b - (t & _EXPONENT)) - 1.0
+    f2 = f * f
+    y = k * (-1.0 / 18.0) + f * ((_R18_L1 + _R18_L2 * f) + (_R18_L3 + _R18_L4 * f) * f2)
+    # u = 2^y = 2^j 2^g with j = round(y), as in _exp.
+    s = y + _SHIFT
+    j = s - _SHIFT
+    g = y - j
+    g2 = g * g
+    two_j = _float((_bits(s) - _bits(_SHIFT) + 1023) << 52)
+    u = (1.0 + g * ((_R18_E1 + _R18_E2 * g) + (_R18_E3 + _R18_E4 * g) * g2)) * two_j
+    u2 = u * u
+    u4 = u2 * u2
+    u8 = u4 * u4
+    q0 = (x * u) * (u8 * u8)  # x u^17
+    e = q0 * u - 1.0          # one fused multiply-add: x u^18 - 1 with its rounding of q0
+    e2 = e * e
+    c = e * ((_R18_C1 + _R18_C2 * e) + (_R18_C3 + _R18_C4 * e) * e2) + (_SHIFT_OF_ROOT * da) * y
+    return q0 + q0 * c
+
+
+LAW_GENERAL = 0
+"""Power law of any n: delta^((n-1)/2) = exp((n-1)/2 log delta)."""
+LAW_BALL = 1
+"""n = 3/2: delta^(1/4), two square roots."""
+LAW_ROLLER = 2
+"""n = 10/9: delta^(1/18) by :func:`_root18`."""
+
+
+@nb.njit(**_JIT_EXACT)
+def _root18_excess(n):
+    """Return (n - 1)/2 - 1/18, the da of :func:`_root18` (exact for n near 10/9)."""
+    return (0.5 * (n - 1.0) - _EIGHTEENTH_HI) - _EIGHTEENTH_LO
+
+
+@nb.njit(**_JIT)
+def power_law(n, ball):
+    """Return the LAW_ code of the power delta^((n-1)/2) for exponent n (ball: n = 3/2)."""
+    if ball:
+        return LAW_BALL
+    return LAW_ROLLER if abs(_root18_excess(n)) < 1e-12 else LAW_GENERAL
+
+
 # ---- contact laws --------------------------------------------------------------------------
+@nb.njit(inline='always', **_JIT)
+def _hertz(delta, delta_dot, k, c_fac, n, law, da):
+    """:func:`hertz` with its power law given (law, da from :func:`_root18_excess`)."""
+    # q = delta^((n-1)/2); then delta^n = delta q^2: one root (ball) or one power (roller).
+    if law == LAW_BALL:
+        q = math.sqrt(math.sqrt(delta))
+    elif law == LAW_ROLLER:
+        q = _root18(delta, da)
+    else:
+        q = _exp(0.5 * (n - 1.0) * _log(delta))
+    f = (k * delta * q + c_fac * delta_dot) * q
+    return 0.0 if (delta <= 0.0 or f < 0.0) else f
+
+
 @nb.njit(inline='always', **_JIT)
 def hertz(delta, delta_dot, k, c_fac, n, ball):
     """
@@ -189,10 +284,7 @@ def hertz(delta, delta_dot, k, c_fac, n, ball):
     linearised contact with damping ratio zeta, so it vanishes at first touch.
     Branch-free: computed for any delta, then zeroed out of contact (NaN passes through).
     """
-    # q = delta^((n-1)/2); then delta^n = delta q^2: one root (ball) or one power (roller).
-    q = math.sqrt(math.sqrt(delta)) if ball else _exp(0.5 * (n - 1.0) * _log(delta))
-    f = (k * delta * q + c_fac * delta_dot) * q
-    return 0.0 if (delta <= 0.0 or f < 0.0) else f
+    return _hertz(delta, delta_dot, k, c_fac, n, power_law(n, ball), _root18_excess(n))
 
 
 @nb.njit(inline='always', **_JIT)
@@ -257,18 +349,19 @@ ETA_SERIES = 1e-2
 
 
 @nb.njit(inline='always', **_JIT)
-def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, ball, exact):
+def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact):
     """
     Equations of motion of one rolling element (Eqs. 2-19); see :func:`rhs`.
 
-    ``g`` holds the shared state and inputs, ``c`` the constants. With ``exact`` false the
+    ``g`` holds the shared state and inputs, ``c`` the constants, ``law`` the power law of the
+    contacts (LAW_ codes). With ``exact`` false the
     series rotation by eta is used whatever |eta| (the caller checks the range).
     Returns (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
     v_c1, v_c2, cos_t, sin_t, |eta|).
     """
     x, y, xd, yd, psi_c, omega_c, omega_i, psi_ref, cos_ref, sin_ref = g
     (R_i, R_o, R_m, R_r, m_r, J_r, K_i, K_o, K_c, n, G_r, mu_A, mu_B, mu_C, mu_D, mu_c, v_reg,
-     cd_i, cd_o, cd_c, frame, c_rd) = c
+     cd_i, cd_o, cd_c, frame, c_rd, da) = c
 
     # Eq. 18: theta_j = (j-1) 2 pi / N_b + psi_j, psi_j = psi_c + eps_j = psi_ref + eta.
     cos_b = cos_0 * cos_ref - sin_0 * sin_ref
@@ -287,13 +380,13 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, ball, exact):
     # Eqs. 2-5: Hertz contacts with the inner and the outer race (+ viscous damping).
     delta_i = x * cos_t + y * sin_t - r
     delta_i_dot = xd * cos_t + yd * sin_t + (-x * sin_t + y * cos_t) * psid - rd
-    N_i = hertz(delta_i, delta_i_dot, K_i, cd_i, n, ball)
-    N_o = hertz(r, rd, K_o, cd_o, n, ball)
+    N_i = _hertz(delta_i, delta_i_dot, K_i, cd_i, n, law, da)
+    N_o = _hertz(r, rd, K_o, cd_o, n, law, da)
 
     # Eqs. 6-7: front (N_c1, d_c > 0) or rear (N_c2, d_c < 0) pocket contact.
     d_c = eps * R_m
     d_c_dot = (psid - omega_c) * R_m
-    N_c = hertz(abs(d_c), d_c_dot if d_c > 0.0 else -d_c_dot, K_c, cd_c, n, ball)
+    N_c = _hertz(abs(d_c), d_c_dot if d_c > 0.0 else -d_c_dot, K_c, cd_c, n, law, da)
     N_c1 = N_c if d_c > 0.0 else 0.0
     N_c2 = 0.0 if d_c > 0.0 else N_c
 
@@ -329,15 +422,15 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, ball, exact):
 
 
 @nb.njit(**_JIT)
-def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces, exact, ball):
+def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces, exact, law):
     """
     Run :func:`_element` over all elements, writing the element blocks of ds.
 
     Returns the sums of Eqs. 20 and 22-23 and the number of elements whose |eta| is beyond
     the series range.
 
-    Called with ``want_forces`` and ``exact`` false it compiles to SIMD code (one version for
-    balls and one for rollers, each with only its own power law); with either true
+    Called with ``want_forces`` and ``exact`` false it compiles to SIMD code (one version per
+    power law ``law``, each with only its own power); with either true
     (evaluate(), or the rare fall-back to sin/cos) it runs element by element.
     """
     n_b = int(p[P_NB])
@@ -345,7 +438,7 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
     g = (s[IX], s[IY], s[IXD], s[IYD], s[IPSIC], omega_c, omega_i, psi_ref, cos_ref, sin_ref)
     c = (p[P_RI], p[P_RO], p[P_RM], p[P_RR], p[P_MR], p[P_JR], p[P_KI], p[P_KO], p[P_KC],
          p[P_N], p[P_GR], p[P_MUA], p[P_MUB], p[P_MUC], p[P_MUD], p[P_MUCP], p[P_VREG],
-         p[P_CDI], p[P_CDO], p[P_CDC], p[P_FRAME], p[P_CRD])
+         p[P_CDI], p[P_CDO], p[P_CDC], p[P_FRAME], p[P_CRD], _root18_excess(p[P_N]))
     # Unsigned offsets and index: no negative-index wrap-around, so that the compiler sees
     # plain unit-stride accesses to each block and vectorises the loop.
     u = np.uint64(n_b)
@@ -381,7 +474,7 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
             (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
              v_c1, v_c2, cos_t, sin_t, eta_abs) = _element(
                 s[o_r + j], rd, s[o_eps + j], psid, s[o_wr + j], p[o_cos + j], p[o_sin + j],
-                g, c, ball, exact)
+                g, c, law, exact)
             P_c = F_c1 * v_c1 + F_c2 * v_c2
             ds[o_r + j] = rd
             ds[o_rd + j] = rdd
@@ -426,6 +519,23 @@ def _shared_rates(s, W, p, ds, sum_x, sum_y, sum_cage):
 
 
 @nb.njit(**_JIT)
+def _law(p):
+    """Power law (LAW_ code) of the contacts of parameter vector p."""
+    return power_law(p[P_N], p[P_BALL] > 0.5)
+
+
+@nb.njit(**_JIT)
+def _element_sums(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces, law):
+    """:func:`_elements` for :func:`rhs`: the SIMD pass, with the sin/cos fall-back if needed."""
+    if want_forces:
+        return _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, True, True, law)
+    sums = _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, False, False, law)
+    if sums[3] > 0.0:
+        sums = _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, False, True, law)
+    return sums
+
+
+@nb.njit(**_JIT)
 def rhs(s, omega_i, W, p, ds, forces, want_forces, psi_ref, cos_ref, sin_ref):
     """
     Time derivative ds of state s at shaft speed omega_i (rad/s) and radial load W (N).
@@ -438,15 +548,16 @@ def rhs(s, omega_i, W, p, ds, forces, want_forces, psi_ref, cos_ref, sin_ref):
     N_c2 (N), F_i, F_o (N), V_i, V_o (m/s), and the pocket friction power P_c (W).
     (:func:`rk4_run` does the same as this function, with its calls laid out for speed.)
     """
-    ball = p[P_BALL] > 0.5
-    if want_forces:
-        sums = _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, True, True, ball)
+    law = _law(p)
+    if law == LAW_BALL:
+        sums = _element_sums(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
+                             LAW_BALL)
+    elif law == LAW_ROLLER:
+        sums = _element_sums(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
+                             LAW_ROLLER)
     else:
-        sums = _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, False, False,
-                         ball)
-        if sums[3] > 0.0:
-            sums = _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, False, True,
-                             ball)
+        sums = _element_sums(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
+                             LAW_GENERAL)
     _shared_rates(s, W, p, ds, sums[0], sums[1], sums[2])
 
 
@@ -488,19 +599,23 @@ def rk4_run(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_eve
 
     Returns (error code, steps done, outputs written).
     """
-    # One compiled integrator for balls and one for rollers (each with its own power law).
-    if p[P_BALL] > 0.5:
+    # One compiled integrator per power law (each with only its own power).
+    law = _law(p)
+    if law == LAW_BALL:
         return _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                    out_states, out_inputs, limit_disp, limit_speed, True)
+                    out_states, out_inputs, limit_disp, limit_speed, LAW_BALL)
+    if law == LAW_ROLLER:
+        return _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                    out_states, out_inputs, limit_disp, limit_speed, LAW_ROLLER)
     return _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                out_states, out_inputs, limit_disp, limit_speed, False)
+                out_states, out_inputs, limit_disp, limit_speed, LAW_GENERAL)
 
 
 @nb.njit(**_JIT)
 def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-         out_states, out_inputs, limit_disp, limit_speed, ball):
+         out_states, out_inputs, limit_disp, limit_speed, law):
     """
-    Run :func:`rk4_run` for balls or rollers; the stages call :func:`rhs`'s parts directly.
+    Run :func:`rk4_run` for one power law (LAW_ code), stages calling :func:`rhs`'s parts.
 
     Calls that pass arrays from inside a compiled function cost reference counting
     (atomic operations, some 10 ns each), so the stages call the element pass themselves.
@@ -530,10 +645,10 @@ def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
             omega_i, i_w = _input_from(t_stage, knots_ts, knots_w, i_w)
             W, i_W = _input_from(t_stage, knots_tl, knots_W, i_W)
             sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
-                             False, ball)
+                             False, law)
             if sums[3] > 0.0:
                 sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
-                                 True, ball)
+                                 True, law)
             _shared_rates(tmp, W, p, k, sums[0], sums[1], sums[2])
             b = B_STAGE[stage]
             if stage < 3:

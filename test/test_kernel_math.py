@@ -1,0 +1,77 @@
+"""
+Accuracy of the kernel's own elementary functions against numpy's libm.
+
+The element loop is vectorised only because exp, log and the roller power delta^(1/18) are
+written as plain arithmetic (see bearing_twin/model/kernel.py). These tests bound their
+error in ulp over the ranges the contacts use, so a wrong coefficient cannot hide.
+"""
+import math
+
+from bearing_twin.model import kernel as K
+import numpy as np
+import pytest
+
+
+def _ulps(got: np.ndarray, want: np.ndarray) -> np.ndarray:
+    """Error of got in units in the last place of want."""
+    return np.abs(got - want) / np.spacing(np.abs(want))
+
+
+def _vec(f, xs, *extra):
+    return np.array([f(float(x), *extra) for x in xs])
+
+
+def test_exp_within_two_ulp():
+    rng = np.random.default_rng(1)
+    xs = np.concatenate([rng.uniform(-700.0, 700.0, 4000), rng.uniform(-1.0, 1.0, 4000),
+                         [0.0, 1.0, -1.0, 1e-300, -1e-300]])
+    err = _ulps(_vec(K._exp, xs), np.exp(xs))
+    assert err.max() <= 2.0, f'exp: {err.max():.2f} ulp at x = {xs[err.argmax()]!r}'
+
+
+def test_log_within_two_ulp():
+    rng = np.random.default_rng(2)
+    xs = np.concatenate([10.0 ** rng.uniform(-300.0, 300.0, 4000),
+                         rng.uniform(0.5, 2.0, 4000), [1.0 + 2 ** -30, 1.0 - 2 ** -30]])
+    want = np.log(xs)
+    got = _vec(K._log, xs)
+    # near x = 1 the result is tiny: measure against the ulp of log, but at least 2^-1074
+    err = np.abs(got - want) / np.maximum(np.spacing(np.abs(want)), 5e-324)
+    assert err.max() <= 2.0, f'log: {err.max():.2f} ulp at x = {xs[err.argmax()]!r}'
+    assert K._log(1.0) == 0.0
+
+
+@pytest.mark.parametrize('n', [10.0 / 9.0, 1.0 + 2.0 / 18.0])
+def test_root18_is_the_roller_power_within_one_ulp(n):
+    # n = 10/9: delta^((n-1)/2) = delta^(1/18 + da) over every penetration a contact sees
+    # (1e-15 m to 1 m) and beyond; the reference is libm's pow with the same exponent.
+    rng = np.random.default_rng(3)
+    xs = np.concatenate([10.0 ** rng.uniform(-300.0, 300.0, 4000),
+                         10.0 ** rng.uniform(-15.0, 0.0, 8000), [1.0, 2.0, 0.5, 1e-6]])
+    da = K._root18_excess(n)
+    assert abs(da) < 1e-15
+    want = xs ** (0.5 * (n - 1.0))
+    err = _ulps(_vec(K._root18, xs, da), want)
+    assert err.max() <= 1.0, f'root18: {err.max():.2f} ulp at x = {xs[err.argmax()]!r}'
+
+
+def test_power_law_selection():
+    assert K.power_law(1.5, True) == K.LAW_BALL
+    assert K.power_law(10.0 / 9.0, False) == K.LAW_ROLLER
+    assert K.power_law(1.2, False) == K.LAW_GENERAL
+    assert K.power_law(1.0 + 1.0 / 9.0 + 1e-9, False) == K.LAW_GENERAL
+
+
+@pytest.mark.parametrize('n, ball', [(1.5, True), (10.0 / 9.0, False), (1.3, False)])
+def test_hertz_matches_the_power_law_of_every_exponent(n, ball):
+    # N = K delta^n + c(delta) delta_dot with c = c_fac delta^((n-1)/2); zero out of contact
+    k, c_fac = 8.0e9, 3.0e4
+    for delta in (1e-9, 3.7e-6, 2e-4):
+        for delta_dot in (0.0, 1e-3, -1e-4):
+            want = k * delta ** n + c_fac * delta ** (0.5 * (n - 1.0)) * delta_dot
+            want = max(want, 0.0)
+            got = K.hertz(delta, delta_dot, k, c_fac, n, ball)
+            assert got == pytest.approx(want, rel=1e-12, abs=1e-300)
+    assert K.hertz(-1e-6, 0.0, k, c_fac, n, ball) == 0.0
+    assert K.hertz(0.0, 1.0, k, c_fac, n, ball) == 0.0
+    assert math.isnan(K.hertz(math.nan, 0.0, k, c_fac, n, ball))
