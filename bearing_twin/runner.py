@@ -482,6 +482,13 @@ class TwinRunner:
         missing field raises ValueError (a bug of the caller, not bad input).
         """
         kind = event.get('kind')
+        if kind == 'speed' or kind == 'load':  # first: one event per input sample
+            t = float(event['t'])
+            if self.epoch is None and math.isfinite(t):
+                self.epoch = float(math.floor(t))
+            self._add_sample(self.speed if kind == 'speed' else self.load, kind, t,
+                             float(event['value']))
+            return None
         if kind not in EVENT_KINDS:
             raise ValueError(f'unknown event kind {kind!r} (expected one of '
                              f'{", ".join(EVENT_KINDS)})')
@@ -491,12 +498,6 @@ class TwinRunner:
         t = float(event['t'])
         if self.epoch is None and math.isfinite(t):
             self.epoch = float(math.floor(t))
-        if kind == 'speed':
-            self._add_sample(self.speed, 'speed', t, float(event['value']))
-            return None
-        if kind == 'load':
-            self._add_sample(self.load, 'load', t, float(event['value']))
-            return None
         if not math.isfinite(t):
             raise ValueError(f'{kind} event time is not finite: {t}')
         if kind == 'reset':
@@ -522,7 +523,7 @@ class TwinRunner:
         return t - (self.epoch or 0.0)
 
     def _add_sample(self, buffer: SampleBuffer, name: str, t: float, value: float) -> None:
-        reason = buffer.add(self._rel(t) if math.isfinite(t) else t, value)
+        reason = buffer.add(t - (self.epoch or 0.0) if math.isfinite(t) else t, value)
         if reason is not None:
             key = f'{name}: {_reason_class(reason)}'
             self.rejected_by_reason[key] = self.rejected_by_reason.get(key, 0) + 1
@@ -674,7 +675,7 @@ class TwinRunner:
 
     def _result(self, t: float, reset_reason: str = '') -> StepResult:
         row = self.twin.sample()
-        row = dataclasses.replace(row, t=row.t + (self.epoch or 0.0))
+        row.t = row.t + (self.epoch or 0.0)  # a fresh row: node-clock time
         t_model = float(row.t[0])
         alarm = self.alarm.update(t_model, float(row.omega_i[0]), float(row.S_c[0]),
                                   row.S_r[0])

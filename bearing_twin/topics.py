@@ -89,15 +89,15 @@ def output_messages(out: Outputs, k: int = -1) -> dict[str, dict]:
     def array(values: np.ndarray) -> dict:
         return {'layout': {'dim': [{'label': 'element', 'size': n_b, 'stride': n_b}],
                            'data_offset': 0},
-                'data': [float(v) for v in values]}
+                'data': values.tolist()}  # Python floats
 
     return {
         CAGE_SPEED.name: {'data': float(out.omega_c[k])},
         CAGE_SLIP.name: {'data': _finite_or_nan(out.S_c[k])},
         ELEMENT_SPIN.name: {'stamp': t, 'frame_id': '', 'name': names, 'position': [],
-                            'velocity': [float(v) for v in out.omega_r[k]], 'effort': []},
+                            'velocity': out.omega_r[k].tolist(), 'effort': []},
         ELEMENT_ORBIT.name: {'stamp': t, 'frame_id': '', 'name': names, 'position': [],
-                             'velocity': [float(v) for v in out.psi_dot[k]], 'effort': []},
+                             'velocity': out.psi_dot[k].tolist(), 'effort': []},
         ELEMENT_SLIP.name: array(out.S_r[k]),
         FRICTION_POWER.name: array(out.power[k]),
         SLIDING_ENERGY.name: {'data': float(out.energy_total[k])},

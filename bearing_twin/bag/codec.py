@@ -234,9 +234,13 @@ def decode_float64(data: bytes) -> float:
     return struct.unpack_from('<d' if data[1] == 1 else '>d', data, 4)[0]
 
 
+_U32 = {'<': struct.Struct('<I').unpack_from, '>': struct.Struct('>I').unpack_from}
+_STAMP = {'<': struct.Struct('<iII').unpack_from, '>': struct.Struct('>iII').unpack_from}
+
+
 def _header(data: bytes, end: str) -> tuple[int, int]:
     """Stamp (ns) and the offset after the header's frame_id, of CDR bytes."""
-    sec, nsec, n = struct.unpack_from(end + 'iII', data, 4)
+    sec, nsec, n = _STAMP[end](data, 4)
     return sec * 1_000_000_000 + nsec, 12 + n  # offsets relative to the CDR body
 
 
@@ -248,35 +252,35 @@ def parse_joint_state(data: bytes) -> tuple[int, list[str], list[float]]:
     rclpy adds to some messages; raises ValueError (or struct.error) on malformed data.
     """
     end = '<' if data[1] == 1 else '>'
+    u32 = _U32[end]
     size = len(data) - 4
     stamp, pos = _header(data, end)
-    unpack = struct.unpack_from
-
-    def count(pos: int) -> tuple[int, int]:
-        pos += -pos % 4
-        (n,) = unpack(end + 'I', data, 4 + pos)
-        return n, pos + 4
-
-    n_names, pos = count(pos)
+    # pos: offset in the CDR body, which starts after the 4-byte encapsulation header
+    pos += -pos % 4
+    (n_names,) = u32(data, 4 + pos)
+    pos += 4
     if n_names > size:
         raise ValueError('bad name count')
     names = []
     for _ in range(n_names):
-        n, pos = count(pos)
+        pos += -pos % 4
+        (n,) = u32(data, 4 + pos)
+        pos += 4
         if pos + n > size or n == 0:
             raise ValueError('bad string')
-        names.append(data[4 + pos:4 + pos + n - 1].decode())
+        names.append(data[4 + pos:3 + pos + n].decode())
         pos += n
-    arrays = []
-    for _ in range(2):  # position, velocity
-        n, pos = count(pos)
+    for _ in range(2):  # position (skipped), then velocity
+        pos += -pos % 4
+        (n,) = u32(data, 4 + pos)
+        pos += 4
         if n:
             pos += -pos % 8
         if pos + 8 * n > size:
             raise ValueError('bad sequence')
-        arrays.append(unpack(f'{end}{n}d', data, 4 + pos))
+        first = pos
         pos += 8 * n
-    return stamp, names, list(arrays[1])
+    return stamp, names, list(struct.unpack_from(f'{end}{n}d', data, 4 + first))
 
 
 def parse_wrench(data: bytes) -> tuple[int, tuple[float, float, float]]:

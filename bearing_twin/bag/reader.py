@@ -167,16 +167,13 @@ class Recording:
                      if wanted is None or c.topic in wanted]
             if not conns:
                 continue
-            it = reader.messages(connections=conns)
-            while True:
-                try:
-                    conn, t_ns, data = next(it)
-                except StopIteration:
-                    break
-                except Exception as exc:
-                    raise BagError(f'{seg.path}: truncated or corrupt bag while reading '
-                                   f'({_short(exc)})') from None
-                yield conn.topic, conn.msgtype, t_ns, data
+            try:
+                # an exception of the caller's loop body does not come through the yield
+                for conn, t_ns, data in reader.messages(connections=conns):
+                    yield conn.topic, conn.msgtype, t_ns, data
+            except Exception as exc:
+                raise BagError(f'{seg.path}: truncated or corrupt bag while reading '
+                               f'({_short(exc)})') from None
 
     def close(self) -> None:
         """Close the readers of all segments."""

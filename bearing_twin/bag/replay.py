@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from operator import itemgetter
 from pathlib import Path
 import struct
 import time
@@ -50,6 +51,9 @@ UNITS = {tp.CAGE_SPEED.name: 'rad/s', tp.CAGE_SLIP.name: '%', tp.ELEMENT_SPIN.na
          tp.ELEMENT_ORBIT.name: 'rad/s', tp.ELEMENT_SLIP.name: '%',
          tp.FRICTION_POWER.name: 'W', tp.SLIDING_ENERGY.name: 'J', tp.SKID.name: '-',
          'diagnostics': '(levels and key values, mixed units)'}
+
+_EVENT_LOG = json.JSONEncoder(sort_keys=True)
+"""JSON of the event log, as ``json.dumps(events, sort_keys=True)`` (built once)."""
 
 
 # ----------------------------------------------------------------------------------------
@@ -150,20 +154,25 @@ def _joint_index(names: list[str], joint: str | None, topic: str) -> int | None:
                    '--speed-joint')
 
 
-def _stamped(msgtype: str, data: bytes, topic: str) -> tuple[int, list[str], list[float]]:
-    """(stamp ns, names, values) of a JointState (velocities) or WrenchStamped (force)."""
+def _joint_state(data: bytes, topic: str) -> tuple[int, list[str], list[float]]:
+    """(stamp ns, joint names, velocities) of a JointState."""
     try:
-        if msgtype == JOINT_STATE:
-            return codec.parse_joint_state(data)
-        stamp, force = codec.parse_wrench(data)
-        return stamp, ['x', 'y', 'z'], list(force)
+        return codec.parse_joint_state(data)
     except (ValueError, struct.error, IndexError, UnicodeDecodeError):
-        msg = codec.decode(data, msgtype, topic)  # BagError if it is really corrupt
+        msg = codec.decode(data, JOINT_STATE, topic)  # BagError if it is really corrupt
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if msgtype == JOINT_STATE:
-            return stamp, list(msg.name), [float(v) for v in msg.velocity]
+        return stamp, list(msg.name), [float(v) for v in msg.velocity]
+
+
+def _wrench(data: bytes, topic: str) -> tuple[int, tuple[float, float, float]]:
+    """(stamp ns, force x, y, z) of a WrenchStamped."""
+    try:
+        return codec.parse_wrench(data)
+    except (ValueError, struct.error, IndexError):
+        msg = codec.decode(data, WRENCH, topic)  # BagError if it is really corrupt
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         f = msg.wrench.force
-        return stamp, ['x', 'y', 'z'], [f.x, f.y, f.z]
+        return stamp, (f.x, f.y, f.z)
 
 
 def input_samples(rec: Recording, wanted: dict[str, str], opts: InputOptions,
@@ -188,22 +197,24 @@ def input_samples(rec: Recording, wanted: dict[str, str], opts: InputOptions,
             copy(topic, msgtype, t_ns, data)
         if msgtype == FLOAT64:
             value = decode_float64(data)
-        else:
-            stamp, names, values = _stamped(msgtype, data, topic)
+        elif msgtype == WRENCH:
+            stamp, force = _wrench(data, topic)
             if stamp:
                 t_ns = stamp
-            if msgtype == JOINT_STATE:
-                key = tuple(names)
-                if key not in index_of:
-                    index_of[key] = _joint_index(names, opts.speed_joint, topic)
-                idx = index_of[key]
-                if idx is None or idx >= len(values):
-                    joints.update(names)
-                    skipped[topic] += 1
-                    continue
-                value = float(values[idx])
-            else:
-                value = math.sqrt(sum(values[a] ** 2 for a in axes))
+            value = math.sqrt(sum([force[a] ** 2 for a in axes]))
+        else:
+            stamp, names, values = _joint_state(data, topic)
+            if stamp:
+                t_ns = stamp
+            key = tuple(names)
+            if key not in index_of:
+                index_of[key] = _joint_index(names, opts.speed_joint, topic)
+            idx = index_of[key]
+            if idx is None or idx >= len(values):
+                joints.update(names)
+                skipped[topic] += 1
+                continue
+            value = float(values[idx])
         if t_ns < prev[topic]:
             raise BagError(f'stamps go backwards on {topic}: {t_ns * 1e-9:.9f} s after '
                            f'{prev[topic] * 1e-9:.9f} s (message '
@@ -270,20 +281,21 @@ def synthesise(speed: list[tuple[int, float]], load: list[tuple[int, float]],
     start = speed[0][0] if not load else max(speed[0][0], load[0][0])
     end = speed[-1][0] if not load else max(speed[-1][0], load[-1][0])
     period = int(round(opts.chunk * 1e9))
-    merged = [(t, 0, 'speed', v) for t, v in speed] + [(t, 1, 'load', v) for t, v in load]
     n_chunks = (end - start) // period + 1
     chunk_times = [start + k * period for k in range(n_chunks)]
     if chunk_times[-1] < end:
         chunk_times.append(end)
-    merged += [(t, 2, 'chunk', 0.0) for t in chunk_times]
+    # Each stream is in time order already; a stable sort by time keeps the streams in this
+    # order at equal times: samples, then the constant load, then the chunk.
+    streams = [[(t, {'kind': 'speed', 't': t * 1e-9, 'value': v}) for t, v in speed],
+               [(t, {'kind': 'load', 't': t * 1e-9, 'value': v}) for t, v in load]]
     if opts.load_value is not None:
-        merged += [(t, 1, 'load', float(opts.load_value)) for t in chunk_times]
-    merged.sort(key=lambda e: (e[0], e[1]))
-    events = []
-    for t_ns, _, kind, value in merged:
-        t = t_ns * 1e-9
-        events.append((t_ns, {'kind': kind, 't': t} if kind == 'chunk'
-                       else {'kind': kind, 't': t, 'value': value}))
+        value = float(opts.load_value)
+        streams.append([(t, {'kind': 'load', 't': t * 1e-9, 'value': value})
+                        for t in chunk_times])
+    streams.append([(t, {'kind': 'chunk', 't': t * 1e-9}) for t in chunk_times])
+    events = [event for stream in streams for event in stream]
+    events.sort(key=itemgetter(0))
     return events
 
 
@@ -579,7 +591,7 @@ def _run(runner: rn.TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
     model_s = 0.0
     batch: list[dict] = []
     batch_ns = 0
-    dumps = json.dumps
+    dumps = _EVENT_LOG.encode
     encode = codec.encode
     if writer is not None:
         writer.connection(names.events, STRING)
@@ -596,13 +608,15 @@ def _run(runner: rn.TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
             continue
         if writer is not None:
             writer.write(names.events, STRING, batch_ns,
-                         _string_cdr(dumps(batch, sort_keys=True).encode()))
+                         _string_cdr(dumps(batch).encode()))
             batch = []
         if t_first is None:
             t_first = result.t
         t_last = result.t
         if keep:
             results.append(result)
+        if writer is None and replayed is None:
+            continue
         out_ns = int(round(result.t * 1e9))
         for rel, fields in result_messages(result):
             topic, msgtype = outputs[rel]
@@ -612,7 +626,7 @@ def _run(runner: rn.TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
                 writer.write(topic, msgtype, out_ns, encode(msgtype, fields))
     if writer is not None and batch:
         writer.write(names.events, STRING, batch_ns,
-                     _string_cdr(dumps(batch, sort_keys=True).encode()))
+                     _string_cdr(dumps(batch).encode()))
     span = (t_last - t_first) if t_first is not None else 0.0
     return results, model_s, span
 

@@ -48,6 +48,20 @@ class Profile:
         object.__setattr__(self, 'values', v)
 
     @classmethod
+    def trusted(cls, times: np.ndarray, values: np.ndarray) -> 'Profile':
+        """
+        Profile of knots the caller guarantees valid, without checking them again.
+
+        ``times`` and ``values`` must be contiguous 1-D float64 arrays of one size (at least
+        one), finite, with strictly increasing times: e.g. the samples a
+        :class:`SampleBuffer` accepted, or a slice of a valid profile.
+        """
+        profile = object.__new__(cls)
+        object.__setattr__(profile, 'times', times)
+        object.__setattr__(profile, 'values', values)
+        return profile
+
+    @classmethod
     def constant(cls, value: float) -> 'Profile':
         return cls(np.array([0.0]), np.array([float(value)]))
 
@@ -108,23 +122,31 @@ class SampleBuffer:
 
     def add(self, t: float, value: float) -> str | None:
         """Offer one sample; return None if accepted, else the reason it was rejected."""
-        reason = self.check(t, value)
-        if reason is not None:
-            self.rejected += 1
-            self.last_reason = reason
-            return reason
-        self._t.append(float(t))
+        times = self._t
+        start = self._start
+        # the conditions of check(), inline: this runs for every sample
+        if not (math.isfinite(t) and math.isfinite(value) and self.low <= value <= self.high
+                and (len(times) <= start or t > times[-1])):
+            reason = self.check(t, value)
+            if reason is not None:
+                self.rejected += 1
+                self.last_reason = reason
+                return reason
+        t = float(t)
+        times.append(t)
         self._v.append(float(value))
         self.accepted += 1
         # Forget samples older than `keep` behind the newest (lists with a moving start:
         # appending and pruning stay O(1), and profile() can bisect).
-        newest = self._t[-1]
-        while len(self._t) - self._start > 2 and self._t[self._start + 1] < newest - self.keep:
-            self._start += 1
-        if self._start > 4096:
-            del self._t[:self._start]
-            del self._v[:self._start]
-            self._start = 0
+        oldest = t - self.keep
+        end = len(times) - 2
+        while start < end and times[start + 1] < oldest:
+            start += 1
+        if start > 4096:
+            del times[:start]
+            del self._v[:start]
+            start = 0
+        self._start = start
         return None
 
     def check(self, t: float, value: float) -> str | None:
@@ -167,7 +189,9 @@ class SampleBuffer:
         lo = self._start
         if since is not None:
             lo = max(lo, bisect_right(self._t, since, lo) - 1)
-        return Profile(np.array(self._t[lo:]), np.array(self._v[lo:]))
+        # accepted samples are finite with increasing times: no need to check them again
+        return Profile.trusted(np.array(self._t[lo:], dtype=np.float64),
+                               np.array(self._v[lo:], dtype=np.float64))
 
     def clear(self) -> None:
         self._t.clear()

@@ -305,31 +305,31 @@ class Twin:
         forces = np.empty((n, 9, n_b))
         derivs = np.empty_like(states)
         K.evaluate(states, inputs, self._p, forces, derivs)
-        omega_i = inputs[:, 0]
+        # one contiguous copy per table instead of one per output: f[q] is row q of the
+        # force table, b[k] block k of the state (see kernel.rhs and kernel.BLOCKS)
+        f = np.ascontiguousarray(forces.transpose(1, 0, 2))
+        b = np.ascontiguousarray(
+            states[:, K.HEAD:].reshape(n, K.N_BLOCKS, n_b).transpose(1, 0, 2))
+        omega_i = inputs[:, 0].copy()
         omega_cr = pr.omega_cr(omega_i)
         omega_rr = pr.omega_rr(omega_i)
-        omega_c = states[:, K.IWC]
-        omega_r = K.block(states, 'omega_r', n_b)
+        omega_c = states[:, K.IWC].copy()
+        omega_r = b[K.B_WR]
         armed = np.abs(omega_i) >= max(self.config.slip_min_speed, 1e-12)
         with np.errstate(divide='ignore', invalid='ignore'):
             S_c = np.where(armed, (1.0 - omega_c / omega_cr) * 100.0, np.nan)
             S_r = np.where(armed[:, None], (1.0 - omega_r / omega_rr[:, None]) * 100.0, np.nan)
-        F_i = forces[:, 4, :]
-        F_o = forces[:, 5, :]
-        V_i = forces[:, 6, :]
-        V_o = forces[:, 7, :]
+        F_i, F_o, V_i, V_o = f[4], f[5], f[6], f[7]
         return Outputs(
-            t=t.astype(float), omega_i=omega_i.copy(), W=inputs[:, 1].copy(),
-            omega_c=omega_c.copy(), omega_cr=omega_cr, S_c=S_c,
+            t=t.astype(float), omega_i=omega_i, W=inputs[:, 1].copy(),
+            omega_c=omega_c, omega_cr=omega_cr, S_c=S_c,
             x=states[:, K.IX].copy(), y=states[:, K.IY].copy(),
-            omega_r=omega_r.copy(), omega_rr=omega_rr, psi_dot=K.block(states, 'psid', n_b).copy(),
-            S_r=S_r, V_i=V_i.copy(), V_o=V_o.copy(),
-            N_i=forces[:, 0, :].copy(), N_o=forces[:, 1, :].copy(),
-            N_c1=forces[:, 2, :].copy(), N_c2=forces[:, 3, :].copy(),
-            F_i=F_i.copy(), F_o=F_o.copy(),
-            P_i=F_i * V_i, P_o=F_o * V_o, P_c=forces[:, 8, :].copy(),
-            E_i=K.block(states, 'E_i', n_b).copy(), E_o=K.block(states, 'E_o', n_b).copy(),
-            E_c=K.block(states, 'E_c', n_b).copy())
+            omega_r=omega_r, omega_rr=omega_rr, psi_dot=b[K.B_PSID],
+            S_r=S_r, V_i=V_i, V_o=V_o,
+            N_i=f[0], N_o=f[1], N_c1=f[2], N_c2=f[3],
+            F_i=F_i, F_o=F_o,
+            P_i=F_i * V_i, P_o=F_o * V_o, P_c=f[8],
+            E_i=b[K.B_EI], E_o=b[K.B_EO], E_c=b[K.B_EC])
 
 
 def _window(profile: Profile, t0: float, t1: float) -> Profile:
@@ -339,7 +339,7 @@ def _window(profile: Profile, t0: float, t1: float) -> Profile:
         return profile
     lo = max(int(np.searchsorted(times, t0, side='right')) - 1, 0)
     hi = min(int(np.searchsorted(times, t1, side='left')) + 1, times.size)
-    return Profile(times[lo:hi], profile.values[lo:hi])
+    return Profile.trusted(times[lo:hi], profile.values[lo:hi])  # a slice of a valid one
 
 
 def simulate(params: BearingParams, speed: Profile, load: Profile, duration: float,
