@@ -46,6 +46,14 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """QoS of the skid Bool: latched (transient local), depth 1."""
 
+
+def input_qos(depth: int) -> QoSProfile:
+    """Return the inputs' QoS: rclpy's sensor-data profile with a queue of ``depth``."""
+    return QoSProfile(depth=depth, reliability=qos_profile_sensor_data.reliability,
+                      history=HistoryPolicy.KEEP_LAST,
+                      durability=qos_profile_sensor_data.durability)
+
+
 NUMERIC_LOOKING = ('bearing', 'joint_name', 'hardware_id')
 """Text parameters whose values may look like numbers on the command line."""
 
@@ -183,6 +191,9 @@ class TwinNode(Node):
 
         self._joint_name = values['joint_name']
         self._load_axes = values['load_axes']
+        # sensor-data QoS (best effort, volatile) with a queue deep enough for the samples of
+        # a slow chunk (the first solves the static equilibrium, ~0.1 s: 100 samples at 1 kHz)
+        self._input_qos = input_qos(int(values['input_queue_depth']))
         if values['speed_source'] == 'joint_state':
             self._subscribe(T.JOINT_STATES, JointState, self._on_joint_state)
         else:
@@ -225,7 +236,7 @@ class TwinNode(Node):
     def _subscribe(self, topic: T.Topic, msg_class: type, handler: Callable) -> None:
         holder = {}
 
-        def callback(data: bytes) -> None:
+        def one(data: bytes) -> None:
             t_ns, t = self._now()
             if self.recorder is not None:
                 self._record(holder['sub'].topic_name, topic.msgtype, t_ns, data)
@@ -237,8 +248,21 @@ class TwinNode(Node):
                 return
             handler(msg, t)
 
+        def callback(data: bytes) -> None:
+            one(data)
+            # Take what else is queued now: the executor costs some 0.4 ms per callback
+            # (measured: rclpy rebuilds its wait set each time), which at 1 kHz inputs would
+            # leave no time for the chunks and overflow the queue; taking directly does not.
+            sub = holder['sub']
+            for _ in range(self._input_qos.depth):
+                with sub.handle:
+                    taken = sub.handle.take_message(msg_class, True)
+                if taken is None:
+                    break
+                one(taken[0])
+
         holder['sub'] = self.create_subscription(msg_class, topic.name, callback,
-                                                 qos_profile_sensor_data, raw=True)
+                                                 self._input_qos, raw=True)
 
     def apply(self, event: dict) -> R.StepResult | None:
         """Record one event and apply it to the runner (the only way state changes)."""

@@ -18,6 +18,7 @@
     diagnostics_period: 1.0    # /diagnostics period (model time), s; sent at once on a change
     error_hold_s: 2.0          # health stays ERROR this long after a model failure, s
     hardware_id: ''            # empty: the bearing name
+    input_queue_depth: 1000    # queue of each input subscription, messages (1 s at 1 kHz)
     record_dir: ''             # empty: no recording
     record_storage: mcap       # mcap or sqlite3
     record_segment_s: 5.0      # life of one bag segment, s (wall clock)

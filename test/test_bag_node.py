@@ -3,6 +3,8 @@
 import os
 from pathlib import Path
 import random
+import re
+import subprocess
 import sys
 import threading
 import time
@@ -11,6 +13,7 @@ from bearing_twin.bag import open_bag
 from bearing_twin.bag.play import play, PlayOptions
 from bearing_twin.bag.replay import replay, topic_map
 from bearing_twin.cli import main
+import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
@@ -116,3 +119,69 @@ def test_play_publishes_inputs_and_clock(context, tmp_path):
     assert got['js'] == 21 and got['load'] == 11
     assert len(got['clock']) >= 10
     assert got['clock'] == sorted(got['clock'])
+
+
+@pytest.mark.parametrize('rate', [1.0, 2.0])
+def test_bag_played_with_clock_drives_a_sim_time_twin(context, tmp_path, rate):
+    # A rig bag played with /clock (in its own process, as `ros2 bag play` would be) into a
+    # twin on use_sim_time: the twin runs on the bag's clock (2023, not today), as fast as
+    # it is played. At 1 x it receives every sample, drops no time and agrees with the
+    # offline replay of the same bag; at 2 x it still follows the clock.
+    from bearing_twin.bag.replay import InputOptions
+    from bearing_twin.node import TwinNode
+
+    duration = 0.5
+    bag = write_bag(tmp_path / 'rig', rig_messages(duration=duration))
+    twin = TwinNode(
+        namespace='/gearbox', context=context,
+        cli_args=['--ros-args', '-r', 'radial_load_wrench:=load_cell'],
+        parameter_overrides=[Parameter('use_sim_time', value=True),
+                             Parameter('speed_source', value='joint_state'),
+                             Parameter('joint_name', value='shaft'),
+                             Parameter('load_source', value='wrench'),
+                             # the first chunk solves the static equilibrium (tens of ms):
+                             # let the twin catch up on that instead of dropping time
+                             Parameter('max_catchup_s', value=0.5),
+                             # half the work of the default step: margin on a slow shared
+                             # machine (the offline replay below uses the same step)
+                             Parameter('dt', value=2e-5)])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(twin)
+    stop = threading.Event()
+    thread = threading.Thread(target=lambda: _spin(executor, 60.0, stop.is_set))
+    thread.start()
+    try:
+        proc = subprocess.run(
+            [sys.executable, '-m', 'bearing_twin.cli', 'play', str(bag), '--rate', str(rate)],
+            capture_output=True, text=True, timeout=60.0)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        time.sleep(0.5)  # the last chunks
+    finally:
+        stop.set()
+        thread.join()
+        executor.shutdown()
+    result = twin.last_result
+    health = result.health
+    twin.close()
+    twin.destroy_node()
+
+    played_s = float(re.search(r'in ([0-9.]+) s wall', proc.stdout).group(1))
+    assert played_s < duration / rate + 0.2, proc.stdout
+    t0 = 1_700_000_000.0  # the fixture bag's clock at its start, s
+    # the twin ran on the bag's clock as fast as it was played (the last ticks may be
+    # missed by a twin that fell behind on a slow machine; it reports that as lag)
+    assert result.t - t0 > 0.5 * duration, result.t - t0
+    if rate > 1.0:
+        return
+    assert result.t - t0 == pytest.approx(duration, abs=0.011), result.t - t0
+    assert health.dropped_total_s == 0.0, health
+    # every sample arrived (counted after the last chunk, which may precede the last one)
+    assert (twin.runner.speed.accepted, twin.runner.load.accepted) == (501, 251)
+
+    offline = replay(str(bag), follow_events=False, keep_results=True, overrides={'dt': 2e-5},
+                     opts=InputOptions(speed_joint='shaft', load_topic='/gearbox/load_cell'))
+    times = np.array([r.t for r in offline.results])
+    cage = np.array([float(r.outputs.omega_c[0]) for r in offline.results])
+    expected = float(np.interp(result.t, times, cage))
+    assert expected > 20.0  # the cage really moved (kinematic at 3000 rpm: 115.5 rad/s)
+    assert float(result.outputs.omega_c[0]) == pytest.approx(expected, rel=0.02)

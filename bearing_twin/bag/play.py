@@ -122,7 +122,9 @@ def play(path: str, opts: PlayOptions, warn: Callable[[str], None] | None = None
             clock_pub = node.create_publisher(Clock, CLOCK, QoSProfile(
                 depth=10, reliability=ReliabilityPolicy.RELIABLE))
         deadline = time.monotonic() + opts.wait_s
-        while time.monotonic() < deadline and not any(
+        # wait for a subscriber on every input (a twin takes both), else start at the
+        # deadline with what there is: best-effort readers miss what is sent before matching
+        while time.monotonic() < deadline and not all(
                 p.get_subscription_count() for p in pubs.values()):
             time.sleep(0.01)
         if say is not None:
