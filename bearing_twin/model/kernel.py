@@ -29,8 +29,9 @@ sin/cos of psi_c plus a series in the small eps.
 
 Speed (docs/performance.md): the element loop is written branch-free (compute, then select)
 with plain-arithmetic exp and log so that LLVM compiles it to SIMD code, 4 elements per
-instruction; ``rk4_run`` calls the element pass directly, one compiled version for balls and
-one for rollers. ``bearing-twin bench`` measures it.
+instruction (8 in one iteration for 5 to 8 balls on AVX-512: :func:`_elements_wide`);
+``rk4_run`` calls the element pass directly, one compiled version for balls and one for
+rollers. ``bearing-twin bench`` measures it.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ import math
 
 from llvmlite import ir as llvm_ir
 import numba as nb
-from numba.core import types
+from numba.core import cgutils, types
 from numba.extending import intrinsic
 import numpy as np
 
@@ -506,6 +507,122 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
     return sum_x, sum_y, sum_cage, n_far
 
 
+WIDE = 8
+"""Lanes of the one-iteration element loop of a ball bearing with 5 to 8 balls (AVX-512)."""
+N_WIDE_BUF = N_BLOCKS * WIDE
+
+
+@intrinsic(prefer_literal=True)
+def _prefer_wide_vectors(typingctx, law):
+    """
+    Let LLVM use 512-bit vectors in the calling function if ``law`` is literally LAW_BALL.
+
+    The target prefers 256 bits (a function attribute overrides it), and the function is
+    kept out of line (noinline) so that its loop keeps the attribute and its caller does not
+    get it (the attributes of the function a loop ends up in decide its width).
+    """
+    wide = isinstance(law, types.IntegerLiteral) and law.literal_value == LAW_BALL
+
+    def codegen(context, builder, signature, args):
+        if wide:
+            # A string attribute, which llvmlite's checked add() does not know.
+            set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+            builder.function.attributes.add('noinline')
+        return context.get_dummy_value()
+    return types.none(law), codegen
+
+
+@intrinsic(prefer_literal=True)
+def _stack_doubles(typingctx, n):
+    """Pointer to ``n`` (a literal int) float64 on the stack of the calling function."""
+    if not isinstance(n, types.IntegerLiteral):
+        return None
+    size = n.literal_value
+
+    def codegen(context, builder, signature, args):
+        return cgutils.alloca_once(builder, llvm_ir.DoubleType(), size=size)
+    return types.CPointer(types.float64)(n), codegen
+
+
+@nb.njit(**_JIT)
+def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
+    """
+    :func:`_elements` (series rotation, no forces) for 5 to 8 balls, as one SIMD iteration.
+
+    On AVX-512 one iteration of WIDE = 8 lanes in zmm registers, instead of the two 4-lane
+    iterations of :func:`_elements` ([0, 4) and [3, 7) for 7 balls), whose chains of dependent
+    operations would run one after the other. Lane k holds element k - (WIDE - N_b): the
+    lanes before element 0 read the ends of the preceding blocks (in bounds), compute on zeros
+    instead and are left out of the sums. The results go to a buffer on the stack (stores
+    straight to ds would not vectorise: the blocks of ds are N_b < WIDE apart) and from there
+    to ds a whole vector per block, which writes the dead lanes over the end of the block
+    before, or over ds[:HEAD]; see the last loop. The caller must write ds[:HEAD] after
+    (:func:`_shared_rates`). ``law`` is LAW_BALL (other laws compile, but are not used).
+    """
+    _prefer_wide_vectors(law)
+    n_b = int(p[P_NB])
+    omega_c = s[IWC]
+    g = (s[IX], s[IY], s[IXD], s[IYD], s[IPSIC], omega_c, omega_i, psi_ref, cos_ref, sin_ref)
+    c = (p[P_RI], p[P_RO], p[P_RM], p[P_RR], p[P_MR], p[P_JR], p[P_KI], p[P_KO], p[P_KC],
+         p[P_N], p[P_GR], p[P_MUA], p[P_MUB], p[P_MUC], p[P_MUD], p[P_MUCP], p[P_VREG],
+         p[P_CDI], p[P_CDO], p[P_CDC], p[P_FRAME], p[P_CRD], _root18_excess(p[P_N]))
+    u = np.uint64(n_b)
+    first = np.uint64(WIDE - n_b)  # lane of element 0
+    o_r = np.uint64(HEAD + B_R * n_b) - first
+    o_rd = o_r + u
+    o_eps = o_rd + u
+    o_psid = o_eps + u
+    o_wr = o_psid + u
+    o_cos = np.uint64(P_TABLE) - first
+    o_sin = o_cos + u
+    r_ratio = p[P_RR] / p[P_RM]
+    sum_x = 0.0
+    sum_y = 0.0
+    sum_cage = 0.0
+    n_far = 0.0
+    buf = nb.carray(_stack_doubles(N_WIDE_BUF), N_WIDE_BUF)
+    for k in range(np.uint64(WIDE)):
+        live = k >= first
+        r = s[o_r + k]
+        rd = s[o_rd + k]
+        eps = s[o_eps + k]
+        psid = s[o_psid + k]
+        omega_r = s[o_wr + k]
+        cos_0 = p[o_cos + k]
+        sin_0 = p[o_sin + k]
+        r = r if live else 0.0
+        rd = rd if live else 0.0
+        eps = eps if live else 0.0
+        psid = psid if live else 0.0
+        omega_r = omega_r if live else 0.0
+        cos_0 = cos_0 if live else 1.0
+        sin_0 = sin_0 if live else 0.0
+        (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
+         v_c1, v_c2, cos_t, sin_t, eta_abs) = _element(
+            r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, False)
+        buf[k] = rd
+        buf[WIDE + k] = rdd
+        buf[2 * WIDE + k] = psid - omega_c
+        buf[3 * WIDE + k] = psidd
+        buf[4 * WIDE + k] = omega_r_dot
+        buf[5 * WIDE + k] = F_i * V_i
+        buf[6 * WIDE + k] = F_o * V_o
+        buf[7 * WIDE + k] = F_c1 * v_c1 + F_c2 * v_c2
+        # As in _elements: Eq. 20 (cage) and Eqs. 22-23 (inner race).
+        sum_cage += (N_c1 - N_c2) - r_ratio * (F_c1 - F_c2) if live else 0.0
+        sum_x += N_i * cos_t - F_i * sin_t if live else 0.0
+        sum_y += N_i * sin_t + F_i * cos_t if live else 0.0
+        n_far += 1.0 if (live and eta_abs >= ETA_SERIES) else 0.0
+    # Whole vectors to ds, last block first: the dead lanes of a block land on the end of the
+    # block before, which is written after, those of the first block on ds[:HEAD].
+    for b in range(N_BLOCKS):
+        o_b = o_r + np.uint64((N_BLOCKS - 1 - b) * n_b)
+        o_buf = np.uint64((N_BLOCKS - 1 - b) * WIDE)
+        for k in range(np.uint64(WIDE)):
+            ds[o_b + k] = buf[o_buf + k]
+    return sum_x, sum_y, sum_cage, n_far
+
+
 @nb.njit(**_JIT)
 def _shared_rates(s, W, p, ds, sum_x, sum_y, sum_cage):
     """Rates of the inner race (Eqs. 22-23) and the cage (Eq. 20) from the element sums."""
@@ -622,6 +739,7 @@ def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
     """
     m = s.shape[0]
     n_b = int(p[P_NB])
+    wide = 5 <= n_b <= WIDE  # balls: _elements_wide
     k = np.empty(m)  # derivative of the current stage
     acc = np.empty(m)  # sum of B_STAGE[k] k_k
     tmp = np.empty(m)  # state of the current stage
@@ -644,8 +762,11 @@ def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
             t_stage = (kk + 1) * dt if stage == 3 else t + C_STAGE[stage] * dt
             omega_i, i_w = _input_from(t_stage, knots_ts, knots_w, i_w)
             W, i_W = _input_from(t_stage, knots_tl, knots_W, i_W)
-            sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
-                             False, law)
+            if law == LAW_BALL and wide:
+                sums = _elements_wide(tmp, omega_i, p, k, psi_ref, cos_ref, sin_ref, law)
+            else:
+                sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
+                                 False, law)
             if sums[3] > 0.0:
                 sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
                                  True, law)
