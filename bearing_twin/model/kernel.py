@@ -422,6 +422,14 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact):
             v_c1, v_c2, cos_t, sin_t, abs(eta))
 
 
+@nb.njit(inline='always', **_JIT)
+def _element_constants(p):
+    """Return the constants ``c`` of :func:`_element`, from parameter vector p."""
+    return (p[P_RI], p[P_RO], p[P_RM], p[P_RR], p[P_MR], p[P_JR], p[P_KI], p[P_KO], p[P_KC],
+            p[P_N], p[P_GR], p[P_MUA], p[P_MUB], p[P_MUC], p[P_MUD], p[P_MUCP], p[P_VREG],
+            p[P_CDI], p[P_CDO], p[P_CDC], p[P_FRAME], p[P_CRD], _root18_excess(p[P_N]))
+
+
 @nb.njit(**_JIT)
 def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces, exact, law):
     """
@@ -437,9 +445,7 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
     n_b = int(p[P_NB])
     omega_c = s[IWC]
     g = (s[IX], s[IY], s[IXD], s[IYD], s[IPSIC], omega_c, omega_i, psi_ref, cos_ref, sin_ref)
-    c = (p[P_RI], p[P_RO], p[P_RM], p[P_RR], p[P_MR], p[P_JR], p[P_KI], p[P_KO], p[P_KC],
-         p[P_N], p[P_GR], p[P_MUA], p[P_MUB], p[P_MUC], p[P_MUD], p[P_MUCP], p[P_VREG],
-         p[P_CDI], p[P_CDO], p[P_CDC], p[P_FRAME], p[P_CRD], _root18_excess(p[P_N]))
+    c = _element_constants(p)
     # Unsigned offsets and index: no negative-index wrap-around, so that the compiler sees
     # plain unit-stride accesses to each block and vectorises the loop.
     u = np.uint64(n_b)
@@ -563,9 +569,7 @@ def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
     n_b = int(p[P_NB])
     omega_c = s[IWC]
     g = (s[IX], s[IY], s[IXD], s[IYD], s[IPSIC], omega_c, omega_i, psi_ref, cos_ref, sin_ref)
-    c = (p[P_RI], p[P_RO], p[P_RM], p[P_RR], p[P_MR], p[P_JR], p[P_KI], p[P_KO], p[P_KC],
-         p[P_N], p[P_GR], p[P_MUA], p[P_MUB], p[P_MUC], p[P_MUD], p[P_MUCP], p[P_VREG],
-         p[P_CDI], p[P_CDO], p[P_CDC], p[P_FRAME], p[P_CRD], _root18_excess(p[P_N]))
+    c = _element_constants(p)
     u = np.uint64(n_b)
     first = np.uint64(WIDE - n_b)  # lane of element 0
     o_r = np.uint64(HEAD + B_R * n_b) - first
