@@ -75,3 +75,41 @@ def test_hertz_matches_the_power_law_of_every_exponent(n, ball):
     assert K.hertz(-1e-6, 0.0, k, c_fac, n, ball) == 0.0
     assert K.hertz(0.0, 1.0, k, c_fac, n, ball) == 0.0
     assert math.isnan(K.hertz(math.nan, 0.0, k, c_fac, n, ball))
+
+
+def test_wide_ball_loop_matches_the_four_lane_loop():
+    # The 6304's 7 balls run in one 8-lane iteration in rk4_run (_elements_wide) and in two
+    # 4-lane ones elsewhere (_elements, used by evaluate()). On random states around the
+    # static equilibrium (in and out of race and pocket contact) both give the same element
+    # rates and sums, and the wide loop's dead lane writes nothing that the caller keeps.
+    from bearing_twin.model import preset, Twin, TwinConfig
+
+    twin = Twin(preset('6304'), TwinConfig())
+    p = twin._p
+    n_b = int(p[K.P_NB])
+    base = twin.state.copy()
+    rng = np.random.default_rng(11)
+    blocks = slice(K.HEAD, K.HEAD + K.N_BLOCKS * n_b)
+    for _ in range(200):
+        s = base.copy()
+        r = K.block(s, 'r', n_b)
+        r += rng.normal(0.0, 2e-6, n_b)  # m: some elements out of contact
+        K.block(s, 'rd', n_b)[:] = rng.normal(0.0, 1e-3, n_b)            # m/s
+        K.block(s, 'eps', n_b)[:] = rng.normal(0.0, 2e-3, n_b)           # rad, pockets
+        K.block(s, 'psid', n_b)[:] = rng.normal(100.0, 20.0, n_b)        # rad/s
+        K.block(s, 'omega_r', n_b)[:] = rng.normal(-500.0, 100.0, n_b)   # rad/s
+        s[K.IWC] = rng.normal(100.0, 20.0)
+        omega_i = rng.uniform(0.0, 520.0)
+        psi = s[K.IPSIC]
+        narrow = np.full_like(s, np.nan)
+        wide = np.full_like(s, np.nan)
+        forces = np.empty((9, 1))
+        a = K._elements(s, omega_i, p, narrow, forces, psi, math.cos(psi), math.sin(psi),
+                        False, False, K.LAW_BALL)
+        b = K._elements_wide(s, omega_i, p, wide, psi, math.cos(psi), math.sin(psi),
+                             K.LAW_BALL)
+        assert a[3] == b[3]  # elements beyond the series range
+        scale = np.maximum(np.abs(narrow[blocks]).reshape(K.N_BLOCKS, n_b).max(axis=1), 1e-300)
+        diff = np.abs(wide[blocks] - narrow[blocks]).reshape(K.N_BLOCKS, n_b)
+        assert (diff.max(axis=1) <= 1e-13 * scale).all(), diff.max(axis=1) / scale
+        np.testing.assert_allclose(b[:3], a[:3], rtol=1e-12, atol=1e-12 * max(map(abs, a[:3])))
