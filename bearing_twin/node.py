@@ -24,6 +24,7 @@ from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -45,6 +46,16 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """QoS of the skid Bool: latched (transient local), depth 1."""
+
+# No QoS event handlers on the twin's own publishers and input subscriptions. rclpy gives each
+# two by default (incompatible QoS and incompatible type, which log a warning), and the
+# executor adds every one to its wait set on every callback: with 12 publishers that was the
+# largest part of the executor's cost (measured: 24 waitables per wait, ~0.2 core of 0.75).
+# The inputs request the weakest QoS (best effort, volatile), which nothing is incompatible
+# with; a subscriber incompatible with an output (e.g. transient local on cage_speed) is
+# still warned of by its own side, as rclcpp and rclpy subscribers do by default.
+NO_PUBLISHER_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
+NO_SUBSCRIPTION_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 
 def input_qos(depth: int) -> QoSProfile:
@@ -184,10 +195,13 @@ class TwinNode(Node):
 
         self._outputs = {}
         for topic in T.OUTPUT_TOPICS:
-            pub = self.create_publisher(message_class(topic.msgtype), topic.name, OUTPUT_QOS)
+            pub = self.create_publisher(message_class(topic.msgtype), topic.name, OUTPUT_QOS,
+                                        event_callbacks=NO_PUBLISHER_EVENTS)
             self._outputs[topic.name] = (topic.msgtype, pub)
-        self._skid_pub = self.create_publisher(Bool, T.SKID.name, LATCHED_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, OUTPUT_QOS)
+        self._skid_pub = self.create_publisher(Bool, T.SKID.name, LATCHED_QOS,
+                                               event_callbacks=NO_PUBLISHER_EVENTS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, OUTPUT_QOS,
+                                               event_callbacks=NO_PUBLISHER_EVENTS)
 
         self._joint_name = values['joint_name']
         self._load_axes = values['load_axes']
@@ -262,7 +276,8 @@ class TwinNode(Node):
                 one(taken[0])
 
         holder['sub'] = self.create_subscription(msg_class, topic.name, callback,
-                                                 self._input_qos, raw=True)
+                                                 self._input_qos, raw=True,
+                                                 event_callbacks=NO_SUBSCRIPTION_EVENTS)
 
     def apply(self, event: dict) -> R.StepResult | None:
         """Record one event and apply it to the runner (the only way state changes)."""
