@@ -12,6 +12,8 @@ Topics, parameters, services and diagnostics: ``docs/node.md``.
 
 from __future__ import annotations
 
+import array
+import functools
 import importlib
 import json
 import math
@@ -72,6 +74,7 @@ PADDED_TYPES = ('sensor_msgs/msg/JointState',)
 """Types that rclpy serialises with trailing garbage padding (empty float64 sequence)."""
 
 
+@functools.lru_cache(maxsize=None)
 def message_class(msgtype: str) -> type:
     """Return the rclpy class of a ``pkg/msg/Name`` type string."""
     pkg, kind, name = msgtype.split('/')
@@ -97,24 +100,34 @@ def stamp_seconds(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def fill_message(msgtype: str, fields: dict) -> Any:
-    """Build an rclpy message of one of the twin's output types from its field dict."""
-    msg = message_class(msgtype)()
+def fill_message(msgtype: str, fields: dict, msg: Any = None) -> Any:
+    """
+    Build an rclpy message of one of the twin's output types from its field dict.
+
+    With ``msg`` given (one of the same type, already published: rclpy serialises at publish
+    time), fill that one instead of a new one. Float64 sequences go in as array('d'), which
+    the generated setters take without checking every element.
+    """
+    if msg is None:
+        msg = message_class(msgtype)()
     if msgtype in ('std_msgs/msg/Float64', 'std_msgs/msg/Bool'):
         msg.data = fields['data']
     elif msgtype == 'sensor_msgs/msg/JointState':
         _set_stamp(msg.header, fields['stamp'])
         msg.header.frame_id = fields['frame_id']
-        msg.name = list(fields['name'])
-        msg.position = list(fields['position'])
-        msg.velocity = list(fields['velocity'])
-        msg.effort = list(fields['effort'])
+        if list(msg.name) != fields['name']:
+            msg.name = list(fields['name'])
+        msg.position = array.array('d', fields['position'])
+        msg.velocity = array.array('d', fields['velocity'])
+        msg.effort = array.array('d', fields['effort'])
     elif msgtype == 'std_msgs/msg/Float64MultiArray':
         layout = fields['layout']
-        msg.layout.dim = [MultiArrayDimension(label=d['label'], size=d['size'],
-                                              stride=d['stride']) for d in layout['dim']]
+        dims = [(d['label'], d['size'], d['stride']) for d in layout['dim']]
+        if [(d.label, d.size, d.stride) for d in msg.layout.dim] != dims:
+            msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride)
+                              for label, size, stride in dims]
         msg.layout.data_offset = layout['data_offset']
-        msg.data = list(fields['data'])
+        msg.data = array.array('d', fields['data'])
     elif msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
         _set_stamp(msg.header, fields['stamp'])
         msg.header.frame_id = fields['frame_id']
@@ -194,6 +207,7 @@ class TwinNode(Node):
             self._open_recorder(values)
 
         self._outputs = {}
+        self._messages: dict[str, Any] = {}
         for topic in T.OUTPUT_TOPICS:
             pub = self.create_publisher(message_class(topic.msgtype), topic.name, OUTPUT_QOS,
                                         event_callbacks=NO_PUBLISHER_EVENTS)
@@ -378,7 +392,9 @@ class TwinNode(Node):
 
     # ------------------------------------------------------------------------------------
     def _send(self, pub: Any, topic: str, msgtype: str, fields: dict, t_ns: int) -> None:
-        msg = fill_message(msgtype, fields)
+        # one message object per topic, refilled each time (building a JointState costs more
+        # than publishing it)
+        msg = self._messages[topic] = fill_message(msgtype, fields, self._messages.get(topic))
         pub.publish(msg)
         if self.recorder is not None:
             if msgtype in PADDED_TYPES:
