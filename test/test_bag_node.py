@@ -152,7 +152,8 @@ def test_bag_played_with_clock_drives_a_sim_time_twin(context, tmp_path, rate):
     thread.start()
     try:
         proc = subprocess.run(
-            [sys.executable, '-m', 'bearing_twin.cli', 'play', str(bag), '--rate', str(rate)],
+            [sys.executable, '-m', 'bearing_twin.cli', 'play', str(bag), '--rate', str(rate),
+             '--wait', '20'],
             capture_output=True, text=True, timeout=60.0)
         assert proc.returncode == 0, proc.stdout + proc.stderr
         time.sleep(0.5)  # the last chunks
@@ -175,11 +176,13 @@ def test_bag_played_with_clock_drives_a_sim_time_twin(context, tmp_path, rate):
         return
     assert result.t - t0 == pytest.approx(duration, abs=0.011), result.t - t0
     assert health.dropped_total_s == 0.0, health
-    # (almost) every sample arrived, counted after the last chunk: 477 of 752 did with the
-    # queue of 5 and one callback per message; a best-effort reader may still miss the
-    # first sample or two while it matches
-    assert twin.runner.speed.accepted >= 495 and twin.runner.load.accepted >= 247, (
-        twin.runner.speed.accepted, twin.runner.load.accepted)
+    # Every sample arrived once the player and the twin had matched: the first may be
+    # missed while a best-effort reader matches, none after (with the queue of 5 and one
+    # callback per message, 477 of 752 arrived, lost in the first chunk and all along).
+    for buffer, period in ((twin.runner.speed, 0.001), (twin.runner.load, 0.002)):
+        times = buffer.profile().times + twin.runner.epoch - t0  # s in the bag
+        assert times[0] < 0.05 and times[-1] > duration - 0.01, (buffer.name, times[[0, -1]])
+        assert np.diff(times).max() < 1.5 * period, (buffer.name, np.diff(times).max())
 
     offline = replay(str(bag), follow_events=False, keep_results=True, overrides={'dt': 2e-5},
                      opts=InputOptions(speed_joint='shaft', load_topic='/gearbox/load_cell'))

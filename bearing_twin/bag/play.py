@@ -35,6 +35,9 @@ class PlayOptions:
         clock_rate: /clock messages per second of bag time, Hz.
         remap: topic name -> published name.
         wait_s: wait up to this long for a subscriber before starting, s.
+        delay_s: then wait this long before the first message, s: the subscribers see the
+            publishers some time after the publishers see them, and best-effort readers
+            miss what is sent before (as ``ros2 bag play --delay``).
         node_name: name of the player node.
         max_loops: stop after this many passes (None: ``loop`` decides).
 
@@ -48,6 +51,7 @@ class PlayOptions:
     clock_rate: float = 100.0
     remap: dict[str, str] = dataclasses.field(default_factory=dict)
     wait_s: float = 2.0
+    delay_s: float = 0.5
     node_name: str = 'bearing_twin_player'
     max_loops: int | None = None
 
@@ -127,6 +131,7 @@ def play(path: str, opts: PlayOptions, warn: Callable[[str], None] | None = None
         while time.monotonic() < deadline and not all(
                 p.get_subscription_count() for p in pubs.values()):
             time.sleep(0.01)
+        time.sleep(opts.delay_s)
         if say is not None:
             say(f'playing {", ".join(topics)}{" and /clock" if clock_pub else ""} from {path} '
                 f'at {opts.rate:g} x')
@@ -142,6 +147,7 @@ def play(path: str, opts: PlayOptions, warn: Callable[[str], None] | None = None
         except KeyboardInterrupt:
             pass
         stats.wall_s = time.monotonic() - wall0
+        time.sleep(0.2)  # let the middleware deliver the last messages before the end
         node.destroy_node()
     finally:
         rec.close()

@@ -24,6 +24,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='rate of /clock messages in bag time, Hz (default 100)')
     p.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO',
                    help='publish topic FROM under the name TO')
+    p.add_argument('--wait', type=float, default=2.0,
+                   help='seconds to wait for a subscriber on every input topic (default 2)')
+    p.add_argument('--delay', type=float, default=0.5,
+                   help='seconds to wait after the subscribers are matched, before the first '
+                        'message (default 0.5; best-effort readers miss earlier ones)')
     p.add_argument('--quiet', action='store_true', help='no progress line')
 
 
@@ -33,6 +38,10 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f'--rate must be > 0, got {args.rate}')
     if not (args.clock_rate > 0.0):
         raise ValueError(f'--clock-rate must be > 0 Hz, got {args.clock_rate}')
+    if not (args.wait >= 0.0):
+        raise ValueError(f'--wait must be >= 0 s, got {args.wait}')
+    if not (args.delay >= 0.0):
+        raise ValueError(f'--delay must be >= 0 s, got {args.delay}')
     remap = {}
     for item in args.remap:
         if ':=' not in item:
@@ -40,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
         a, b = item.split(':=', 1)
         remap[a] = b
     opts = PlayOptions(rate=args.rate, loop=args.loop, topics=args.topics, all_topics=args.all,
-                       clock=not args.no_clock, clock_rate=args.clock_rate, remap=remap)
+                       clock=not args.no_clock, clock_rate=args.clock_rate, remap=remap,
+                       wait_s=args.wait, delay_s=args.delay)
     stats = play(args.bag, opts, warn=lambda line: sys.stderr.write(
         f'bearing-twin play: warning: {line}\n'), say=None if args.quiet else print)
     if not args.quiet:
