@@ -51,8 +51,8 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 # No QoS event handlers on the twin's own publishers and input subscriptions. rclpy gives each
 # two by default (incompatible QoS and incompatible type, which log a warning), and the
-# executor adds every one to its wait set on every callback: with 12 publishers that was the
-# largest part of the executor's cost (measured: 24 waitables per wait, ~0.2 core of 0.75).
+# executor adds every one to its wait set on every callback (measured: 24 waitables per
+# wait; bench-node 0.74 -> 0.62 core without them).
 # The inputs request the weakest QoS (best effort, volatile), which nothing is incompatible
 # with; a subscriber incompatible with an output (e.g. transient local on cage_speed) is
 # still warned of by its own side, as rclcpp and rclpy subscribers do by default.

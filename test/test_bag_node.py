@@ -1,5 +1,6 @@
 """ROS tests: a bag recorded by the live node replays and matches; play publishes a bag."""
 
+import contextlib
 import os
 from pathlib import Path
 import random
@@ -42,6 +43,22 @@ def _spin(executor, seconds, until=None):
     end = time.monotonic() + seconds
     while time.monotonic() < end and not (until and until()):
         executor.spin_once(timeout_sec=0.005)
+
+
+@contextlib.contextmanager
+def spinning(context, node, seconds):
+    """Spin ``node`` in a background thread (at most ``seconds``) while the block runs."""
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    stop = threading.Event()
+    thread = threading.Thread(target=lambda: _spin(executor, seconds, stop.is_set))
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
+        executor.shutdown()
 
 
 def test_live_node_recording_replays_and_matches(context, tmp_path, capsys):
@@ -101,18 +118,11 @@ def test_play_publishes_inputs_and_clock(context, tmp_path):
     sub_node.create_subscription(
         Clock, '/clock', lambda m: got['clock'].append(m.clock.sec + m.clock.nanosec * 1e-9),
         100)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(sub_node)
-    stop = threading.Event()
-    thread = threading.Thread(target=lambda: _spin(executor, 10.0, stop.is_set))
-    thread.start()
     try:
-        stats = play(str(bag), PlayOptions(rate=2.0, wait_s=3.0))
-        time.sleep(0.3)
+        with spinning(context, sub_node, 10.0):
+            stats = play(str(bag), PlayOptions(rate=2.0, wait_s=3.0))
+            time.sleep(0.3)
     finally:
-        stop.set()
-        thread.join()
-        executor.shutdown()
         sub_node.destroy_node()
     assert stats.messages == 21 + 11  # 200 Hz joint states and 100 Hz load over 0.1 s
     assert 0.04 < stats.wall_s < 0.5  # 0.1 s of bag at 2 x
@@ -145,22 +155,13 @@ def test_bag_played_with_clock_drives_a_sim_time_twin(context, tmp_path, rate):
                              # half the work of the default step: margin on a slow shared
                              # machine (the offline replay below uses the same step)
                              Parameter('dt', value=2e-5)])
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(twin)
-    stop = threading.Event()
-    thread = threading.Thread(target=lambda: _spin(executor, 60.0, stop.is_set))
-    thread.start()
-    try:
+    with spinning(context, twin, 60.0):
         proc = subprocess.run(
             [sys.executable, '-m', 'bearing_twin.cli', 'play', str(bag), '--rate', str(rate),
              '--wait', '20'],
             capture_output=True, text=True, timeout=60.0)
         assert proc.returncode == 0, proc.stdout + proc.stderr
         time.sleep(0.5)  # the last chunks
-    finally:
-        stop.set()
-        thread.join()
-        executor.shutdown()
     result = twin.last_result
     health = result.health
     twin.close()
