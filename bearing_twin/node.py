@@ -26,6 +26,8 @@ from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 import rclpy
+from rclpy.callback_groups import CallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
@@ -58,6 +60,34 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # still warned of by its own side, as rclcpp and rclpy subscribers do by default.
 NO_PUBLISHER_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 NO_SUBSCRIPTION_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
+
+TAKE_PERIOD_S = 0.1
+"""Longest time (steady clock, s) an input message waits in its queue to be taken."""
+
+
+class TakenByTheTimer(CallbackGroup):
+    """
+    Callback group of the input subscriptions: the executor never waits on them.
+
+    The chunk timer takes their queued messages itself, just before each chunk
+    (:meth:`TwinNode._take_inputs`), and a steady-clock timer every :data:`TAKE_PERIOD_S`.
+    The model uses the samples only at the next chunk anyway, so this changes no output and
+    no latency, but it spares rclpy's executor one wake-up per input message (measured:
+    about 0.4 ms each here, 0.17 core for two inputs at 200 Hz).
+    """
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        return None
+
+
+def _never_called(data: bytes) -> None:
+    """Do nothing: the callback of the input subscriptions, which the executor never runs."""
 
 
 def input_qos(depth: int) -> QoSProfile:
@@ -222,6 +252,9 @@ class TwinNode(Node):
         # sensor-data QoS (best effort, volatile) with a queue deep enough for the samples of
         # a slow chunk (the first solves the static equilibrium, ~0.1 s: 100 samples at 1 kHz)
         self._input_qos = input_qos(int(values['input_queue_depth']))
+        self._inputs: list[tuple[Any, type, T.Topic, Callable]] = []
+        self._taken_by_timer = TakenByTheTimer()
+        self._last_take = (self._now()[0], time.time_ns())
         if values['speed_source'] == 'joint_state':
             self._subscribe(T.JOINT_STATES, JointState, self._on_joint_state)
         else:
@@ -234,6 +267,10 @@ class TwinNode(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.timer = self.create_timer(values['chunk_period'], self._on_timer)
+        # Takes the inputs also while the node's clock stands still (use_sim_time and no
+        # /clock): a sample is recorded when it arrives, not lost from a full queue.
+        self._take_timer = self.create_timer(TAKE_PERIOD_S, self._take_inputs,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         recording = f', recording to {values["record_dir"]}' if self.recorder else ''
         self.get_logger().info(
             f'twinning {self.runner.params.name}: dt = {values["dt"]:g} s, chunk '
@@ -262,36 +299,58 @@ class TwinNode(Node):
             self.recorder = None
 
     def _subscribe(self, topic: T.Topic, msg_class: type, handler: Callable) -> None:
-        holder = {}
+        sub = self.create_subscription(msg_class, topic.name, _never_called, self._input_qos,
+                                       callback_group=self._taken_by_timer, raw=True,
+                                       event_callbacks=NO_SUBSCRIPTION_EVENTS)
+        self._inputs.append((sub, msg_class, topic, handler))
 
-        def one(data: bytes) -> None:
-            t_ns, t = self._now()
-            if self.recorder is not None:
-                self._record(holder['sub'].topic_name, topic.msgtype, t_ns, data)
-            try:
-                msg = deserialize_message(data, msg_class)
-            except Exception as exc:
-                self.get_logger().warning(f'{topic.name}: undecodable message ({exc})',
-                                          throttle_duration_sec=5.0)
-                return
-            handler(msg, t)
+    def _take_inputs(self) -> None:
+        """
+        Take every input message queued since the last call and apply it as a sample.
 
-        def callback(data: bytes) -> None:
-            one(data)
-            # Take what else is queued now: the executor costs some 0.4 ms per callback
-            # (measured: rclpy rebuilds its wait set each time), which at 1 kHz inputs would
-            # leave no time for the chunks and overflow the queue; taking directly does not.
-            sub = holder['sub']
+        The sample time of a message without a header stamp is its time of arrival, from the
+        middleware's reception stamp: the system clock, which is the node's clock unless it
+        runs on ``/clock``; then the arrival is placed on the node's clock in proportion
+        between the previous call and now.
+        """
+        t_ns, t = self._now()
+        wall_ns = time.time_ns()
+        t0_ns, wall0_ns = self._last_take
+        self._last_take = (t_ns, wall_ns)
+        sim = self.get_clock().ros_time_is_active
+        for sub, msg_class, topic, handler in self._inputs:
             for _ in range(self._input_qos.depth):
-                with sub.handle:
-                    taken = sub.handle.take_message(msg_class, True)
+                try:
+                    with sub.handle:
+                        taken = sub.handle.take_message(msg_class, True)
+                except Exception:  # noqa: B902 - destroyed or shut down: nothing to take
+                    if self.context.ok():
+                        raise
+                    return
                 if taken is None:
                     break
-                one(taken[0])
+                data, info = taken
+                arrived_ns = info.get('received_timestamp') or wall_ns
+                if not sim:
+                    at_ns = min(arrived_ns, t_ns)
+                elif wall_ns > wall0_ns and t_ns > t0_ns:
+                    share = min(max((arrived_ns - wall0_ns) / (wall_ns - wall0_ns), 0.0), 1.0)
+                    at_ns = t0_ns + int(round(share * (t_ns - t0_ns)))
+                else:
+                    at_ns = t_ns
+                self._on_message(sub, msg_class, topic, handler, data, at_ns)
 
-        holder['sub'] = self.create_subscription(msg_class, topic.name, callback,
-                                                 self._input_qos, raw=True,
-                                                 event_callbacks=NO_SUBSCRIPTION_EVENTS)
+    def _on_message(self, sub: Any, msg_class: type, topic: T.Topic, handler: Callable,
+                    data: bytes, t_ns: int) -> None:
+        if self.recorder is not None:
+            self._record(sub.topic_name, topic.msgtype, t_ns, data)
+        try:
+            msg = deserialize_message(data, msg_class)
+        except Exception as exc:  # noqa: B902
+            self.get_logger().warning(f'{topic.name}: undecodable message ({exc})',
+                                      throttle_duration_sec=5.0)
+            return
+        handler(msg, t_ns * 1e-9)
 
     def apply(self, event: dict) -> R.StepResult | None:
         """Record one event and apply it to the runner (the only way state changes)."""
@@ -344,6 +403,7 @@ class TwinNode(Node):
 
     def _on_timer(self) -> None:
         wall0 = time.perf_counter()
+        self._take_inputs()
         t_ns, t = self._now()
         event = {'kind': 'chunk', 't': t}
         if self._compute_s is not None:
@@ -427,7 +487,12 @@ class TwinNode(Node):
         self.published += 1
 
     def close(self) -> None:
-        """Close the recording (idempotent)."""
+        """Take and record the inputs still queued, then close the recording (idempotent)."""
+        if self.recorder is not None:
+            try:
+                self._take_inputs()
+            except Exception as exc:  # noqa: B902 - closing goes on
+                self.get_logger().warning(f'inputs still queued not taken: {exc}')
         recorder, self.recorder = self.recorder, None
         if recorder is not None:
             recorder.close()

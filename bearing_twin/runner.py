@@ -128,8 +128,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'their Euclidean norm (one or two of x, y, z)',
               choices=('x', 'y', 'z', 'xy', 'xz', 'yz')),
     ParamSpec('input_queue_depth', 1000, 'depth of the input subscriptions (sensor-data QoS: '
-              'best effort, volatile); samples that arrive while a chunk computes wait here, '
-              'and a full queue drops the oldest', 'messages', 1, 10000),
+              'best effort, volatile); samples wait here until the next chunk (or every 0.1 s) '
+              'takes them, and a full queue drops the oldest', 'messages', 1, 10000),
     ParamSpec('max_shaft_speed', 2000.0, 'speed samples with |value| above this are rejected',
               'rad/s', 1.0, 1e5, read_only=False),
     ParamSpec('max_radial_load', 1e4, 'load samples above this are rejected (negative ones '

@@ -317,6 +317,47 @@ def test_namespaced_instances_side_by_side(rig):
     assert a.twin.get_fully_qualified_name() != b.twin.get_fully_qualified_name()
 
 
+def test_headerless_samples_keep_their_arrival_times(rig):
+    # The chunk timer takes the queued inputs; a Float64 still gets its time of arrival,
+    # not the time it was taken (else all but one sample per chunk would be rejected).
+    r = rig(sim=False, chunk_period=0.05)
+    sent = []
+    for k in range(6):
+        r.speed_pub.publish(Float64(data=100.0 + k))
+        sent.append(time.time())
+        end = time.monotonic() + 0.004
+        while time.monotonic() < end:
+            r.ex.spin_once(timeout_sec=0.001)
+    r.spin_until(lambda: r.twin.runner.speed.accepted + r.twin.runner.speed.rejected >= 6)
+    assert r.twin.runner.speed.rejected == 0
+    got = [e['t'] for e in r.events if e['kind'] == 'speed']
+    assert len(got) == 6
+    for t_sent, t_got in zip(sent, got):
+        assert -0.002 < t_got - t_sent < 0.02
+    # 4 ms apart as sent, within the jitter of one process
+    assert np.allclose(np.diff(got), np.diff(sent), atol=2e-3)
+
+
+def test_inputs_taken_and_recorded_while_the_clock_stands_still(rig, tmp_path):
+    # use_sim_time and no /clock: no chunk runs, yet every sample is taken from its queue
+    # (here only 5 deep) and recorded, none lost to the queue.
+    reader = pytest.importorskip('bearing_twin.bag.reader')
+    record = tmp_path / 'rec'
+    r = rig(record_dir=str(record), input_queue_depth=5)
+    for k in range(20):
+        r.speed_pub.publish(Float64(data=float(k)))
+        end = time.monotonic() + 0.03
+        while time.monotonic() < end:
+            r.ex.spin_once(timeout_sec=0.005)
+    r.spin_until(lambda: r.twin.runner.speed.accepted + r.twin.runner.speed.rejected >= 20)
+    assert r.twin.chunk_count == 0
+    r.twin.close()
+    with reader.open_bag(record) as rec:
+        speeds = [topic for topic, _msgtype, _t_ns, _data in rec.messages()
+                  if topic.endswith('/shaft_speed')]
+    assert len(speeds) == 20
+
+
 def test_recording_replays_to_the_live_outputs(rig, tmp_path):
     replay_mod = pytest.importorskip('bearing_twin.bag.replay')
     reader = pytest.importorskip('bearing_twin.bag.reader')
