@@ -72,8 +72,8 @@ class TakenByTheTimer(CallbackGroup):
     The chunk timer takes their queued messages itself, just before each chunk
     (:meth:`TwinNode._take_inputs`), and a steady-clock timer every :data:`TAKE_PERIOD_S`.
     The model uses the samples only at the next chunk anyway, so this changes no output and
-    no latency, but it spares rclpy's executor one wake-up per input message (measured:
-    about 0.4 ms each here, 0.17 core for two inputs at 200 Hz).
+    no latency, but it spares rclpy's executor one wake-up per input message, about 0.4 ms
+    each here (bench-node, two inputs at 200 Hz: 0.60 -> 0.47 core).
     """
 
     def can_execute(self, entity: Any) -> bool:
@@ -313,7 +313,7 @@ class TwinNode(Node):
         runs on ``/clock``; then the arrival is placed on the node's clock in proportion
         between the previous call and now.
         """
-        t_ns, t = self._now()
+        t_ns = self._now()[0]
         wall_ns = time.time_ns()
         t0_ns, wall0_ns = self._last_take
         self._last_take = (t_ns, wall_ns)
