@@ -249,8 +249,8 @@ class TwinNode(Node):
 
         self._joint_name = values['joint_name']
         self._load_axes = values['load_axes']
-        # sensor-data QoS (best effort, volatile) with a queue deep enough for the samples of
-        # a slow chunk (the first solves the static equilibrium, ~0.1 s: 100 samples at 1 kHz)
+        # sensor-data QoS (best effort, volatile) with a queue deep enough for the samples
+        # that arrive between two takes, even of a slow chunk
         self._input_qos = input_qos(int(values['input_queue_depth']))
         self._inputs: list[tuple[Any, type, T.Topic, Callable]] = []
         self._taken_by_timer = TakenByTheTimer()

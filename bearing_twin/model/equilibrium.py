@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 
 from . import kernel as K
@@ -20,24 +21,47 @@ from .params import BearingParams, G
 def _radial_solve(pr: BearingParams, x: float, y: float, cos_t: np.ndarray, sin_t: np.ndarray,
                   f_out: np.ndarray) -> np.ndarray:
     """
-    Solve N_i(r) - N_o(r) + f_out = 0 for every element's r (vectorised bisection), m.
+    Solve N_i(r) - N_o(r) + f_out = 0 for every element's r (bisection), m.
 
     g(r) = K_i [x cos + y sin - r]+^n - K_o [r]+^n + f_out falls monotonically in r.
     """
     push = x * cos_t + y * sin_t
     span = 0.05 * pr.R_r + abs(x) + abs(y)
-    lo = np.full_like(cos_t, -span)
-    hi = np.full_like(cos_t, span)
+    r = np.empty_like(cos_t)
+    _bisect(float(pr.K_i), float(pr.K_o), float(pr.n), push, float(span),
+            np.ascontiguousarray(f_out, dtype=float), r)
+    return r
+
+
+@nb.njit(cache=True)
+def _bisect(K_i, K_o, n, push, span, f_out, r):
+    """
+    Bisect g_j(r) of :func:`_radial_solve` for all j in lock-step, into r.
+
+    Every element halves its bracket until all brackets are below 1e-18 m (at most 200
+    times), as a vectorised bisection would; compiled, as the static equilibrium calls it
+    some 50 times (70 ms in numpy, about 1 ms compiled).
+    """
+    m = push.shape[0]
+    lo = np.full(m, -span)
+    hi = np.full(m, span)
     for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        g = pr.K_i * np.clip(push - mid, 0.0, None) ** pr.n \
-            - pr.K_o * np.clip(mid, 0.0, None) ** pr.n + f_out
-        pos = g > 0.0
-        lo = np.where(pos, mid, lo)
-        hi = np.where(pos, hi, mid)
-        if np.all(hi - lo < 1e-18):
+        done = True
+        for j in range(m):
+            mid = 0.5 * (lo[j] + hi[j])
+            inner = push[j] - mid
+            outer = mid
+            g = K_i * (inner if inner > 0.0 else 0.0) ** n \
+                - K_o * (outer if outer > 0.0 else 0.0) ** n + f_out[j]
+            if g > 0.0:
+                lo[j] = mid
+            else:
+                hi[j] = mid
+            done = done and hi[j] - lo[j] < 1e-18
+        if done:
             break
-    return 0.5 * (lo + hi)
+    for j in range(m):
+        r[j] = 0.5 * (lo[j] + hi[j])
 
 
 def initial_state(pr: BearingParams, omega_i: float = 0.0, W: float = 0.0) -> np.ndarray:
