@@ -72,11 +72,13 @@ def test_live_node_recording_replays_and_matches(context, tmp_path, capsys):
     speed_pub = source.create_publisher(Float64, 'shaft_speed', 10)
     load_pub = source.create_publisher(Float64, 'radial_load', 10)
     t0 = time.monotonic()
+    sent = [0]
 
     def tick():
         t = time.monotonic() - t0
         speed_pub.publish(Float64(data=min(t / 0.8, 1.0) * 300.0))  # rad/s
         load_pub.publish(Float64(data=1.0))  # N
+        sent[0] += 1
 
     source.create_timer(0.002, tick)
     executor = SingleThreadedExecutor(context=context)
@@ -93,7 +95,11 @@ def test_live_node_recording_replays_and_matches(context, tmp_path, capsys):
     assert len(bag.segments) >= 2
     names = topic_map(bag.metadata)
     assert bag.counts[names.outputs['cage_speed'][0]] > 30
-    assert bag.counts['/shaft_speed'] > 100
+    # every sample sent is recorded (the source's timer shares the executor with the twin,
+    # so how many it sends depends on the machine: 130-260 of 600 on a loaded one)
+    assert sent[0] > 50
+    assert bag.counts['/shaft_speed'] >= sent[0] - 2
+    assert bag.counts['/radial_load'] >= sent[0] - 2
     res = replay(rec_dir, tmp_path / 'out')
     assert res.source == 'events'
     for d in res.diffs:
