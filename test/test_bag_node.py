@@ -155,8 +155,9 @@ def test_bag_played_with_clock_drives_a_sim_time_twin(context, tmp_path, rate):
                              Parameter('speed_source', value='joint_state'),
                              Parameter('joint_name', value='shaft'),
                              Parameter('load_source', value='wrench'),
-                             # the first chunk solves the static equilibrium (tens of ms):
-                             # let the twin catch up on that instead of dropping time
+                             # a stall of the shared machine is caught up on, not dropped
+                             # (the first chunk, which solves the static equilibrium, no
+                             # longer needs it: 5 ms)
                              Parameter('max_catchup_s', value=0.5),
                              # half the work of the default step: margin on a slow shared
                              # machine (the offline replay below uses the same step)
