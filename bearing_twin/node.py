@@ -64,6 +64,12 @@ NO_SUBSCRIPTION_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 TAKE_PERIOD_S = 0.1
 """Longest time (steady clock, s) an input message waits in its queue to be taken."""
 
+PLAUSIBLE_NS = 1_000_000_000
+"""A middleware stamp up to this long (ns) before the previous take is taken as the arrival."""
+
+TIE_NS = 1_000_000
+"""Arrival times this close (ns) to the one before on the same topic count as ties."""
+
 
 class TakenByTheTimer(CallbackGroup):
     """
@@ -253,6 +259,7 @@ class TwinNode(Node):
         # that arrive between two takes, even of a slow chunk
         self._input_qos = input_qos(int(values['input_queue_depth']))
         self._inputs: list[tuple[Any, type, T.Topic, Callable]] = []
+        self._last_at: list[int] = []  # arrival time given to the last sample, per input, ns
         self._taken_by_timer = TakenByTheTimer()
         self._last_take = (self._now()[0], time.time_ns())
         if values['speed_source'] == 'joint_state':
@@ -303,22 +310,23 @@ class TwinNode(Node):
                                        callback_group=self._taken_by_timer, raw=True,
                                        event_callbacks=NO_SUBSCRIPTION_EVENTS)
         self._inputs.append((sub, msg_class, topic, handler))
+        self._last_at.append(-TIE_NS)
 
     def _take_inputs(self) -> None:
         """
         Take every input message queued since the last call and apply it as a sample.
 
-        The sample time of a message without a header stamp is its time of arrival, from the
-        middleware's reception stamp: the system clock, which is the node's clock unless it
-        runs on ``/clock``; then the arrival is placed on the node's clock in proportion
-        between the previous call and now.
+        The sample time of a message without a header stamp is its time of arrival: the
+        middleware's reception stamp, else its source stamp, else the time it was taken
+        (each in the system clock, and only if it falls between the previous take and
+        now). Without ``use_sim_time`` the system clock is the node's clock; on ``/clock``
+        the arrival is placed on the node's clock in proportion between the previous take
+        and now. Arrival times within :data:`TIE_NS` of the one before on the same topic
+        are moved 1 ns after it, so that equal stamps (a coarse clock, a clock that stands
+        still) keep the order of arrival instead of being rejected.
         """
-        t_ns = self._now()[0]
-        wall_ns = time.time_ns()
-        t0_ns, wall0_ns = self._last_take
-        self._last_take = (t_ns, wall_ns)
-        sim = self.get_clock().ros_time_is_active
-        for sub, msg_class, topic, handler in self._inputs:
+        taken_all = []
+        for k, (sub, msg_class, _topic, _handler) in enumerate(self._inputs):
             for _ in range(self._input_qos.depth):
                 try:
                     with sub.handle:
@@ -326,19 +334,38 @@ class TwinNode(Node):
                 except Exception:  # noqa: B902 - destroyed or shut down: nothing to take
                     if self.context.ok():
                         raise
-                    return
+                    break
                 if taken is None:
                     break
-                data, info = taken
-                arrived_ns = info.get('received_timestamp') or wall_ns
-                if not sim:
-                    at_ns = min(arrived_ns, t_ns)
-                elif wall_ns > wall0_ns and t_ns > t0_ns:
-                    share = min(max((arrived_ns - wall0_ns) / (wall_ns - wall0_ns), 0.0), 1.0)
-                    at_ns = t0_ns + int(round(share * (t_ns - t0_ns)))
-                else:
-                    at_ns = t_ns
-                self._on_message(sub, msg_class, topic, handler, data, at_ns)
+                taken_all.append((k, taken[0], taken[1], time.time_ns()))
+        # the clocks are read after the takes: every arrival is before them
+        t_ns = self._now()[0]
+        wall_ns = time.time_ns()
+        t0_ns, wall0_ns = self._last_take
+        self._last_take = (t_ns, wall_ns)
+        if not taken_all:
+            return
+        sim = self.get_clock().ros_time_is_active
+        for k, data, info, taken_ns in taken_all:
+            arrived_ns = taken_ns
+            for key in ('received_timestamp', 'source_timestamp'):
+                stamp = info.get(key) or 0
+                if wall0_ns - PLAUSIBLE_NS <= stamp <= wall_ns:
+                    arrived_ns = stamp
+                    break
+            if not sim:
+                at_ns = min(arrived_ns, t_ns)
+            elif t0_ns > 0 and t_ns > t0_ns and wall_ns > wall0_ns:
+                share = min(max((arrived_ns - wall0_ns) / (wall_ns - wall0_ns), 0.0), 1.0)
+                at_ns = t0_ns + int(round(share * (t_ns - t0_ns)))
+            else:  # no /clock before this take, or it stood still
+                at_ns = t_ns
+            last_ns = self._last_at[k]
+            if last_ns - TIE_NS < at_ns <= last_ns:
+                at_ns = last_ns + 1
+            self._last_at[k] = at_ns
+            sub, msg_class, topic, handler = self._inputs[k]
+            self._on_message(sub, msg_class, topic, handler, data, at_ns)
 
     def _on_message(self, sub: Any, msg_class: type, topic: T.Topic, handler: Callable,
                     data: bytes, t_ns: int) -> None:

@@ -9,6 +9,7 @@ results do not depend on the machine's load.
 import math
 import os
 import random
+import threading
 import time
 
 from bearing_twin import runner as R
@@ -338,6 +339,75 @@ def test_headerless_samples_keep_their_arrival_times(rig):
     assert np.allclose(np.diff(got), np.diff(sent), atol=2e-3)
 
 
+class _NoReceptionStamp:
+    """A subscription whose middleware gives no reception stamp (as rmw_cyclonedds_cpp)."""
+
+    def __init__(self, sub):
+        self.topic_name = sub.topic_name
+        self.handle = self
+        self._handle = sub.handle
+
+    def __enter__(self):
+        return self._handle.__enter__()
+
+    def __exit__(self, *exc):
+        return self._handle.__exit__(*exc)
+
+    def take_message(self, msg_class, raw):
+        taken = self._handle.take_message(msg_class, raw)
+        if taken is None:
+            return None
+        return taken[0], dict(taken[1], received_timestamp=0)
+
+
+@pytest.mark.parametrize('stamps', ['reception', 'none'])
+def test_samples_arriving_at_1khz_during_takes_are_all_accepted(rig, stamps):
+    # Two Float64 inputs at 1 kHz from another context's thread: messages arrive while the
+    # timer takes, and (stamps='none') without a reception stamp; none may be rejected as
+    # 'time not increasing' (seen: hundreds of 3000 before the stamps were read per message).
+    # Long chunks: some 200 messages per topic to take at a time, while more arrive.
+    r = rig(sim=False, chunk_period=0.2)
+    if stamps == 'none':
+        r.twin._inputs = [(_NoReceptionStamp(sub), *rest) for sub, *rest in r.twin._inputs]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+    source = rclpy.create_node('source', namespace=r.twin.get_namespace(), context=ctx)
+    speed_pub = source.create_publisher(Float64, 'shaft_speed', 10)
+    load_pub = source.create_publisher(Float64, 'radial_load', 10)
+    sent = [0]
+    stop = threading.Event()
+
+    def publish():
+        due = time.monotonic()
+        while not stop.is_set():
+            speed_pub.publish(Float64(data=100.0 + sent[0] % 7))
+            load_pub.publish(Float64(data=1.0))
+            sent[0] += 1
+            due += 1e-3
+            time.sleep(max(0.0, due - time.monotonic()))
+
+    try:
+        r.spin_until(lambda: speed_pub.get_subscription_count() > 0
+                     and load_pub.get_subscription_count() > 0)
+        thread = threading.Thread(target=publish)
+        thread.start()
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            r.ex.spin_once(timeout_sec=0.01)
+        stop.set()
+        thread.join()
+        r.spin_until(lambda: r.twin.runner.speed.accepted + r.twin.runner.speed.rejected
+                     >= sent[0] - 5)
+    finally:
+        stop.set()
+        source.destroy_node()
+        rclpy.shutdown(context=ctx)
+    runner = r.twin.runner
+    assert sent[0] > 500
+    assert runner.speed.rejected == 0 and runner.load.rejected == 0, runner.rejected_by_reason
+    assert runner.speed.accepted >= sent[0] - 5
+
+
 def test_inputs_taken_and_recorded_while_the_clock_stands_still(rig, tmp_path):
     # use_sim_time and no /clock: no chunk runs, yet every sample is taken from its queue
     # (here only 5 deep) and recorded, none lost to the queue.
@@ -351,6 +421,8 @@ def test_inputs_taken_and_recorded_while_the_clock_stands_still(rig, tmp_path):
             r.ex.spin_once(timeout_sec=0.005)
     r.spin_until(lambda: r.twin.runner.speed.accepted + r.twin.runner.speed.rejected >= 20)
     assert r.twin.chunk_count == 0
+    # a clock that stands still gives every sample the same time: kept in order, not rejected
+    assert r.twin.runner.speed.rejected == 0
     r.twin.close()
     with reader.open_bag(record) as rec:
         speeds = [topic for topic, _msgtype, _t_ns, _data in rec.messages()
