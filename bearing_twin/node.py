@@ -13,6 +13,7 @@ Topics, parameters, services and diagnostics: ``docs/node.md``.
 from __future__ import annotations
 
 import array
+import collections
 import functools
 import importlib
 import json
@@ -66,6 +67,12 @@ TAKE_PERIOD_S = 0.1
 
 PLAUSIBLE_NS = 1_000_000_000
 """A middleware stamp up to this long (ns) before the previous take is taken as the arrival."""
+
+WAITING_MAX = 10000
+"""Samples without a header kept, the newest, while no /clock has come (use_sim_time)."""
+
+STAMPED_INPUTS = (JointState, WrenchStamped)
+"""Input types whose header stamp gives the sample time (when it is not zero)."""
 
 TIE_NS = 1_000_000
 """Arrival times this close (ns) to the one before on the same topic count as ties."""
@@ -260,6 +267,8 @@ class TwinNode(Node):
         self._input_qos = input_qos(int(values['input_queue_depth']))
         self._inputs: list[tuple[Any, type, T.Topic, Callable]] = []
         self._last_at: list[int] = []  # arrival time given to the last sample, per input, ns
+        # taken before the first /clock, applied once it comes (newest kept)
+        self._waiting: collections.deque = collections.deque(maxlen=WAITING_MAX)
         self._taken_by_timer = TakenByTheTimer()
         self._last_take = (self._now()[0], time.time_ns())
         if values['speed_source'] == 'joint_state':
@@ -343,9 +352,25 @@ class TwinNode(Node):
         wall_ns = time.time_ns()
         t0_ns, wall0_ns = self._last_take
         self._last_take = (t_ns, wall_ns)
-        if not taken_all:
+        if not taken_all and not self._waiting:
             return
         sim = self.get_clock().ros_time_is_active
+        if sim and t_ns <= 0:
+            # No /clock yet, so no time of arrival to give: a message with a header is
+            # applied at its stamp; one without (Float64) is recorded now and applied at the
+            # first take on the clock (time 0 would make the twin's epoch 0).
+            for k, data, _info, _taken_ns in taken_all:
+                sub, msg_class, topic, _handler = self._inputs[k]
+                if msg_class in STAMPED_INPUTS:
+                    self._apply_message(k, data, 0)
+                    continue
+                if self.recorder is not None:
+                    self._record(sub.topic_name, topic.msgtype, 0, data)
+                self._waiting.append((k, data))
+            return
+        while self._waiting:
+            k, data = self._waiting.popleft()
+            self._apply_message(k, data, t_ns, record=False)
         for k, data, info, taken_ns in taken_all:
             arrived_ns = taken_ns
             for key in ('received_timestamp', 'source_timestamp'):
@@ -360,24 +385,24 @@ class TwinNode(Node):
                 at_ns = t0_ns + int(round(share * (t_ns - t0_ns)))
             else:  # no /clock before this take, or it stood still
                 at_ns = t_ns
-            last_ns = self._last_at[k]
-            if last_ns - TIE_NS < at_ns <= last_ns:
-                at_ns = last_ns + 1
-            self._last_at[k] = at_ns
-            sub, msg_class, topic, handler = self._inputs[k]
-            self._on_message(sub, msg_class, topic, handler, data, at_ns)
+            self._apply_message(k, data, at_ns)
 
-    def _on_message(self, sub: Any, msg_class: type, topic: T.Topic, handler: Callable,
-                    data: bytes, t_ns: int) -> None:
-        if self.recorder is not None:
-            self._record(sub.topic_name, topic.msgtype, t_ns, data)
+    def _apply_message(self, k: int, data: bytes, at_ns: int, record: bool = True) -> None:
+        """Record (if ``record``) and apply message ``data`` of input k, arrived at at_ns."""
+        last_ns = self._last_at[k]
+        if last_ns - TIE_NS < at_ns <= last_ns:
+            at_ns = last_ns + 1
+        self._last_at[k] = at_ns
+        sub, msg_class, topic, handler = self._inputs[k]
+        if record and self.recorder is not None:
+            self._record(sub.topic_name, topic.msgtype, at_ns, data)
         try:
             msg = deserialize_message(data, msg_class)
         except Exception as exc:  # noqa: B902
             self.get_logger().warning(f'{topic.name}: undecodable message ({exc})',
                                       throttle_duration_sec=5.0)
             return
-        handler(msg, t_ns * 1e-9)
+        handler(msg, at_ns * 1e-9)
 
     def apply(self, event: dict) -> R.StepResult | None:
         """Record one event and apply it to the runner (the only way state changes)."""

@@ -409,8 +409,10 @@ def test_samples_arriving_at_1khz_during_takes_are_all_accepted(rig, stamps):
 
 
 def test_inputs_taken_and_recorded_while_the_clock_stands_still(rig, tmp_path):
-    # use_sim_time and no /clock: no chunk runs, yet every sample is taken from its queue
-    # (here only 5 deep) and recorded, none lost to the queue.
+    # use_sim_time and no /clock yet: no chunk runs, yet every sample is taken from its
+    # queue (here only 5 deep) and recorded, none lost to the queue. Without a time to give
+    # them, the Float64 samples wait for the clock: applied at its first reading, in order,
+    # so that the twin's time base is the clock's (a sample at time 0 made it 1970).
     reader = pytest.importorskip('bearing_twin.bag.reader')
     record = tmp_path / 'rec'
     r = rig(record_dir=str(record), input_queue_depth=5)
@@ -419,10 +421,17 @@ def test_inputs_taken_and_recorded_while_the_clock_stands_still(rig, tmp_path):
         end = time.monotonic() + 0.03
         while time.monotonic() < end:
             r.ex.spin_once(timeout_sec=0.005)
-    r.spin_until(lambda: r.twin.runner.speed.accepted + r.twin.runner.speed.rejected >= 20)
+    end = time.monotonic() + 0.3  # three takes of the steady-clock timer
+    while time.monotonic() < end:
+        r.ex.spin_once(timeout_sec=0.01)
     assert r.twin.chunk_count == 0
-    # a clock that stands still gives every sample the same time: kept in order, not rejected
-    assert r.twin.runner.speed.rejected == 0
+    assert r.twin.runner.speed.accepted == 0
+    r.chunk(T_START)  # its take, the first on the clock, applies them before the chunk
+    speed = r.twin.runner.speed
+    assert speed.accepted == 20 and speed.rejected == 0
+    assert r.twin.runner.epoch == math.floor(T_START)
+    r.chunk(T_START + 0.01)
+    assert r.twin.last_result.outputs.omega_i[0] == 19.0  # the newest value holds
     r.twin.close()
     with reader.open_bag(record) as rec:
         speeds = [topic for topic, _msgtype, _t_ns, _data in rec.messages()
