@@ -332,7 +332,8 @@ class TwinNode(Node):
         the arrival is placed on the node's clock in proportion between the previous take
         and now. Arrival times within :data:`TIE_NS` of the one before on the same topic
         are moved 1 ns after it, so that equal stamps (a coarse clock, a clock that stands
-        still) keep the order of arrival instead of being rejected.
+        still) keep the order of arrival instead of being rejected. On ``/clock`` before its
+        first message, samples without a header wait (recorded) for the first take on it.
         """
         taken_all = []
         for k, (sub, msg_class, _topic, _handler) in enumerate(self._inputs):
