@@ -486,11 +486,8 @@ class TwinRunner:
         """
         kind = event.get('kind')
         if kind == 'speed' or kind == 'load':  # first: one event per input sample
-            t = float(event['t'])
-            if self.epoch is None and math.isfinite(t):
-                self.epoch = float(math.floor(t))
-            self._add_sample(self.speed if kind == 'speed' else self.load, kind, t,
-                             float(event['value']))
+            self._add_sample(self.speed if kind == 'speed' else self.load, kind,
+                             self._event_time(event), float(event['value']))
             return None
         if kind not in EVENT_KINDS:
             raise ValueError(f'unknown event kind {kind!r} (expected one of '
@@ -498,9 +495,7 @@ class TwinRunner:
         if kind == 'params':
             self._apply_params(event)
             return None
-        t = float(event['t'])
-        if self.epoch is None and math.isfinite(t):
-            self.epoch = float(math.floor(t))
+        t = self._event_time(event)
         if not math.isfinite(t):
             raise ValueError(f'{kind} event time is not finite: {t}')
         if kind == 'reset':
@@ -522,11 +517,18 @@ class TwinRunner:
                 'alarm.include_element_slip': a.include_element_slip}
 
     # ------------------------------------------------------------------------------------
+    def _event_time(self, event: dict) -> float:
+        """Time of an event (s, node clock); the first finite one sets the epoch."""
+        t = float(event['t'])
+        if self.epoch is None and math.isfinite(t):
+            self.epoch = float(math.floor(t))
+        return t
+
     def _rel(self, t: float) -> float:
         return t - (self.epoch or 0.0)
 
     def _add_sample(self, buffer: SampleBuffer, name: str, t: float, value: float) -> None:
-        reason = buffer.add(t - (self.epoch or 0.0) if math.isfinite(t) else t, value)
+        reason = buffer.add(self._rel(t) if math.isfinite(t) else t, value)
         if reason is not None:
             key = f'{name}: {_reason_class(reason)}'
             self.rejected_by_reason[key] = self.rejected_by_reason.get(key, 0) + 1

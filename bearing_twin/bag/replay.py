@@ -154,14 +154,18 @@ def _joint_index(names: list[str], joint: str | None, topic: str) -> int | None:
                    '--speed-joint')
 
 
+def _stamp_ns(msg: Any) -> int:
+    """Header stamp of a decoded message, ns."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
 def _joint_state(data: bytes, topic: str) -> tuple[int, list[str], list[float]]:
     """(stamp ns, joint names, velocities) of a JointState."""
     try:
         return codec.parse_joint_state(data)
     except (ValueError, struct.error, IndexError, UnicodeDecodeError):
         msg = codec.decode(data, JOINT_STATE, topic)  # BagError if it is really corrupt
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        return stamp, list(msg.name), [float(v) for v in msg.velocity]
+        return _stamp_ns(msg), list(msg.name), [float(v) for v in msg.velocity]
 
 
 def _wrench(data: bytes, topic: str) -> tuple[int, tuple[float, float, float]]:
@@ -170,9 +174,8 @@ def _wrench(data: bytes, topic: str) -> tuple[int, tuple[float, float, float]]:
         return codec.parse_wrench(data)
     except (ValueError, struct.error, IndexError):
         msg = codec.decode(data, WRENCH, topic)  # BagError if it is really corrupt
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         f = msg.wrench.force
-        return stamp, (f.x, f.y, f.z)
+        return _stamp_ns(msg), (f.x, f.y, f.z)
 
 
 def input_samples(rec: Recording, wanted: dict[str, str], opts: InputOptions,
