@@ -61,7 +61,7 @@ def test_runner_matches_offline_twin(bearing):
     last = apply_all(runner, events)[-1]
     epoch = math.floor(T0)
     speed = [(e['t'] - epoch, e['value']) for e in events if e['kind'] == 'speed']
-    twin = Twin(bearing, TwinConfig(), omega_i=0.0, W=5.0, t=T0 - epoch)
+    twin = Twin(bearing, TwinConfig(dt=1e-5), omega_i=0.0, W=5.0, t=T0 - epoch)
     twin.advance(last.t - epoch + 1e-12, Profile(*map(np.array, zip(*speed))),
                  Profile.constant(5.0), record=False)
     offline = twin.sample()

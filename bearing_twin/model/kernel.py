@@ -263,8 +263,14 @@ def power_law(n, ball):
 
 # ---- contact laws --------------------------------------------------------------------------
 @nb.njit(inline='always', **_JIT)
-def _hertz(delta, delta_dot, k, c_fac, n, law, da):
-    """:func:`hertz` with its power law given (law, da from :func:`_root18_excess`)."""
+def _hertz_q(delta, delta_dot, k, c_fac, n, law, da):
+    """
+    Return (force, q) of :func:`hertz` with its power law given (law, da from
+    :func:`_root18_excess`); q = delta^((n-1)/2) in contact, 0 out of it.
+
+    The linearised contact has stiffness n k q^2 (N/m) and damping c_fac q (N s/m):
+    :func:`_element` uses them for the step-size control.
+    """
     # q = delta^((n-1)/2); then delta^n = delta q^2: one root (ball) or one power (roller).
     if law == LAW_BALL:
         q = math.sqrt(math.sqrt(delta))
@@ -273,7 +279,14 @@ def _hertz(delta, delta_dot, k, c_fac, n, law, da):
     else:
         q = _exp(0.5 * (n - 1.0) * _log(delta))
     f = (k * delta * q + c_fac * delta_dot) * q
-    return 0.0 if (delta <= 0.0 or f < 0.0) else f
+    out = delta <= 0.0 or f < 0.0
+    return (0.0 if out else f), (0.0 if out else q)
+
+
+@nb.njit(inline='always', **_JIT)
+def _hertz(delta, delta_dot, k, c_fac, n, law, da):
+    """:func:`hertz` with its power law given (law, da from :func:`_root18_excess`)."""
+    return _hertz_q(delta, delta_dot, k, c_fac, n, law, da)[0]
 
 
 @nb.njit(inline='always', **_JIT)
@@ -289,11 +302,36 @@ def hertz(delta, delta_dot, k, c_fac, n, ball):
 
 
 @nb.njit(inline='always', **_JIT)
+def traction_slope(v, a, b, c, d):
+    """
+    Return (mu(V), |d mu / dV|) of the race traction curve of Eq. 8; mu is -, the slope s/m.
+
+    mu(V) = sign(V) [(A + B|V|) exp(-C|V|) + D]; d kappa / du = exp(-C u) (B - C (A + B u)).
+    The slope times the normal load sets the traction mode of the step-size control.
+    """
+    u = abs(v)
+    e = _exp(-c * u)
+    kappa = (a + b * u) * e + d
+    slope = e * (b - c * (a + b * u))
+    return (-kappa if v < 0.0 else kappa), abs(slope)
+
+
+@nb.njit(inline='always', **_JIT)
 def traction(v, a, b, c, d):
     """Race traction coefficient mu(V) = sign(V) [(A + B|V|) exp(-C|V|) + D] (Eq. 8), -."""
-    u = abs(v)
-    kappa = (a + b * u) * _exp(-c * u) + d
-    return -kappa if v < 0.0 else kappa
+    return traction_slope(v, a, b, c, d)[0]
+
+
+@nb.njit(inline='always', **_JIT)
+def oscillator_rate(m, c, k):
+    """
+    Largest |root| of m s^2 + c s + k = 0 (m in kg, c in N s/m, k in N/m), 1/s.
+
+    sqrt(k/m) when underdamped, (c + sqrt(c^2 - 4 m k)) / 2m when overdamped.
+    """
+    h = 0.5 * c / m
+    disc = h * h - k / m
+    return h + math.sqrt(disc) if disc > 0.0 else math.sqrt(k / m)
 
 
 @nb.njit(inline='always', **_JIT)
@@ -381,13 +419,13 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact):
     # Eqs. 2-5: Hertz contacts with the inner and the outer race (+ viscous damping).
     delta_i = x * cos_t + y * sin_t - r
     delta_i_dot = xd * cos_t + yd * sin_t + (-x * sin_t + y * cos_t) * psid - rd
-    N_i = _hertz(delta_i, delta_i_dot, K_i, cd_i, n, law, da)
-    N_o = _hertz(r, rd, K_o, cd_o, n, law, da)
+    N_i, q_i = _hertz_q(delta_i, delta_i_dot, K_i, cd_i, n, law, da)
+    N_o, q_o = _hertz_q(r, rd, K_o, cd_o, n, law, da)
 
     # Eqs. 6-7: front (N_c1, d_c > 0) or rear (N_c2, d_c < 0) pocket contact.
     d_c = eps * R_m
     d_c_dot = (psid - omega_c) * R_m
-    N_c = _hertz(abs(d_c), d_c_dot if d_c > 0.0 else -d_c_dot, K_c, cd_c, n, law, da)
+    N_c, q_c = _hertz_q(abs(d_c), d_c_dot if d_c > 0.0 else -d_c_dot, K_c, cd_c, n, law, da)
     N_c1 = N_c if d_c > 0.0 else 0.0
     N_c2 = 0.0 if d_c > 0.0 else N_c
 
@@ -396,8 +434,10 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact):
     V_o = psid * R_o - omega_r * R_r
 
     # Eqs. 11-12: race friction, traction curve of Eq. 8 (zero out of contact).
-    F_i = traction(V_i, mu_A, mu_B, mu_C, mu_D) * N_i if N_i > 0.0 else 0.0
-    F_o = traction(V_o, mu_A, mu_B, mu_C, mu_D) * N_o if N_o > 0.0 else 0.0
+    mu_i, slope_i = traction_slope(V_i, mu_A, mu_B, mu_C, mu_D)
+    mu_o, slope_o = traction_slope(V_o, mu_A, mu_B, mu_C, mu_D)
+    F_i = mu_i * N_i if N_i > 0.0 else 0.0
+    F_o = mu_o * N_o if N_o > 0.0 else 0.0
 
     # Eqs. 13-14: pocket friction opposes the radial sliding of the element surface on
     # the pocket wall; its direction follows the sign of that sliding. The wall turns with
@@ -418,8 +458,35 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact):
     rdd = (N_i - N_o - F_c1 - F_c2 + F_c + G_r * cos_t) / m_r
     psidd = (F_i - F_o - N_c1 + N_c2 - G_r * sin_t - c_rd * psid * R_m) / (m_r * R_m)
     omega_r_dot = ((F_i + F_o) * R_r - (F_c1 - F_c2) * R_r) / J_r + frame * psidd
+
+    # Step-size control (docs/model.md, "Automatic step"): the fastest local modes of the
+    # linearised element. Contacts: stiffness n K q^2, damping c_fac q (see _hertz_q).
+    k_i = n * K_i * q_i * q_i
+    k_o = n * K_o * q_o * q_o
+    k_c = n * K_c * q_c * q_c
+    c_i = cd_i * q_i
+    c_c = cd_c * q_c
+    lam_rad = oscillator_rate(m_r, c_i + cd_o * q_o, k_i + k_o)
+    lam_tan = oscillator_rate(m_r, c_c, k_c)
+    # Traction mode: the Jacobian of (psi_dot_j, omega_r_j) through the slopes of Eq. 8
+    # (dV_i = -R_i dpsid - R_r domega_r, dV_o = R_o dpsid - R_r domega_r), the pocket
+    # friction's slope on the spin, and the frame term of Eq. 17.
+    s_i = slope_i * N_i
+    s_o = slope_o * N_o
+    v_cp = v_c1 if d_c > 0.0 else v_c2
+    s_c = mu_c * N_c * v_reg * v_reg / ((v_cp * v_cp + v_reg * v_reg)
+                                        * math.sqrt(v_cp * v_cp + v_reg * v_reg))
+    a11 = -(s_i * R_i + s_o * R_o) / (m_r * R_m)
+    a12 = (s_o - s_i) * R_r / (m_r * R_m)
+    a21 = (s_o * R_o - s_i * R_i) * R_r / J_r + frame * a11
+    a22 = -(s_i + s_o + s_c) * R_r * R_r / J_r + frame * a12
+    half_tr = 0.5 * (a11 + a22)
+    det = a11 * a22 - a12 * a21
+    disc = half_tr * half_tr - det
+    lam_trac = abs(half_tr) + math.sqrt(disc) if disc >= 0.0 else math.sqrt(abs(det))
+    lam = max(lam_rad, max(lam_tan, lam_trac))
     return (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-            v_c1, v_c2, cos_t, sin_t, abs(eta))
+            v_c1, v_c2, cos_t, sin_t, abs(eta), lam, k_i, c_i, k_c, c_c)
 
 
 @nb.njit(inline='always', **_JIT)
@@ -469,6 +536,11 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
     sum_y = 0.0
     sum_cage = 0.0
     n_far = 0.0
+    lam_max = 0.0
+    sk_i = 0.0
+    sc_i = 0.0
+    sk_c = 0.0
+    sc_c = 0.0
     for segment in range(2):
         if segment == 0:
             lo, hi, new_from = 0, n_vec, 0
@@ -479,7 +551,7 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
             rd = s[o_rd + j]
             psid = s[o_psid + j]
             (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-             v_c1, v_c2, cos_t, sin_t, eta_abs) = _element(
+             v_c1, v_c2, cos_t, sin_t, eta_abs, lam, k_i, c_i, k_c, c_c) = _element(
                 s[o_r + j], rd, s[o_eps + j], psid, s[o_wr + j], p[o_cos + j], p[o_sin + j],
                 g, c, law, exact)
             P_c = F_c1 * v_c1 + F_c2 * v_c2
@@ -500,6 +572,11 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
             sum_x += N_i * cos_t - F_i * sin_t if new else 0.0
             sum_y += N_i * sin_t + F_i * cos_t if new else 0.0
             n_far += 1.0 if eta_abs >= ETA_SERIES else 0.0
+            lam_max = max(lam_max, lam)
+            sk_i += k_i if new else 0.0
+            sc_i += c_i if new else 0.0
+            sk_c += k_c if new else 0.0
+            sc_c += c_c if new else 0.0
             if want_forces:
                 forces[0, j] = N_i
                 forces[1, j] = N_o
@@ -510,7 +587,7 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
                 forces[6, j] = V_i
                 forces[7, j] = V_o
                 forces[8, j] = P_c
-    return sum_x, sum_y, sum_cage, n_far
+    return sum_x, sum_y, sum_cage, n_far, lam_max, sk_i, sc_i, sk_c, sc_c
 
 
 WIDE = 8
@@ -584,6 +661,11 @@ def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
     sum_y = 0.0
     sum_cage = 0.0
     n_far = 0.0
+    lam_max = 0.0
+    sk_i = 0.0
+    sc_i = 0.0
+    sk_c = 0.0
+    sc_c = 0.0
     buf = nb.carray(_stack_doubles(N_WIDE_BUF), N_WIDE_BUF)
     for k in range(np.uint64(WIDE)):
         live = k >= first
@@ -602,7 +684,7 @@ def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
         cos_0 = cos_0 if live else 1.0
         sin_0 = sin_0 if live else 0.0
         (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-         v_c1, v_c2, cos_t, sin_t, eta_abs) = _element(
+         v_c1, v_c2, cos_t, sin_t, eta_abs, lam, k_i, c_i, k_c, c_c) = _element(
             r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, False)
         buf[k] = rd
         buf[WIDE + k] = rdd
@@ -617,6 +699,11 @@ def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
         sum_x += N_i * cos_t - F_i * sin_t if live else 0.0
         sum_y += N_i * sin_t + F_i * cos_t if live else 0.0
         n_far += 1.0 if (live and eta_abs >= ETA_SERIES) else 0.0
+        lam_max = max(lam_max, lam if live else 0.0)
+        sk_i += k_i if live else 0.0
+        sc_i += c_i if live else 0.0
+        sk_c += k_c if live else 0.0
+        sc_c += c_c if live else 0.0
     # Whole vectors to ds, last block first: the dead lanes of a block land on the end of the
     # block before, which is written after, those of the first block on ds[:HEAD].
     for b in range(N_BLOCKS):
@@ -624,7 +711,7 @@ def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
         o_buf = np.uint64((N_BLOCKS - 1 - b) * WIDE)
         for k in range(np.uint64(WIDE)):
             ds[o_b + k] = buf[o_buf + k]
-    return sum_x, sum_y, sum_cage, n_far
+    return sum_x, sum_y, sum_cage, n_far, lam_max, sk_i, sc_i, sk_c, sc_c
 
 
 @nb.njit(**_JIT)
@@ -699,42 +786,115 @@ def _runaway(s, total, n_b, limit_disp, limit_speed):
     return RUNAWAY if n_out > 0.0 else OK
 
 
-# RK4 tableau: stage k is evaluated at t + C_STAGE[k] dt on s + A_NEXT[k - 1] dt k_(k-1);
-# the step adds dt/6 sum_k B_STAGE[k] k_k.
+# RK4 tableau: stage k is evaluated at t + C_STAGE[k] h on s + A_NEXT[k - 1] h k_(k-1);
+# the step adds h/6 sum_k B_STAGE[k] k_k.
 C_STAGE = (0.0, 0.5, 0.5, 1.0)
 A_NEXT = (0.5, 0.5, 1.0)
 B_STAGE = (1.0, 2.0, 2.0, 1.0)
 
+RK4_RADIUS = 2.6
+"""h |lambda| below which RK4 is stable for every eigenvalue of damping ratio 0 to 1, -.
+
+The boundary of RK4's stability region lies at h |lambda| = 2.785 on the negative real axis,
+2.828 on the imaginary axis and 2.62 at damping ratio 0.5, its nearest point in between."""
+
+RK4_DETECT = 2.9
+"""h rho above which the stiffness detector calls a step unstable (rho: Hairer's ratio), -."""
+
+# Layout of the controller array ``ctl`` of the automatic step (persistent, owned by the Twin;
+# see :func:`new_controller`). Slots 0-3 persist, 4-9 are the figures of the last call.
+C_MARGIN = 0
+"""fraction of RK4_RADIUS the step may use (stability_margin, lowered by the guard), -"""
+C_BASE = 1
+"""the margin the guard returns to, -"""
+C_CHATTER = 2
+"""number of chatter events so far"""
+C_SUSPECT = 3
+"""consecutive steps with h rho > RK4_DETECT"""
+C_STEPS = 4
+"""steps taken by the last call"""
+C_H_MIN = 5
+"""smallest step of the last call, ticks"""
+C_H_MAX = 6
+"""largest step of the last call, ticks"""
+C_LAMBDA = 7
+"""largest eigenvalue estimate of the last call, 1/s"""
+C_RHO = 8
+"""largest h rho of the last call, -"""
+C_QUIET = 9
+"""steps since the last chatter event"""
+N_CTL = 10
+
+CHATTER_STEPS = 3
+"""Consecutive steps beyond RK4_DETECT that make a chatter event."""
+GUARD_SHRINK = 0.7
+"""Factor on the margin at each chatter event."""
+GUARD_RECOVER_STEPS = 20000
+"""Quiet steps after which the margin moves back towards its base (by 1/GUARD_SHRINK)."""
+MARGIN_MIN = 0.05
+
+
+def new_controller(margin: float) -> np.ndarray:
+    """Controller array of the automatic step at stability margin ``margin`` (0, 1]."""
+    ctl = np.zeros(N_CTL)
+    ctl[C_MARGIN] = margin
+    ctl[C_BASE] = margin
+    return ctl
+
 
 @nb.njit(**_JIT)
-def rk4_run(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-            out_states, out_inputs, limit_disp, limit_speed):
+def _rate(sums, p):
     """
-    Advance state ``s`` in place by ``n_steps`` fixed RK4 steps of ``dt`` seconds.
+    Estimate of the largest |eigenvalue| of the linearised model, 1/s, from element sums.
 
-    The model time of step k is ``k * dt`` (integer step counter, no drift); the shaft speed
-    (knots_ts, knots_w) and the load (knots_tl, knots_W) are evaluated at every RK4 stage from
-    their piecewise linear knots. After each step whose global
-    index is a multiple of ``out_every`` the state is copied into ``out_states`` and
+    The largest local rate of any element (radial contact mode, pocket mode, traction mode;
+    :func:`_element`) and the two hub modes: the inner race on the sum of its contacts, the
+    cage (effective mass J_c / R_m^2) on the sum of its pockets.
+    """
+    hub = oscillator_rate(p[P_MI], sums[6], sums[5])
+    cage = oscillator_rate(p[P_JC] / (p[P_RM] * p[P_RM]), sums[8], sums[7])
+    return max(sums[4], max(hub, cage))
+
+
+@nb.njit(**_JIT)
+def rk4_run(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+            out_states, out_inputs, limit_disp, limit_speed, m_max, ctl):
+    """
+    Advance state ``s`` in place by RK4 steps of whole ``tick`` s from tick k0 towards k_end.
+
+    Model time is ``k * tick`` with an integer tick counter k (no drift). With ``m_max`` = 1
+    every step is one tick (the fixed step of the paper). With ``m_max`` > 1 the step is
+    automatic: before each step the largest eigenvalue lambda of the linearised model is
+    estimated at the step's start (:func:`_rate`) and the step is the largest whole number of
+    ticks, up to m_max, with h lambda <= ctl[C_MARGIN] RK4_RADIUS; a step never crosses an
+    output time, and a step that would cross k_end is not taken (the next call takes it), so
+    that the steps do not depend on how a run is cut into calls. A stiffness detector
+    (Hairer, Norsett, Wanner, Solving ODEs I, sec. IV.2: rho = |k4 - k3| / |g4 - g3|) flags
+    steps beyond RK4's stability; CHATTER_STEPS of them in a row are a chatter event, which
+    lowers the margin. ``ctl`` is the controller array (:func:`new_controller`).
+
+    The shaft speed (knots_ts, knots_w) and the load (knots_tl, knots_W) are evaluated at every
+    stage from their piecewise linear knots (times in s from the origin of k). After each step
+    that ends on a multiple of ``out_every`` ticks the state is copied into ``out_states`` and
     (omega_i, W) into ``out_inputs``.
 
-    Returns (error code, steps done, outputs written).
+    Returns (error code, ticks advanced, outputs written).
     """
     # One compiled integrator per power law (each with only its own power).
     law = _law(p)
     if law == LAW_BALL:
-        return _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                    out_states, out_inputs, limit_disp, limit_speed, LAW_BALL)
+        return _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                    out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, LAW_BALL)
     if law == LAW_ROLLER:
-        return _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                    out_states, out_inputs, limit_disp, limit_speed, LAW_ROLLER)
-    return _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                out_states, out_inputs, limit_disp, limit_speed, LAW_GENERAL)
+        return _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                    out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, LAW_ROLLER)
+    return _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, LAW_GENERAL)
 
 
 @nb.njit(**_JIT)
-def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-         out_states, out_inputs, limit_disp, limit_speed, law):
+def _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+         out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, law):
     """
     Run :func:`rk4_run` for one power law (LAW_ code), stages calling :func:`rhs`'s parts.
 
@@ -743,27 +903,44 @@ def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
     """
     m = s.shape[0]
     n_b = int(p[P_NB])
+    n_dyn = HEAD + B_EI * n_b  # the dynamic states; the energies follow them
     wide = 5 <= n_b <= WIDE  # balls: _elements_wide
+    auto = m_max > 1
     k = np.empty(m)  # derivative of the current stage
     acc = np.empty(m)  # sum of B_STAGE[k] k_k
     tmp = np.empty(m)  # state of the current stage
+    k3 = np.empty(n_dyn)  # k and g of the third stage, for the stiffness detector
+    g3 = np.empty(n_dyn)
     forces = np.empty((9, 1))
     n_out = 0
-    sixth = dt / 6.0
     for q in range(m):
         tmp[q] = s[q]
         acc[q] = 0.0
     i_w = 0  # knot cursors of the shaft speed and the load
     i_W = 0
-    for step in range(n_steps):
-        kk = k0 + step
-        t = kk * dt
+    kk = k0
+    n_steps = 0
+    h_min = m_max
+    h_max = 0
+    lam_max = 0.0
+    rho_max = 0.0
+    code = OK
+    while kk < k_end:
+        t = kk * tick
         psi_ref = s[IPSIC]
         cos_ref = math.cos(psi_ref)
         sin_ref = math.sin(psi_ref)
+        steps = 1
+        h = tick
+        crossed = False
         # Here tmp = s and acc = 0 (set up by the previous step's last loop).
         for stage in range(4):
-            t_stage = (kk + 1) * dt if stage == 3 else t + C_STAGE[stage] * dt
+            if stage == 0:
+                t_stage = t
+            elif stage == 3:
+                t_stage = (kk + steps) * tick
+            else:
+                t_stage = t + C_STAGE[stage] * h
             omega_i, i_w = _input_from(t_stage, knots_ts, knots_w, i_w)
             W, i_W = _input_from(t_stage, knots_tl, knots_W, i_W)
             if law == LAW_BALL and wide:
@@ -775,12 +952,44 @@ def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
                 sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
                                  True, law)
             _shared_rates(tmp, W, p, k, sums[0], sums[1], sums[2])
+            if stage == 0:
+                lam = _rate(sums, p)
+                lam_max = max(lam_max, lam)
+                if auto:
+                    # the largest stable step, in whole ticks, on no output time
+                    room = (kk // out_every + 1) * out_every - kk
+                    want = ctl[C_MARGIN] * RK4_RADIUS / (lam * tick) if lam > 0.0 else 1e18
+                    steps = int(min(want, float(m_max))) if want >= 1.0 else 1
+                    steps = min(steps, room)
+                    if kk + steps > k_end:
+                        crossed = True
+                        break
+                    h = steps * tick
+            elif stage == 2:
+                for q in range(n_dyn):
+                    k3[q] = k[q]
+                    g3[q] = tmp[q]
             b = B_STAGE[stage]
             if stage < 3:
-                a = A_NEXT[stage] * dt
+                a = A_NEXT[stage] * h
                 for q in range(m):
                     acc[q] += b * k[q]
                     tmp[q] = s[q] + a * k[q]
+        if crossed:
+            # the step that would cross k_end is left to the next call (tmp = s, acc = 0)
+            for q in range(m):
+                tmp[q] = s[q]
+                acc[q] = 0.0
+            break
+        # Stiffness detector on the dynamic states: rho = |k4 - k3| / |g4 - g3|.
+        dk = 0.0
+        dg = 0.0
+        for q in range(n_dyn):
+            dk += (k[q] - k3[q]) * (k[q] - k3[q])
+            dg += (tmp[q] - g3[q]) * (tmp[q] - g3[q])
+        h_rho = h * math.sqrt(dk / dg) if dg > 0.0 else 0.0
+        rho_max = max(rho_max, h_rho)
+        sixth = h / 6.0
         total = 0.0
         for q in range(m):
             s[q] += sixth * (acc[q] + k[q])
@@ -792,16 +1001,58 @@ def _rk4(s, k0, n_steps, dt, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
         elif s[IPSIC] < 0.0:
             s[IPSIC] += TWO_PI
         tmp[IPSIC] = s[IPSIC]
+        kk += steps
+        n_steps += 1
+        h_min = min(h_min, steps)
+        h_max = max(h_max, steps)
+        # The guard: a run of unstable steps is a chatter event; it lowers the margin.
+        if h_rho > RK4_DETECT:
+            ctl[C_SUSPECT] += 1.0
+        else:
+            ctl[C_SUSPECT] = 0.0
+        ctl[C_QUIET] += 1.0
+        if ctl[C_SUSPECT] >= CHATTER_STEPS:
+            ctl[C_CHATTER] += 1.0
+            ctl[C_SUSPECT] = 0.0
+            ctl[C_QUIET] = 0.0
+            ctl[C_MARGIN] = max(ctl[C_MARGIN] * GUARD_SHRINK, MARGIN_MIN)
+        elif ctl[C_QUIET] >= GUARD_RECOVER_STEPS and ctl[C_MARGIN] < ctl[C_BASE]:
+            ctl[C_QUIET] = 0.0
+            ctl[C_MARGIN] = min(ctl[C_MARGIN] / GUARD_SHRINK, ctl[C_BASE])
         code = _runaway(s, total, n_b, limit_disp, limit_speed)
         if code != OK:
-            return code, step + 1, n_out
-        if (kk + 1) % out_every == 0 and n_out < out_states.shape[0]:
+            break
+        if kk % out_every == 0 and n_out < out_states.shape[0]:
             for q in range(m):
                 out_states[n_out, q] = s[q]
             out_inputs[n_out, 0] = omega_i
             out_inputs[n_out, 1] = W
             n_out += 1
-    return OK, n_steps, n_out
+    ctl[C_STEPS] = n_steps
+    ctl[C_H_MIN] = h_min if n_steps else 0
+    ctl[C_H_MAX] = h_max
+    ctl[C_LAMBDA] = lam_max
+    ctl[C_RHO] = rho_max
+    return code, kk - k0, n_out
+
+
+@nb.njit(**_JIT)
+def stability_rate(s, omega_i, W, p):
+    """Estimated largest |eigenvalue| (1/s) of the linearised model at state s, inputs."""
+    ds = np.empty_like(s)
+    forces = np.empty((9, int(p[P_NB])))
+    psi = s[IPSIC]
+    law = _law(p)
+    if law == LAW_BALL:
+        sums = _element_sums(s, omega_i, p, ds, forces, psi, math.cos(psi), math.sin(psi),
+                             False, LAW_BALL)
+    elif law == LAW_ROLLER:
+        sums = _element_sums(s, omega_i, p, ds, forces, psi, math.cos(psi), math.sin(psi),
+                             False, LAW_ROLLER)
+    else:
+        sums = _element_sums(s, omega_i, p, ds, forces, psi, math.cos(psi), math.sin(psi),
+                             False, LAW_GENERAL)
+    return _rate(sums, p)
 
 
 @nb.njit(**_JIT)

@@ -24,38 +24,85 @@ class ModelDivergedError(RuntimeError):
     """The model state became non-finite or left the physical range."""
 
 
+DT_MIN = 1e-7
+"""Smallest fixed step, s (the same bound in the CLI, the params YAML and the node)."""
+DT_LIMIT = 1e-3
+"""Largest fixed step or dt_max, s."""
+TICK = 1e-8
+"""Base tick of the automatic step, s: model time is a whole number of ticks."""
+
+
 @dataclasses.dataclass(frozen=True)
 class TwinConfig:
     """
     Numerical settings of a twin.
 
-    ``dt`` is the RK4 time step, s (paper: 1e-5 s); ``output_rate`` the rate of the recorded
-    outputs, Hz (rounded to a whole number of steps); below ``slip_min_speed`` (rad/s) of
-    shaft speed the slip ratios are NaN; a displacement beyond ``limit_disp`` (m, None: 5 %
-    of R_r) or an orbital or cage speed beyond ``limit_speed`` (rad/s) is a runaway.
+    ``dt`` is a fixed RK4 time step, s (paper: 1e-5 s); None (the default) chooses the step
+    automatically before every step: the largest whole number of ticks of :data:`TICK`, up to
+    ``dt_max`` (s), that keeps RK4 stable for the present state and inputs, with
+    ``stability_margin`` (0, 1] the fraction of RK4's stability radius it may use
+    (docs/model.md, "Automatic step"). ``output_rate`` is the rate of the recorded outputs,
+    Hz (rounded to a whole number of ticks); below ``slip_min_speed`` (rad/s) of shaft speed
+    the slip ratios are NaN; a displacement beyond ``limit_disp`` (m, None: 5 % of R_r) or an
+    orbital or cage speed beyond ``limit_speed`` (rad/s) is a runaway.
     """
 
-    dt: float = 1e-5
+    dt: float | None = None
     output_rate: float = 1000.0
     slip_min_speed: float = 10.0
     limit_disp: float | None = None
     limit_speed: float = 1e5
+    dt_max: float = 5e-5
+    stability_margin: float = 0.9
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.dt) and 0.0 < self.dt <= 1e-3):
-            raise ValueError(f'dt must be in (0, 1e-3] s, got {self.dt}')
+        # DT_MIN bounds what users give (CLI, params YAML, node); the library takes smaller
+        # steps too (convergence tests).
+        if self.dt is not None and not (
+                isinstance(self.dt, (int, float)) and math.isfinite(self.dt)
+                and 0.0 < self.dt <= DT_LIMIT):
+            raise ValueError(f'dt must be in (0, {DT_LIMIT:g}] s (or automatic), '
+                             f'got {self.dt}')
+        if not (math.isfinite(self.dt_max) and 10 * TICK <= self.dt_max <= DT_LIMIT):
+            raise ValueError(f'dt_max must be in [{10 * TICK:g}, {DT_LIMIT:g}] s, '
+                             f'got {self.dt_max}')
+        if not (math.isfinite(self.stability_margin) and 0.05 <= self.stability_margin <= 1.0):
+            raise ValueError(f'stability_margin must be in [0.05, 1], got '
+                             f'{self.stability_margin}')
         if not (math.isfinite(self.output_rate) and self.output_rate > 0.0):
             raise ValueError(f'output rate must be > 0 Hz, got {self.output_rate}')
-        if self.output_rate * self.dt > 1.0 + 1e-9:
+        if self.output_rate * self.tick > 1.0 + 1e-9:
             raise ValueError(f'output rate {self.output_rate} Hz is faster than one sample per '
-                             f'step (dt = {self.dt} s)')
+                             f'step (dt = {self.tick} s)')
         if not (math.isfinite(self.slip_min_speed) and self.slip_min_speed >= 0.0):
             raise ValueError(f'slip_min_speed must be >= 0 rad/s, got {self.slip_min_speed}')
 
     @property
+    def automatic(self) -> bool:
+        """Say whether the step is chosen automatically (dt is None)."""
+        return self.dt is None
+
+    @property
+    def tick(self) -> float:
+        """Unit of model time, s: the fixed step, or :data:`TICK` with the automatic step."""
+        return TICK if self.dt is None else float(self.dt)
+
+    @property
+    def max_ticks(self) -> int:
+        """Largest step in ticks (1 with a fixed step)."""
+        return max(1, int(round(self.dt_max / TICK))) if self.dt is None else 1
+
+    @property
     def out_every(self) -> int:
-        """Return the number of steps between recorded outputs."""
-        return max(1, int(round(1.0 / (self.output_rate * self.dt))))
+        """Return the number of ticks between recorded outputs."""
+        return max(1, int(round(1.0 / (self.output_rate * self.tick))))
+
+    def describe_step(self) -> str:
+        """The step setting in words, for logs and summaries."""
+        if self.dt is None:
+            return (f'automatic step (RK4, up to {self.dt_max:g} s, stability margin '
+                    f'{self.stability_margin:g})')
+        return f'fixed step dt = {self.dt:g} s'
 
 
 OUTPUT_FIELDS = {
@@ -209,6 +256,7 @@ class Twin:
         self._p = K.pack(params)
         lim = self.config.limit_disp
         self._limit_disp = 0.05 * params.R_r if lim is None else lim
+        self.ctl = K.new_controller(self.config.stability_margin)
         self.reset(omega_i, W, t)
 
     # ------------------------------------------------------------------------------------
@@ -219,22 +267,50 @@ class Twin:
         self.state = initial_state(self.params, omega_i, W)
         self.t_origin = float(t)
         self.k = 0
+        margin = self.ctl[K.C_MARGIN]  # a margin lowered by the guard or by a runaway stays
+        self.ctl = K.new_controller(self.config.stability_margin)
+        self.ctl[K.C_MARGIN] = margin
         self._omega_i = float(omega_i)
         self._W = float(W)
 
     @property
     def t(self) -> float:
         """Model time, s."""
-        return self.t_origin + self.k * self.config.dt
+        return self.t_origin + self.k * self.config.tick
 
     def jump_to(self, t: float) -> None:
         """Move model time to t (s) without integrating (dropped time); the state is kept."""
-        self.t_origin = float(t) - self.k * self.config.dt
+        self.t_origin = float(t) - self.k * self.config.tick
 
     def steps_until(self, t_end: float) -> int:
-        """Return the number of whole steps from now up to t_end (s); 0 if it is not ahead."""
-        target = int(math.floor((t_end - self.t_origin) / self.config.dt + 1e-6))
+        """Return the number of whole ticks from now up to t_end (s); 0 if it is not ahead."""
+        target = int(math.floor((t_end - self.t_origin) / self.config.tick + 1e-6))
         return max(0, target - self.k)
+
+    @property
+    def margin(self) -> float:
+        """Present stability margin of the automatic step (lowered by the guard), -."""
+        return float(self.ctl[K.C_MARGIN])
+
+    def widen_margin(self, factor: float = 0.5) -> float:
+        """Lower the stability margin (after a runaway) by ``factor``; return the new one."""
+        new = max(float(self.ctl[K.C_MARGIN]) * factor, K.MARGIN_MIN)
+        self.ctl[K.C_MARGIN] = new
+        self.ctl[K.C_BASE] = min(float(self.ctl[K.C_BASE]), new)
+        return new
+
+    def step_stats(self) -> dict[str, float]:
+        """
+        Figures of the last advance: steps taken, smallest and largest step (s), the largest
+        eigenvalue estimate (1/s), the stiffness detector's largest h rho (-), the margin and
+        the number of chatter events since the start.
+        """
+        c = self.ctl
+        tick = self.config.tick
+        return {'steps': float(c[K.C_STEPS]), 'dt_min_s': float(c[K.C_H_MIN]) * tick,
+                'dt_max_s': float(c[K.C_H_MAX]) * tick, 'lambda_per_s': float(c[K.C_LAMBDA]),
+                'h_rho': float(c[K.C_RHO]), 'margin': float(c[K.C_MARGIN]),
+                'chatter_events': float(c[K.C_CHATTER])}
 
     def advance(self, t_end: float, speed: Profile, load: Profile,
                 record: bool = True) -> Outputs | None:
@@ -250,6 +326,12 @@ class Twin:
 
     def advance_steps(self, n_steps: int, speed: Profile, load: Profile,
                       record: bool = True) -> Outputs | None:
+        """
+        Integrate over ``n_steps`` ticks (fixed step: steps); see :meth:`advance`.
+
+        With the automatic step the twin may stop up to one step short of the span's end:
+        the step that would cross it is taken by the next call.
+        """
         cfg = self.config
         every = cfg.out_every
         n_out = ((self.k + n_steps) // every - self.k // every) if record else 0
@@ -257,16 +339,17 @@ class Twin:
         out_inputs = np.empty((n_out, 2))
         # Only the knots around the span: the kernel searches them at every RK4 stage.
         t0 = self.t
-        t1 = self.t_origin + (self.k + n_steps) * cfg.dt
+        t1 = self.t_origin + (self.k + n_steps) * cfg.tick
         speed = _window(speed, t0, t1)
         load = _window(load, t0, t1)
         ts = speed.times - self.t_origin
         tl = load.times - self.t_origin
         before = self.state.copy()
+        ctl_before = self.ctl.copy()
         code, done, written = K.rk4_run(
-            self.state, self.k, n_steps, cfg.dt, self._p, ts, speed.values, tl, load.values,
-            every if record else 2 ** 62, out_states, out_inputs, self._limit_disp,
-            cfg.limit_speed)
+            self.state, self.k, self.k + n_steps, cfg.tick, self._p, ts, speed.values, tl,
+            load.values, every if record else 2 ** 62, out_states, out_inputs,
+            self._limit_disp, cfg.limit_speed, cfg.max_ticks, self.ctl)
         k_before = self.k
         self.k += done
         if done:
@@ -274,23 +357,34 @@ class Twin:
             self._W = float(load.at(self.t))
         if code != K.OK:
             self.state[:] = before
-            self._raise(code, k_before + done, speed, load)
+            stats = self.step_stats()
+            self.ctl[:K.C_STEPS] = ctl_before[:K.C_STEPS]
+            self._raise(code, k_before + done, speed, load, stats)
         if not written:
             return None
         k_out = (k_before // every + 1 + np.arange(written)) * every
         return self._outputs(out_states[:written], out_inputs[:written],
-                             self.t_origin + k_out * cfg.dt)
+                             self.t_origin + k_out * cfg.tick)
 
-    def _raise(self, code: int, k_fail: int, speed: Profile, load: Profile) -> None:
-        t_fail = self.t_origin + k_fail * self.config.dt
+    def _raise(self, code: int, k_fail: int, speed: Profile, load: Profile,
+               stats: dict[str, float]) -> None:
+        t_fail = self.t_origin + k_fail * self.config.tick
         W = float(load.at(t_fail))
         w = float(speed.at(t_fail))
         what = 'became non-finite' if code == K.NONFINITE else 'left the physical range'
+        if self.config.automatic:
+            cause = (f'with the automatic step (last step {stats["dt_max_s"]:.3g} s, estimated '
+                     f'largest eigenvalue {stats["lambda_per_s"]:.3g} 1/s, margin '
+                     f'{stats["margin"]:.2g}): the inputs likely jump too hard, or the state '
+                     'left the range the model covers; a lower stability_margin widens the '
+                     'safety of the step')
+        else:
+            cause = (f'the time step dt = {self.config.dt:.3g} s is likely too large for this '
+                     'load and bearing (the largest eigenvalue times dt must stay below about '
+                     '2.6 for RK4): use the automatic step, or halve dt')
         raise ModelDivergedError(
             f'model state {what} at t = {t_fail:.6f} s (shaft speed {w:.4g} rad/s, load '
-            f'{W:.4g} N): the time step dt = {self.config.dt:.3g} s is likely too large for '
-            'this load and bearing (contact frequency times dt must stay below about 2.8 for '
-            'RK4; halve dt), or the inputs jump too hard')
+            f'{W:.4g} N): {cause}')
 
     # ------------------------------------------------------------------------------------
     def sample(self) -> Outputs:
