@@ -6,6 +6,7 @@ import argparse
 
 from ..model import load_yaml, resolve_bearing, TwinConfig
 from ..model.params import BearingParams
+from ..model.twin import DT_LIMIT, DT_MIN
 
 
 def add_bearing_arguments(p: argparse.ArgumentParser) -> None:
@@ -13,7 +14,33 @@ def add_bearing_arguments(p: argparse.ArgumentParser) -> None:
                    help='preset name (6304, harris1966) or a bearing YAML file (default 6304)')
     p.add_argument('--params', metavar='FILE.yaml',
                    help='YAML file overriding any model parameter of the bearing')
-    p.add_argument('--dt', type=float, default=1e-5, help='RK4 time step, s (default 1e-5)')
+    add_step_arguments(p)
+
+
+def add_step_arguments(p: argparse.ArgumentParser, automatic_default: bool = True) -> None:
+    """--dt (a fixed RK4 step), --dt-max and --stability-margin (the automatic step)."""
+    p.add_argument('--dt', type=float, default=None,
+                   help=f'fixed RK4 time step, s, in [{DT_MIN:g}, {DT_LIMIT:g}] (default: '
+                   'automatic, the largest stable step; the paper used 1e-5)')
+    p.add_argument('--dt-max', type=float, default=None,
+                   help='largest automatic step, s (default 5e-5)')
+    p.add_argument('--stability-margin', type=float, default=None,
+                   help="fraction of RK4's stability limit the automatic step may use, "
+                   '(0.05, 1] (default 0.9)')
+
+
+def step_settings(args: argparse.Namespace) -> dict:
+    """The TwinConfig fields of the step arguments that were given, checked (ValueError)."""
+    out = {}
+    if getattr(args, 'dt', None) is not None:
+        if not (DT_MIN <= args.dt <= DT_LIMIT):  # NaN fails too
+            raise ValueError(f'--dt must be in [{DT_MIN:g}, {DT_LIMIT:g}] s, got {args.dt}')
+        out['dt'] = float(args.dt)
+    if getattr(args, 'dt_max', None) is not None:
+        out['dt_max'] = float(args.dt_max)
+    if getattr(args, 'stability_margin', None) is not None:
+        out['stability_margin'] = float(args.stability_margin)
+    return out
 
 
 def bearing_from(args: argparse.Namespace) -> BearingParams:
@@ -24,4 +51,4 @@ def bearing_from(args: argparse.Namespace) -> BearingParams:
 
 
 def config_from(args: argparse.Namespace, output_rate: float = 1000.0) -> TwinConfig:
-    return TwinConfig(dt=args.dt, output_rate=output_rate)
+    return TwinConfig(output_rate=output_rate, **step_settings(args))

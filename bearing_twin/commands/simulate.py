@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+import sys
 import time
 
 import numpy as np
@@ -33,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def check(args: argparse.Namespace) -> tuple[float, float]:
     rpm0, rpm1 = parse_ramp(args.ramp)
-    for name in ('load', 'ramp_time', 'duration', 'output_rate', 'dt'):
+    for name in ('load', 'ramp_time', 'duration', 'output_rate'):
         value = getattr(args, name)
         if not np.isfinite(value):
             raise InputError(f'--{name.replace("_", "-")} must be finite, got {value}')
@@ -52,6 +53,11 @@ def run_simulation(args: argparse.Namespace):
     rpm0, rpm1 = check(args)
     params = bearing_from(args)
     config = config_from(args, args.output_rate)
+    env = params.limits
+    if args.load > env.C0 or max(abs(rpm0), abs(rpm1)) * RPM > env.speed_limit:
+        print(f'bearing-twin simulate: warning: outside the envelope of {params.name} '
+              f'(C0 = {env.C0:g} N, limiting speed {env.speed_limit_rpm:.0f} rpm); the model '
+              'runs, but it is not tested there', file=sys.stderr)
     speed = Profile.ramp(rpm0 * RPM, rpm1 * RPM, args.ramp_time)
     load = Profile.constant(args.load)
     t0 = time.perf_counter()
@@ -83,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(summary_table(params, out))
         print(f'simulated {out.t[-1]:.3f} s in {wall:.2f} s wall '
-              f'({out.t[-1] / wall:.1f} x real time, dt = {args.dt:g} s)')
+              f'({out.t[-1] / wall:.1f} x real time, {config_from(args).describe_step()})')
         if args.csv:
             print(f'wrote {len(out)} samples to {args.csv}')
     return 0

@@ -106,6 +106,58 @@ class Traction:
         return np.sign(v) * ((a + b * u) * np.exp(-c * u) + d)
 
 
+F0_BALL = 12.4
+"""ISO 76 factor f0 of a radial deep groove ball bearing at D_w/D_pw about 0.26, -.
+
+It gives the 6304's catalogue C0 of 7.88 kN from 7 balls of 9.525 mm (MODEL_NOTES 2)."""
+
+SPEED_DM_BALL = 5.0e5
+"""n d_m (rpm mm) of the fallback limiting speed of a ball bearing without one, grease."""
+SPEED_DM_ROLLER = 1.0e6
+"""n d_m (rpm mm) of the fallback limiting speed of a roller bearing without one, oil."""
+
+ACCEL_MAX = 5000.0
+"""Default largest shaft acceleration of the envelope, rad/s^2."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Envelope:
+    """
+    Operating envelope of a bearing: what the twin is built and tested to run.
+
+    ``C0`` the basic static radial load rating, N: the radial load runs from 0 to C0, and a
+    load step from 0 to C0 between two samples; ``speed_limit`` the limiting speed, rad/s,
+    in both directions of rotation; ``accel_max`` the largest shaft acceleration, rad/s^2.
+    ``source`` says where C0 and the limiting speed come from; ``derived`` lists the ones
+    that were derived rather than taken from a catalogue (:func:`derive_envelope`).
+    """
+
+    C0: float
+    speed_limit: float
+    accel_max: float = ACCEL_MAX
+    source: str = ''
+    derived: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ('C0', 'speed_limit', 'accel_max'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or value <= 0.0:
+                raise ParameterError(f'envelope.{name} must be a finite number > 0, '
+                                     f'got {value!r}')
+
+    @property
+    def speed_limit_rpm(self) -> float:
+        """Limiting speed, rpm."""
+        return self.speed_limit * 30.0 / math.pi
+
+    def to_dict(self) -> dict[str, Any]:
+        """YAML form: C0 in N, speed_limit_rpm, accel_max in rad/s^2."""
+        return {'C0': self.C0, 'speed_limit_rpm': self.speed_limit_rpm,
+                'accel_max': self.accel_max, 'source': self.source,
+                'derived': list(self.derived)}
+
+
 @dataclasses.dataclass(frozen=True)
 class BearingParams:
     """
@@ -147,6 +199,8 @@ class BearingParams:
     """Add J_r psi_ddot to Eq. 17: spin of Eq. 17 is relative to the orbiting frame."""
     derived: tuple[str, ...] = ()
     notes: str = ''
+    envelope: Envelope | None = None
+    """Operating envelope; None: derived from the geometry (:attr:`limits`)."""
 
     def __post_init__(self) -> None:
         positive = ('R_i', 'R_o', 'R_m', 'R_r', 'm_i', 'm_r', 'J_r', 'J_c', 'K_i', 'K_o', 'K_c')
@@ -198,6 +252,11 @@ class BearingParams:
         """Kinematic (no-slip) cage speed of Eq. 25, rad/s, for shaft speed omega_i in rad/s."""
         return 0.5 * omega_i * (1.0 - self.R_r / self.R_m)
 
+    @property
+    def limits(self) -> Envelope:
+        """The operating envelope: the one given, else :func:`derive_envelope`."""
+        return self.envelope if self.envelope is not None else derive_envelope(self)
+
     def omega_rr(self, omega_i: Any) -> Any:
         """Kinematic (no-slip) element spin of Eq. 24, rad/s, for shaft speed omega_i in rad/s."""
         return 0.5 * omega_i * self.R_i * self.R_o / (self.R_r * self.R_m)
@@ -213,7 +272,64 @@ class BearingParams:
         """Plain dict of every field, as written to a YAML file or a bag's metadata."""
         out = dataclasses.asdict(self)
         out['derived'] = list(self.derived)
+        out['envelope'] = self.envelope.to_dict() if self.envelope is not None else None
         return out
+
+
+def derive_envelope(pr: BearingParams) -> Envelope:
+    """
+    Envelope of a bearing given without one, from its geometry; every figure flagged derived.
+
+    C0 by ISO 76 with zero contact angle: balls C0 = f0 Z D_w^2 (f0 = :data:`F0_BALL`);
+    rollers C0 = 44 (1 - D_w / D_pw) Z L_w D_w with the roller length L_w taken equal to D_w
+    (the model has no length). The limiting speed from n d_m = :data:`SPEED_DM_BALL` or
+    :data:`SPEED_DM_ROLLER` rpm mm. Give a catalogue envelope where there is one.
+    """
+    d_w = 2.0e3 * pr.R_r  # mm
+    d_pw = 2.0e3 * pr.R_m
+    if pr.is_ball:
+        c0 = F0_BALL * pr.N_b * d_w ** 2
+        n_dm = SPEED_DM_BALL
+        how = f'ISO 76 with f0 = {F0_BALL}'
+    else:
+        c0 = 44.0 * (1.0 - d_w / d_pw) * pr.N_b * d_w * d_w
+        n_dm = SPEED_DM_ROLLER
+        how = 'ISO 76 with the roller length taken as its diameter'
+    rpm = n_dm / d_pw
+    return Envelope(C0=c0, speed_limit=rpm * math.pi / 30.0,
+                    source=f'derived: C0 by {how}; limiting speed from n d_m = {n_dm:g} rpm mm',
+                    derived=('C0', 'speed_limit'))
+
+
+def _envelope_from(raw: Any) -> Envelope | None:
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise ParameterError(f'envelope must be a mapping with C0, speed_limit_rpm, got {raw!r}')
+    known = {'C0', 'speed_limit_rpm', 'accel_max', 'source', 'derived'}
+    for key in raw:
+        if key not in known:
+            raise ParameterError(f'unknown field envelope.{key} (expected one of '
+                                 f'{", ".join(sorted(known))})')
+    for key in ('C0', 'speed_limit_rpm'):
+        if key not in raw:
+            raise ParameterError(f'envelope needs {key}')
+    values = {}
+    for key in ('C0', 'speed_limit_rpm', 'accel_max'):
+        if key in raw:
+            value = raw[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f'envelope.{key} must be a number, got {value!r}')
+            values[key] = float(value)
+    derived = raw.get('derived', [])
+    if not isinstance(derived, (list, tuple)) or not all(isinstance(v, str) for v in derived):
+        raise ParameterError('envelope.derived must be a list of names')
+    source = raw.get('source', '')
+    if not isinstance(source, str):
+        raise ParameterError('envelope.source must be a string')
+    return Envelope(C0=values['C0'], speed_limit=values['speed_limit_rpm'] * math.pi / 30.0,
+                    accel_max=values.get('accel_max', ACCEL_MAX), source=source,
+                    derived=tuple(derived))
 
 
 _FIELDS = {f.name: f for f in dataclasses.fields(BearingParams)}
@@ -222,6 +338,7 @@ _REQUIRED = [name for name, f in _FIELDS.items()
 _INT_FIELDS = {'N_b'}
 _BOOL_FIELDS = {'inner_race_weight', 'frame_spin_term'}
 _STR_FIELDS = {'name', 'notes'}
+
 
 
 def _traction_from(raw: Any, base: dict[str, Any] | None = None) -> Traction:
@@ -252,6 +369,7 @@ def params_from_dict(raw: Any, base: BearingParams | None = None,
     if base is not None:
         values['traction'] = base.traction
         values['derived'] = tuple(base.derived)
+        values['envelope'] = base.envelope
     for key, value in raw.items():
         if key not in _FIELDS:
             raise ParameterError(f'{source}: unknown field {key!r} '
@@ -260,6 +378,12 @@ def params_from_dict(raw: Any, base: BearingParams | None = None,
             base_tr = dataclasses.asdict(base.traction) if base is not None else None
             try:
                 values[key] = _traction_from(value, base_tr)
+            except ParameterError as exc:
+                raise ParameterError(f'{source}: {exc}') from None
+            continue
+        if key == 'envelope':
+            try:
+                values[key] = _envelope_from(value)
             except ParameterError as exc:
                 raise ParameterError(f'{source}: {exc}') from None
             continue

@@ -24,3 +24,12 @@ notes: >-
   Geometry, masses and stiffnesses from Table 2. N_b = 7 from the ISO 76 static rating.
   Traction curve, pocket friction and contact damping are not given by the paper and are chosen
   (see docs/model.md).
+envelope:
+  C0: 7880.0              # N, basic static radial load rating
+  speed_limit_rpm: 15000  # limiting speed, open bearing, grease
+  accel_max: 5000.0       # rad/s^2
+  source: >-
+    C0 7.88 kN: ISO 76 with Z = 7 balls of 9.525 mm (f0 = 12.4), equal to the catalogue value of
+    an NTN 6304 (7.8-7.88 kN in the major catalogues). Limiting speed 15 000 rpm: the grease
+    reference value of the major catalogues for an open 6304 (MODEL_NOTES 7); check your maker's.
+  derived: [C0]

@@ -27,3 +27,13 @@ notes: >-
   inertia for solid steel, stiffness from Palmgren's line contact formula; inner ring mass, cage
   inertia, cage stiffness and the lubricant drag are chosen and flagged. No numbers of Harris's
   measured curve are available here.
+envelope:
+  C0: 409590.0            # N, derived: ISO 76, 44 (1 - D_w/D_pw) Z L_w D_w, 36 x 20 mm x 14 mm
+  speed_limit_rpm: 5500   # derived: n d_m = 1e6 rpm mm over d_m = 183 mm (oil-lubricated rule)
+  accel_max: 5000.0       # rad/s^2
+  source: >-
+    No catalogue exists for Harris's 1966 test bearing. C0 by ISO 76 for radial roller bearings
+    with zero contact angle: 44 (1 - 14/183) 36 x 20 x 14 = 409.59 kN. Limiting speed from the
+    rule n d_m = 1e6 rpm mm for oil-lubricated cylindrical roller bearings (183 mm pitch: 5500
+    rpm); the paper's case runs at 5000 rpm.
+  derived: [C0, speed_limit]
