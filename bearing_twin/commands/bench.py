@@ -1,12 +1,15 @@
 """
-``bearing-twin bench``: speed of the physics kernel on the paper's 1 s run-up.
+``bearing-twin bench``: speed of the physics kernel, fixed and automatic RK4 step.
 
-For the NTN 6304 (7 balls, dt = 1e-5 s, 1 N) and the Harris 1966 roller bearing (36 rollers,
-dt = 5e-6 s, 1000 N), 0 -> 5000 rpm in 1 s from static equilibrium, it prints the real-time
-factor (simulated seconds per wall second; median, min and max over the repeats) with the
-kernel alone (no outputs) and with outputs at 1000 Hz, the wall time per RK4 step and per
-right-hand-side evaluation, and, apart, the time to compile or load the compiled kernel.
-The runs of the two modes are interleaved so that a change of machine load hits both.
+Cases (docs/performance.md): the paper's 1 s run-up 0 -> 5000 rpm of the NTN 6304 at 1 N with
+the paper's fixed dt = 1e-5 s and with the automatic step; the 6304 at C0 and its limiting
+speed (automatic); the Harris 1966 roller bearing (36 rollers) at 1 kN with dt = 5e-6 s and
+automatic, and at 10 kN automatic. It prints the real-time factor (simulated seconds per wall
+second; median, min and max over the repeats) with the kernel alone and with outputs at
+1000 Hz, the wall time per RK4 step, and each automatic case as a ratio to its fixed-step
+case measured in the same run (the runs of all cases are interleaved, so a change of machine
+load hits all), also scaled to the machine the speed goals are stated for. ``--envelope``
+prints the envelope grid of each preset instead (:mod:`bearing_twin.validation.envelope`).
 """
 
 from __future__ import annotations
@@ -28,21 +31,39 @@ HELP = "real-time factor of the kernel on the paper's 1 s run-up (6304 and 36-ro
 
 @dataclasses.dataclass(frozen=True)
 class Case:
-    """One benchmark case: a preset at its time step and load."""
+    """
+    One benchmark case: a preset at a load, with a fixed step ``dt`` (s) or the automatic
+    step (dt None); ``ramp`` True runs the paper's run-up, else constant ``rpm`` (None: the
+    bearing's limiting speed). ``reference`` names the fixed-step case it is compared with.
+    """
 
     label: str
     bearing: str
-    dt: float
-    load: float
+    dt: float | None
+    load: float | None  # None: the bearing's C0
+    ramp: bool = True
+    rpm: float | None = None
+    reference: str = ''
 
 
-CASES = (
-    Case('NTN 6304, 7 balls', '6304', 1e-5, 1.0),
-    Case('Harris 1966, 36 rollers', 'harris1966', 5e-6, 1000.0),
-)
 RAMP_RPM = 5000.0
 RAMP_TIME = 1.0
 OUTPUT_RATE = 1000.0
+CASES = (
+    Case('NTN 6304, 7 balls, 1 N run-up, dt 1e-5 s', '6304', 1e-5, 1.0),
+    Case('NTN 6304, 7 balls, 1 N run-up, automatic step', '6304', None, 1.0,
+         reference='NTN 6304, 7 balls, 1 N run-up, dt 1e-5 s'),
+    Case('NTN 6304 at C0 (7.88 kN) and 15000 rpm, automatic step', '6304', None, None,
+         ramp=False),
+    Case('Harris 1966, 36 rollers, 1 kN run-up, dt 5e-6 s', 'harris1966', 5e-6, 1000.0),
+    Case('Harris 1966, 36 rollers, 1 kN run-up, automatic step', 'harris1966', None, 1000.0,
+         reference='Harris 1966, 36 rollers, 1 kN run-up, dt 5e-6 s'),
+    Case('Harris 1966, 36 rollers, 10 kN run-up, automatic step', 'harris1966', None, 1e4,
+         reference='Harris 1966, 36 rollers, 1 kN run-up, dt 5e-6 s'),
+)
+REFERENCE_X = {'NTN 6304, 7 balls, 1 N run-up, dt 1e-5 s': 12.7,
+               'Harris 1966, 36 rollers, 1 kN run-up, dt 5e-6 s': 1.3}
+"""Real-time factors of the fixed-step cases on the machine the speed goals are stated for."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -50,6 +71,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='timed runs per case and mode (default 5; median, min and max)')
     p.add_argument('--quick', action='store_true',
                    help='a few seconds in all: 0.1 s of the run-up, 3 repeats')
+    p.add_argument('--envelope', action='store_true',
+                   help='instead: per preset, the envelope grid (load x speed -> chosen step, '
+                   'real-time factor, largest difference from the quarter-step run)')
+    p.add_argument('--span', type=float, default=0.02,
+                   help='simulated time per envelope point, s (default 0.02)')
 
 
 def _rhs_loop_impl(s, p, ds, forces, n):
@@ -60,15 +86,28 @@ def _rhs_loop_impl(s, p, ds, forces, n):
 _rhs_loop = nb.njit(cache=True)(_rhs_loop_impl)
 
 
+def _config(case: Case) -> TwinConfig:
+    return TwinConfig(dt=case.dt, output_rate=OUTPUT_RATE)
+
+
+def _inputs(case: Case, params) -> tuple[Profile, Profile, float, float]:
+    """Speed and load profiles, initial speed (rad/s) and load (N) of a case."""
+    W = params.limits.C0 if case.load is None else case.load
+    if case.ramp:
+        return Profile.ramp(0.0, RAMP_RPM * RPM, RAMP_TIME), Profile.constant(W), 0.0, W
+    w = params.limits.speed_limit if case.rpm is None else case.rpm * RPM
+    return Profile.constant(w), Profile.constant(W), w, W
+
+
 def _warm_up() -> tuple[float, str]:
     """Compile or load from numba's cache everything the runs use; wall time, s."""
     misses = _cache_misses()
     t0 = time.perf_counter()
-    speed = Profile.ramp(0.0, RAMP_RPM * RPM, RAMP_TIME)
     for case in CASES:
-        twin = Twin(preset(case.bearing), TwinConfig(dt=case.dt, output_rate=OUTPUT_RATE),
-                    0.0, case.load)
-        twin.advance(2e-3, speed, Profile.constant(case.load), record=True)
+        params = preset(case.bearing)
+        speed, load, w0, W0 = _inputs(case, params)
+        twin = Twin(params, _config(case), w0, W0)
+        twin.advance(2e-3, speed, load, record=True)
         _rhs_ns(twin, 1)
     wall = time.perf_counter() - t0
     return wall, 'compiled' if _cache_misses() > misses else "loaded from numba's cache"
@@ -78,9 +117,9 @@ def _cache_misses() -> int:
     return sum(sum(f.stats.cache_misses.values()) for f in (K.rk4_run, K.evaluate, K.rhs))
 
 
-def _timed_run(twin: Twin, speed: Profile, load: Profile, W: float, duration: float,
-               record: bool) -> float:
-    twin.reset(0.0, W)
+def _timed_run(twin: Twin, speed: Profile, load: Profile, w0: float, W0: float,
+               duration: float, record: bool) -> float:
+    twin.reset(w0, W0)
     t0 = time.perf_counter()
     twin.advance(duration, speed, load, record=record)
     return time.perf_counter() - t0
@@ -104,33 +143,76 @@ def _stats(walls: list[float], duration: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.envelope:
+        return run_envelope(args)
     if args.repeats < 1 and not args.quick:
         raise ValueError(f'--repeats must be >= 1, got {args.repeats}')
     repeats = 3 if args.quick else args.repeats
     duration = 0.1 if args.quick else RAMP_TIME
-    speed = Profile.ramp(0.0, RAMP_RPM * RPM, RAMP_TIME)
     print(f'bearing-twin bench: run-up 0 -> {RAMP_RPM:g} rpm in {RAMP_TIME:g} s from static '
-          f'equilibrium, {duration:g} s simulated per run, {repeats} runs per mode '
-          f'(real-time factor = simulated s / wall s; one thread)')
+          f'equilibrium (or constant speed), {duration:g} s simulated per run, {repeats} runs '
+          'per case and mode, all cases interleaved (real-time factor = simulated s / wall s; '
+          'one thread)')
     load_wall, how = _warm_up()
     print(f'kernel {how} in {load_wall:.2f} s (imports excluded; not in the figures below)')
+    setups = []
     for case in CASES:
         params = preset(case.bearing)
-        load = Profile.constant(case.load)
-        twin = Twin(params, TwinConfig(dt=case.dt, output_rate=OUTPUT_RATE), 0.0, case.load)
-        walls = {False: [], True: []}
-        for _ in range(repeats):
+        speed, load, w0, W0 = _inputs(case, params)
+        setups.append((case, Twin(params, _config(case), w0, W0), speed, load, w0, W0))
+    walls = {(case.label, rec): [] for case in CASES for rec in (False, True)}
+    steps = {}
+    for _ in range(repeats):
+        for case, twin, speed, load, w0, W0 in setups:
             for record in (False, True):
-                walls[record].append(_timed_run(twin, speed, load, case.load, duration, record))
-        steps = int(round(duration / case.dt))
-        step_ns = statistics.median(walls[False]) / steps * 1e9
-        rhs_ns = _rhs_ns(twin, 20000 if args.quick else 200000)
+                walls[case.label, record].append(
+                    _timed_run(twin, speed, load, w0, W0, duration, record))
+            steps[case.label] = twin.step_stats()['steps']
+    medians = {label: statistics.median(walls[label, False]) for label in REFERENCE_X}
+    for case, twin, *_ in setups:
+        alone = walls[case.label, False]
+        n = steps[case.label]
+        step_ns = statistics.median(alone) / n * 1e9
         print()
-        print(f'{case.label}: dt = {case.dt:g} s, W = {case.load:g} N, '
-              f'{steps} RK4 steps per run')
-        print(f'  real-time factor, kernel alone    {_stats(walls[False], duration)}')
-        print(f'  real-time factor, outputs 1000 Hz {_stats(walls[True], duration)}')
-        print(f'  per RK4 step (kernel alone)       {step_ns:8.0f} ns   '
-              f'(per rhs evaluation, step / 4: {step_ns / 4:.0f} ns)')
-        print(f'  one rhs() call from compiled code {rhs_ns:8.0f} ns')
+        print(f'{case.label}: {twin.config.describe_step()}, {n:.0f} RK4 steps per run '
+              f'(mean step {duration / n:.3g} s)')
+        print(f'  real-time factor, kernel alone    {_stats(alone, duration)}')
+        print(f'  real-time factor, outputs 1000 Hz {_stats(walls[case.label, True], duration)}')
+        print(f'  per RK4 step (kernel alone)       {step_ns:8.0f} ns')
+        if case.reference:
+            ratio = medians[case.reference] / statistics.median(alone)
+            print(f'  against "{case.reference}" in the same run: {ratio:.2f} x as fast '
+                  f'(= {ratio * REFERENCE_X[case.reference]:.1f} x real time on the machine '
+                  f'where that case gives {REFERENCE_X[case.reference]:g} x)')
+        elif case.dt is None:
+            for ref, x in REFERENCE_X.items():
+                if ref.startswith(case.label.split(',')[0].split(' at ')[0]):
+                    ratio = medians[ref] / statistics.median(alone)
+                    print(f'  {ratio:.2f} x the speed of "{ref}" (= {ratio * x:.2f} x real time '
+                          f'on the machine where that case gives {x:g} x)')
+        if case.dt is not None:
+            rhs_ns = _rhs_ns(twin, 20000 if args.quick else 200000)
+            print(f'  one rhs() call from compiled code {rhs_ns:8.0f} ns')
+    return 0
+
+
+def run_envelope(args: argparse.Namespace) -> int:
+    """Print the envelope grid of each preset (bench --envelope)."""
+    from ..validation import envelope as E
+    if not (0.0 < args.span <= 1.0):
+        raise ValueError(f'--span must be in (0, 1] s, got {args.span}')
+    print(f'bearing-twin bench --envelope: each point {args.span:g} s, automatic step against '
+          'a quarter of it; a difference is given as the worst fraction of its tolerance '
+          f'({"; ".join(f"{k}: {v}" for k, v in E.CRITERIA.items())}); <= 1 passes')
+    failed = 0
+    for bearing in ('6304', 'harris1966'):
+        env = preset(bearing).limits
+        print(f'\n{preset(bearing).name}: C0 = {env.C0:g} N, limiting speed '
+              f'{env.speed_limit_rpm:.0f} rpm')
+        results = []
+        for point in E.grid(bearing, span=args.span, full=True):
+            results.append(E.check_point(point))
+            print(E.table(results[-1:]).splitlines()[-1], flush=True)
+        failed += sum(not r.passed for r in results)
+    print(f'\n{failed} point(s) beyond a tolerance')
     return 0
