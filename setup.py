@@ -22,7 +22,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'twin_node = bearing_twin.node:main',
+            'twin_node = bearing_twin.ros.twin_node:main',
             'bearing-twin = bearing_twin.cli:main',
         ],
     },

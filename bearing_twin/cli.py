@@ -11,6 +11,9 @@ import argparse
 import importlib
 import sys
 
+from .commands.common import CommandError
+from .model import InputError, ModelDivergedError, ParameterError
+
 # Each module defines NAME, HELP, add_arguments(parser) and run(args) -> int.
 COMMANDS = (
     'bearing_twin.commands.simulate',
@@ -23,10 +26,6 @@ COMMANDS = (
     'bearing_twin.commands.validate',
     'bearing_twin.commands.skid_map',
 )
-
-
-class CommandError(Exception):
-    """A user error: printed as one line, exit code 2."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,12 +48,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .model import InputError, ModelDivergedError, ParameterError
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)
     except (CommandError, ParameterError, InputError, ValueError) as exc:
+        # each layer's own errors: bag (BagError: reader, writer, decode; a ValueError),
+        # model (parameters, inputs), commands; one line, exit code 2
         sys.stderr.write(f'bearing-twin {args.command}: error: {exc}\n')
         return 2
     except ModelDivergedError as exc:

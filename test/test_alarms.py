@@ -2,7 +2,7 @@
 
 import math
 
-from bearing_twin.alarms import AlarmSettings, ERROR, OK, SkidAlarm, WARN
+from bearing_twin.engine.alarms import AlarmSettings, ERROR, OK, SkidAlarm, WARN
 import pytest
 
 FAST = 200.0  # rad/s, well above the arming speed

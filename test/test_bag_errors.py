@@ -3,7 +3,7 @@
 from pathlib import Path
 import sys
 
-from bearing_twin.bag.replay import replay
+from bearing_twin.bag.replay import InputOptions, replay
 from bearing_twin.cli import main
 import numpy as np
 import pytest
@@ -62,7 +62,6 @@ CASES = [
                      '/rig/speed_rpm [std_msgs/msg/Float64]']),
     ('rig', ['--speed-topic', '/gearbox/load_cell'],
      ['/gearbox/load_cell has unsupported type geometry_msgs/msg/WrenchStamped']),
-    ('rig', [], ['/gearbox/joint_states has joints motor, shaft, output', '--speed-joint']),
     ('rig', ['--speed-joint', 'spindle'], ["joint 'spindle' is not in /gearbox/joint_states",
                                            'motor']),
     ('empty', [], ['empty bag']),
@@ -100,3 +99,14 @@ def test_nan_samples_are_rejected_not_fatal(bags, capsys):
     assert np.isfinite(res.results[-1].outputs.omega_c[0])
     assert main(['replay', str(bags['nan']), '--quiet']) == 0
     capsys.readouterr()
+
+
+def test_multi_joint_bag_takes_the_first_joint_as_live(bags):
+    """Without --speed-joint the replay takes the first joint, as twin_node does live."""
+    first = replay(bags['rig'], keep_results=True)
+    motor = replay(bags['rig'], keep_results=True, opts=InputOptions(speed_joint='motor'))
+    assert first.metadata['parameters']['joint_name'] == ''
+    assert len(first.results) == len(motor.results) > 3
+    for a, b in zip(first.results, motor.results):
+        np.testing.assert_array_equal(a.outputs.omega_i, b.outputs.omega_i)
+        np.testing.assert_array_equal(a.outputs.omega_c, b.outputs.omega_c)

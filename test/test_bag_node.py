@@ -11,8 +11,9 @@ import threading
 import time
 
 from bearing_twin.bag import open_bag
-from bearing_twin.bag.play import play, PlayOptions
-from bearing_twin.bag.replay import replay, topic_map
+from bearing_twin.ros.player import play, PlayOptions
+from bearing_twin.bag.recording import topic_map
+from bearing_twin.bag.replay import replay
 from bearing_twin.cli import main
 import numpy as np
 import pytest
@@ -62,7 +63,7 @@ def spinning(context, node, seconds):
 
 
 def test_live_node_recording_replays_and_matches(context, tmp_path, capsys):
-    from bearing_twin.node import TwinNode
+    from bearing_twin.ros.twin_node import TwinNode
     rec_dir = tmp_path / 'rec'
     node = TwinNode(context=context, parameter_overrides=[
         Parameter('record_dir', value=str(rec_dir)),
@@ -144,7 +145,7 @@ def test_bag_played_with_clock_drives_a_sim_time_twin(context, tmp_path, rate):
     # it is played. At 1 x it receives every sample, drops no time and agrees with the
     # offline replay of the same bag; at 2 x it still follows the clock.
     from bearing_twin.bag.replay import InputOptions
-    from bearing_twin.node import TwinNode
+    from bearing_twin.ros.twin_node import TwinNode
 
     duration = 0.5
     bag = write_bag(tmp_path / 'rig', rig_messages(duration=duration))

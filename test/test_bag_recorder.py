@@ -10,9 +10,9 @@ import textwrap
 import time
 
 from bearing_twin.bag import codec, open_bag, SegmentedRecorder
-from bearing_twin.bag.recorder import typestore
+from bearing_twin.bag.typestore import typestore
 from bearing_twin.model import preset, Twin
-from bearing_twin.topics import output_messages, OUTPUT_TOPICS
+from bearing_twin.interface.topics import output_messages, OUTPUT_TOPICS
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,10 +5,12 @@ import math
 from pathlib import Path
 import sys
 
-from bearing_twin import runner as rn
+from bearing_twin.engine.runner import runner_from_parameters
+from bearing_twin.engine.settings import default_parameters
 from bearing_twin.bag import codec, open_bag, SegmentedRecorder
-from bearing_twin.bag.replay import output_metadata, replay, result_messages
-from bearing_twin.bag.replay import topic_map
+from bearing_twin.bag.recording import recording_metadata, topic_map
+from bearing_twin.bag.replay import replay
+from bearing_twin.interface.topics import result_messages
 from bearing_twin.cli import main
 from bearing_twin.model import preset, Profile, Twin, TwinConfig
 import numpy as np
@@ -105,10 +107,10 @@ def record_like_the_node(directory, events, perturb=0.0, segment_s=0.1):
     applied (a reset at t before a load sample stamped t + 0.1 ms): their ``seq`` keeps the
     order.
     """
-    values = dict(rn.default_parameters(), node_name='/bench/twin_node',
+    values = dict(default_parameters(), node_name='/bench/twin_node',
                   record_dir=str(directory))
-    runner = rn.runner_from_parameters(values)
-    metadata = output_metadata(values, runner.params)
+    runner = runner_from_parameters(values)
+    metadata = recording_metadata(values, runner.params)
     names = topic_map(metadata)
     outputs = names.outputs
     clock = iter(np.arange(0.0, 1e3, 0.001))  # wall clock: 1 ms per message
@@ -125,7 +127,8 @@ def record_like_the_node(directory, events, perturb=0.0, segment_s=0.1):
         if result is None:
             continue
         out_ns = int(round(result.t * 1e9))
-        for rel, fields in result_messages(result):
+        for row, fields in result_messages(result):
+            rel = row.name
             if rel == 'cage_speed':
                 fields = {'data': fields['data'] + perturb}
             topic, msgtype = outputs[rel]

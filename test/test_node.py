@@ -12,9 +12,9 @@ import random
 import threading
 import time
 
-from bearing_twin import runner as R
+from bearing_twin.engine.runner import runner_from_parameters
 from bearing_twin.model import preset, Profile, Twin, TwinConfig
-from bearing_twin.node import LATCHED_QOS, TwinNode
+from bearing_twin.ros.twin_node import LATCHED_QOS, TwinNode
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
@@ -193,7 +193,7 @@ def test_ramp_matches_kinematic_and_offline(rig):
     assert offline.t[0] + T_START == pytest.approx(last.t, abs=1e-9)
     assert r.got['cage_speed'][-1] == pytest.approx(offline.omega_c[0], rel=1e-6)
     # replay: the logged events on a fresh runner give the very same result
-    replay = R.runner_from_parameters(r.twin.parameter_values)
+    replay = runner_from_parameters(r.twin.parameter_values)
     results = [x for x in map(replay.apply, r.events) if x is not None]
     np.testing.assert_array_equal(results[-1].outputs.omega_c, last.outputs.omega_c)
     np.testing.assert_array_equal(results[-1].outputs.omega_r, last.outputs.omega_r)

@@ -3,9 +3,13 @@
 import json
 import math
 
-from bearing_twin import runner as R
-from bearing_twin.alarms import ERROR, OK, WARN
-from bearing_twin.model import preset, Profile, Twin, TwinConfig
+from bearing_twin.bag.recording import recording_metadata, runner_from_metadata
+from bearing_twin.engine.diagnostics import diagnostics_fields, health_status
+from bearing_twin.engine.alarms import ERROR, OK, WARN
+from bearing_twin.engine.runner import runner_from_parameters, TwinRunner
+from bearing_twin.engine.settings import split_parameters
+from bearing_twin.interface.topics import output_messages
+from bearing_twin.model import ParameterError, preset, Profile, Twin, TwinConfig
 import numpy as np
 import pytest
 
@@ -41,7 +45,7 @@ def test_same_events_identical_outputs(bearing):
     events = json.loads(json.dumps(events))
     runs = []
     for _ in range(2):
-        runner = R.runner_from_parameters({'node_name': '/t/twin_node'}, bearing)
+        runner = runner_from_parameters({'node_name': '/t/twin_node'}, bearing)
         runs.append(apply_all(runner, events))
     a, b = runs
     assert len(a) == len(b) == 41
@@ -50,14 +54,14 @@ def test_same_events_identical_outputs(bearing):
         for name in ('omega_c', 'omega_r', 'psi_dot', 'S_c', 'E_i'):
             np.testing.assert_array_equal(getattr(ra.outputs, name), getattr(rb.outputs, name))
         # NaN != NaN: compare the JSON texts
-        assert json.dumps(R.diagnostics_fields(ra)) == json.dumps(R.diagnostics_fields(rb))
-        assert json.dumps(R.output_fields(ra)) == json.dumps(R.output_fields(rb))
+        assert json.dumps(diagnostics_fields(ra)) == json.dumps(diagnostics_fields(rb))
+        assert json.dumps(output_messages(ra.outputs, 0)) == json.dumps(output_messages(rb.outputs, 0))
 
 
 def test_runner_matches_offline_twin(bearing):
     """Chunked live integration == one offline advance over the same piecewise input."""
     events = ramp_events(n_chunks=40, omega_end=300.0)
-    runner = R.runner_from_parameters({}, bearing)
+    runner = runner_from_parameters({}, bearing)
     last = apply_all(runner, events)[-1]
     epoch = math.floor(T0)
     speed = [(e['t'] - epoch, e['value']) for e in events if e['kind'] == 'speed']
@@ -74,7 +78,7 @@ def test_runner_matches_offline_twin(bearing):
 
 
 def test_bad_samples_rejected_counted_and_reported(bearing):
-    runner = R.runner_from_parameters({'max_shaft_speed': 1000.0}, bearing)
+    runner = runner_from_parameters({'max_shaft_speed': 1000.0}, bearing)
     ok = [{'kind': 'speed', 't': T0, 'value': 100.0}, {'kind': 'load', 't': T0, 'value': 2.0}]
     bad = [
         {'kind': 'speed', 't': T0 + 0.001, 'value': float('nan')},
@@ -92,14 +96,14 @@ def test_bad_samples_rejected_counted_and_reported(bearing):
     assert h.level == WARN and 'rejected' in h.message
     # the twin runs on the last good input
     assert result.outputs.omega_i[0] == 100.0 and result.outputs.W[0] == 2.0
-    values = {v['key']: v['value'] for v in R.health_status(result)['values']}
+    values = {v['key']: v['value'] for v in health_status(result)['values']}
     assert values['speed_samples_rejected'] == '4'
     assert values['rejected[speed: not finite]'] == '2'
     assert 'load' in values['last_rejected']
 
 
 def test_stale_inputs_flagged(bearing):
-    runner = R.runner_from_parameters({'input_timeout_s': 0.05}, bearing)
+    runner = runner_from_parameters({'input_timeout_s': 0.05}, bearing)
     apply_all(runner, [{'kind': 'speed', 't': T0, 'value': 50.0},
                        {'kind': 'load', 't': T0, 'value': 1.0}])
     fresh = runner.apply({'kind': 'chunk', 't': T0 + 0.01})
@@ -113,7 +117,7 @@ def test_stale_inputs_flagged(bearing):
 
 
 def test_catch_up_capped_and_dropped_time_reported(bearing):
-    runner = R.runner_from_parameters({'max_catchup_s': 0.02}, bearing)
+    runner = runner_from_parameters({'max_catchup_s': 0.02}, bearing)
     apply_all(runner, [{'kind': 'speed', 't': T0, 'value': 100.0},
                        {'kind': 'load', 't': T0, 'value': 1.0},
                        {'kind': 'chunk', 't': T0}])
@@ -131,7 +135,7 @@ def test_catch_up_capped_and_dropped_time_reported(bearing):
 
 
 def test_backwards_time_jump_resets_cleanly(bearing):
-    runner = R.runner_from_parameters({}, bearing)
+    runner = runner_from_parameters({}, bearing)
     apply_all(runner, ramp_events(n_chunks=10))
     result = runner.apply({'kind': 'chunk', 't': T0 - 100.0})
     assert result.reset_reason.startswith('time jumped back')
@@ -146,16 +150,16 @@ def test_backwards_time_jump_resets_cleanly(bearing):
 
 
 def test_model_failure_error_and_reset(bearing):
-    params, _config, settings = R.split_parameters({'error_hold_s': 0.05}, bearing)
+    params, _config, settings = split_parameters({'error_hold_s': 0.05}, bearing)
     config = TwinConfig(limit_speed=50.0)  # a cage beyond 50 rad/s counts as a runaway
-    runner = R.TwinRunner(params, config, settings)
+    runner = TwinRunner(params, config, settings)
     results = apply_all(runner, ramp_events(n_chunks=40, omega_end=600.0))
     failed = [r for r in results if r.reset_reason == 'model failure']
     assert failed, 'the runaway check never fired'
     first = failed[0]
     assert first.health.level == ERROR and 'model failure' in first.health.message
     assert first.health.failures >= 1 and 'left the physical range' in first.health.last_failure
-    assert R.health_status(first)['level'] == ERROR
+    assert health_status(first)['level'] == ERROR
     # the node stays up: once the speed is low enough the twin runs again, and the ERROR
     # clears error_hold_s after the last failure
     t = results[-1].t + 0.01
@@ -170,7 +174,7 @@ def test_model_failure_error_and_reset(bearing):
 
 
 def test_params_event_changes_thresholds_and_refuses_bad_ones(bearing):
-    runner = R.runner_from_parameters({}, bearing)
+    runner = runner_from_parameters({}, bearing)
     assert runner.check_params({'alarm.warn_pct': 40.0}) is not None  # above error 30 %
     assert 'read-only' in runner.check_params({'dt': 1e-6})
     assert runner.check_params({'alarm.error_pct': 50.0, 'alarm.warn_pct': 40.0}) is None
@@ -185,7 +189,7 @@ def test_params_event_changes_thresholds_and_refuses_bad_ones(bearing):
 
 def test_alarm_raises_and_clears_on_light_then_heavy_load(bearing):
     """0.1 N run-up skids grossly; a step to 5 N brings the cage to its kinematic speed."""
-    runner = R.runner_from_parameters({'alarm.hold_s': 0.02, 'alarm.min_speed': 50.0}, bearing)
+    runner = runner_from_parameters({'alarm.hold_s': 0.02, 'alarm.min_speed': 50.0}, bearing)
     events = [{'kind': 'load', 't': T0, 'value': 0.1}]
     for k in range(61):
         t = T0 + 0.01 * k
@@ -203,13 +207,13 @@ def test_alarm_raises_and_clears_on_light_then_heavy_load(bearing):
 
 def test_parameter_dict_round_trip(bearing):
     values = {'alarm.warn_pct': 12.0, 'node_name': '/g/in/twin_node'}
-    meta = R.recording_metadata(values, bearing)
+    meta = recording_metadata(values, bearing)
     meta = json.loads(json.dumps(meta))
-    runner = R.runner_from_metadata(meta)
+    runner = runner_from_metadata(meta)
     assert runner.settings.alarm.warn_pct == 12.0
     assert runner.settings.name == '/g/in/twin_node'
     assert runner.params == bearing
-    with pytest.raises(R.ParameterError, match='below its range'):
-        R.runner_from_parameters({'dt': 0.0})
-    with pytest.raises(R.ParameterError, match='unknown parameter'):
-        R.runner_from_parameters({'dtt': 1e-5})
+    with pytest.raises(ParameterError, match='below its range'):
+        runner_from_parameters({'dt': 0.0})
+    with pytest.raises(ParameterError, match='unknown parameter'):
+        runner_from_parameters({'dtt': 1e-5})

@@ -1,8 +1,8 @@
 """
 CDR encoding and decoding of the twin's messages with the rosbags Jazzy type store.
 
-:func:`encode` turns the plain field dicts of :mod:`bearing_twin.topics` (and of the
-runner's diagnostics) into CDR bytes, the same bytes a live rclpy publisher sends; a few
+:func:`encode` turns the plain field dicts of :mod:`bearing_twin.interface.topics` (and of
+the diagnostics) into CDR bytes, the same bytes a live rclpy publisher sends; a few
 hot types take a fast path that skips the generic serialiser. Times given as float seconds
 become ``builtin_interfaces/msg/Time``; a ``stamp``/``frame_id`` pair at the top of a dict
 fills the message's ``header``.
@@ -15,8 +15,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .errors import BagError
-from .recorder import typestore
+from .errors import DecodeError, EncodeError
+from .typestore import decode, typestore
+from ..interface import topics as tp
+from ..interface.inputs import InputAdapter
+from ..interface.stamps import ns_of_seconds, stamp_of_ns
 
 _LE = b'\x00\x01\x00\x00'
 _NUMPY = {'float64': np.float64, 'float32': np.float32, 'int8': np.int8, 'uint8': np.uint8,
@@ -27,33 +30,27 @@ TIME = 'builtin_interfaces/msg/Time'
 HEADER = 'std_msgs/msg/Header'
 
 
-def stamp_ns(t: float) -> int:
-    """Float seconds to integer nanoseconds (rounded)."""
-    return int(round(t * 1e9))
-
-
 def time_msg(t: float | int | dict, as_ns: bool = False) -> Any:
     """builtin_interfaces/msg/Time from float seconds (or ns if ``as_ns``, or a dict)."""
     cls = typestore().types[TIME]
     if isinstance(t, dict):
         return cls(sec=int(t.get('sec', 0)), nanosec=int(t.get('nanosec', 0)))
-    ns = int(t) if as_ns else stamp_ns(float(t))
-    sec, nsec = divmod(ns, 1_000_000_000)
-    return cls(sec=int(sec), nanosec=int(nsec))
+    sec, nsec = stamp_of_ns(int(t) if as_ns else ns_of_seconds(float(t)))
+    return cls(sec=sec, nanosec=nsec)
 
 
 def build(msgtype: str, value: Any) -> Any:
     """Build a rosbags message of ``msgtype`` from a (possibly nested) dict of field values."""
     store = typestore()
     if msgtype not in store.fielddefs:
-        raise BagError(f'unsupported message type {msgtype}')
+        raise EncodeError(f'unsupported message type {msgtype}')
     cls = store.types[msgtype]
     if isinstance(value, cls):
         return value
     if msgtype == TIME:
         return time_msg(value)
     if not isinstance(value, dict):
-        raise BagError(f'cannot build a {msgtype} from {type(value).__name__}')
+        raise EncodeError(f'cannot build a {msgtype} from {type(value).__name__}')
     kwargs = {}
     for name, (nodetype, detail) in store.fielddefs[msgtype][1]:
         kind = int(nodetype)
@@ -121,11 +118,6 @@ class _Cdr:
             self.align(8)
             self.raw(struct.pack(f'<{len(values)}d', *values))
 
-    def header(self, fields: dict) -> None:
-        sec, nsec = divmod(stamp_ns(float(fields.get('stamp', 0.0))), 1_000_000_000)
-        self.raw(struct.pack('<iI', sec, nsec))
-        self.string(str(fields.get('frame_id', '')))
-
     def getvalue(self) -> bytes:
         return b''.join(self.parts)
 
@@ -147,8 +139,7 @@ def _prefix(key: tuple, build_prefix: Callable[['_Cdr'], None]) -> tuple[bytes, 
 
 
 def _stamp_bytes(fields: dict) -> bytes:
-    sec, nsec = divmod(stamp_ns(float(fields.get('stamp', 0.0))), 1_000_000_000)
-    return struct.pack('<iI', sec, nsec)
+    return struct.pack('<iI', *stamp_of_ns(ns_of_seconds(float(fields.get('stamp', 0.0)))))
 
 
 def _tail(parts: list[bytes], pos: int, seqs: list) -> None:
@@ -230,7 +221,7 @@ def encode_generic(msgtype: str, value: Any) -> bytes:
 def decode_float64(data: bytes) -> float:
     """Value of a std_msgs/msg/Float64 from its CDR bytes (fast path)."""
     if len(data) < 12:
-        raise BagError(f'corrupt std_msgs/msg/Float64: {len(data)} bytes, expected 12')
+        raise DecodeError(f'corrupt std_msgs/msg/Float64: {len(data)} bytes, expected 12')
     return struct.unpack_from('<d' if data[1] == 1 else '>d', data, 4)[0]
 
 
@@ -241,7 +232,7 @@ _STAMP = {'<': struct.Struct('<iII').unpack_from, '>': struct.Struct('>iII').unp
 def _header(data: bytes, end: str) -> tuple[int, int]:
     """Stamp (ns) and the offset after the header's frame_id, of CDR bytes."""
     sec, nsec, n = _STAMP[end](data, 4)
-    return sec * 1_000_000_000 + nsec, 12 + n  # offsets relative to the CDR body
+    return sec * 1_000_000_000 + nsec, 12 + n  # stamp_to_ns, inline: offsets in the body
 
 
 def parse_joint_state(data: bytes) -> tuple[int, list[str], list[float]]:
@@ -293,44 +284,35 @@ def parse_wrench(data: bytes) -> tuple[int, tuple[float, float, float]]:
     return stamp, struct.unpack_from(end + '3d', data, 4 + pos)
 
 
-def decode(data: bytes, msgtype: str, topic: str = '') -> Any:
-    """Deserialise CDR bytes; BagError naming the topic if they are corrupt."""
+_FAST_PARTS = {tp.FLOAT64: decode_float64, tp.JOINT_STATE: lambda data: parse_joint_state(data),
+               tp.WRENCH: lambda data: parse_wrench(data)}
+
+
+def input_parts(adapter: InputAdapter, data: bytes, topic: str = '') -> Any:
+    """
+    The parts of an input message for its adapter (:mod:`bearing_twin.interface.inputs`).
+
+    A fast path reads them from the CDR bytes; a message it cannot read (e.g. big endian
+    with odd padding) is decoded in full and handed to ``adapter.parts``; DecodeError if the
+    bytes are really corrupt.
+    """
     try:
-        return typestore().deserialize_cdr(data, msgtype)
-    except Exception as exc:
-        where = f' on {topic}' if topic else ''
-        text = ' '.join(str(exc).split())[:120] or type(exc).__name__
-        raise BagError(f'cannot decode a {msgtype} message{where}: corrupt data ({text})') \
-            from None
+        return _FAST_PARTS[adapter.msgtype](data)
+    except (ValueError, struct.error, IndexError, UnicodeDecodeError, KeyError):
+        return adapter.parts(decode(data, adapter.msgtype, topic))
 
 
-def stamp_of(msg: Any) -> float:
-    """Header stamp of a decoded message, s (0.0 when it has no header)."""
-    header = getattr(msg, 'header', None)
-    if header is None:
-        return 0.0
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
+def numbers(topic: tp.Topic, data: bytes, name: str = '') -> np.ndarray:
+    """Numbers carried by an output message, as its topic row compares them (NaN-safe)."""
+    return topic.numbers(_decoded(topic, data, name))
 
 
-def values_of(msgtype: str, data: bytes, topic: str = '') -> np.ndarray:
-    """Numbers carried by an output message, for comparisons (NaN-safe)."""
-    if msgtype == 'std_msgs/msg/Float64':
-        return np.array([decode_float64(data)])
-    msg = decode(data, msgtype, topic)
-    if msgtype == 'sensor_msgs/msg/JointState':
-        return np.asarray(msg.velocity, dtype=float)
-    if msgtype in ('std_msgs/msg/Float64MultiArray',):
-        return np.asarray(msg.data, dtype=float)
-    if msgtype == 'std_msgs/msg/Bool':
-        return np.array([1.0 if msg.data else 0.0])
-    if msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
-        out = []
-        for status in msg.status:
-            out.append(float(status.level))
-            for kv in status.values:
-                try:
-                    out.append(float(kv.value))
-                except ValueError:
-                    continue
-        return np.array(out)
-    raise BagError(f'cannot compare messages of type {msgtype}')
+def reading(topic: tp.Topic, data: bytes, name: str = '') -> Any:
+    """What the report reads from an output message (its topic row's ``reading``)."""
+    return topic.read(_decoded(topic, data, name))
+
+
+def _decoded(topic: tp.Topic, data: bytes, name: str) -> Any:
+    if topic.msgtype == tp.FLOAT64:  # fast path: the hottest output type
+        return {'data': decode_float64(data)}
+    return decode(data, topic.msgtype, name)

@@ -18,12 +18,13 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Callable, Iterable, Iterator
 
 from rosbags.rosbag2 import Reader
 
-from .errors import BagError
-from .recorder import META_KEY, SIDECAR, typestore
+from .errors import BagError, one_line, ReaderError
+from .format import META_KEY, SIDECAR
+from .typestore import decode
 
 STORAGE_SUFFIXES = ('.mcap', '.db3')
 
@@ -34,11 +35,6 @@ def _is_bag_dir(path: Path) -> bool:
 
 def _storage_files(path: Path) -> list[Path]:
     return sorted(p for p in path.iterdir() if p.suffix in STORAGE_SUFFIXES and p.is_file())
-
-
-def _short(exc: BaseException) -> str:
-    text = ' '.join(str(exc).split()) or type(exc).__name__
-    return text if len(text) <= 160 else text[:157] + '...'
 
 
 @dataclasses.dataclass
@@ -57,7 +53,7 @@ def _open_segment(path: Path) -> tuple[_Segment, Reader]:
         reader = Reader(path)
         reader.open()
     except Exception as exc:
-        raise BagError(f'{path}: truncated or corrupt bag ({_short(exc)})') from None
+        raise ReaderError(f'{path}: truncated or corrupt bag ({one_line(exc)})') from None
     try:
         meta = getattr(reader.storage, 'metadata', None)
         custom = dict(getattr(meta, 'custom', None) or {})
@@ -66,7 +62,7 @@ def _open_segment(path: Path) -> tuple[_Segment, Reader]:
         for conn in reader.connections:
             old = topics.get(conn.topic)
             if old is not None and old != conn.msgtype:
-                raise BagError(f'{path}: topic {conn.topic} has two types, {old} and '
+                raise ReaderError(f'{path}: topic {conn.topic} has two types, {old} and '
                                f'{conn.msgtype}')
             topics[conn.topic] = conn.msgtype
             counts[conn.topic] = counts.get(conn.topic, 0) + int(conn.msgcount or 0)
@@ -76,7 +72,7 @@ def _open_segment(path: Path) -> tuple[_Segment, Reader]:
         _close(reader)
         if isinstance(exc, BagError):
             raise
-        raise BagError(f'{path}: truncated or corrupt bag ({_short(exc)})') from None
+        raise ReaderError(f'{path}: truncated or corrupt bag ({one_line(exc)})') from None
     return _Segment(path, topics, counts, custom, start, end), reader
 
 
@@ -117,7 +113,7 @@ class Recording:
             for topic, msgtype in seg.topics.items():
                 old = self.topics.setdefault(topic, msgtype)
                 if old != msgtype:
-                    raise BagError(f'{path}: topic {topic} is {old} in one segment and '
+                    raise ReaderError(f'{path}: topic {topic} is {old} in one segment and '
                                    f'{msgtype} in {seg.path.name}')
                 self.counts[topic] = self.counts.get(topic, 0) + seg.counts.get(topic, 0)
         nonempty = [s for s in segments if sum(s.counts.values())]
@@ -143,14 +139,14 @@ class Recording:
     def require(self, topic: str, types: Iterable[str] | None = None) -> str:
         """Return the type of ``topic``; BagError if missing or not one of ``types``."""
         if topic not in self.topics:
-            raise BagError(f'topic {topic} is not in {self.path} (available: '
+            raise ReaderError(f'topic {topic} is not in {self.path} (available: '
                            f'{self.topic_list()})')
         msgtype = self.topics[topic]
         if types is not None and msgtype not in tuple(types):
-            raise BagError(f'topic {topic} has unsupported type {msgtype} (supported: '
+            raise ReaderError(f'topic {topic} has unsupported type {msgtype} (supported: '
                            f'{", ".join(types)})')
         if not self.counts.get(topic):
-            raise BagError(f'topic {topic} in {self.path} has no messages')
+            raise ReaderError(f'topic {topic} in {self.path} has no messages')
         return msgtype
 
     def messages(self, topics: Iterable[str] | None = None
@@ -162,7 +158,7 @@ class Recording:
                 continue
             reader = self._readers.get(seg.path)
             if reader is None:
-                raise BagError(f'{self.path} is closed')
+                raise ReaderError(f'{self.path} is closed')
             conns = [c for c in reader.connections
                      if wanted is None or c.topic in wanted]
             if not conns:
@@ -172,8 +168,8 @@ class Recording:
                 for conn, t_ns, data in reader.messages(connections=conns):
                     yield conn.topic, conn.msgtype, t_ns, data
             except Exception as exc:
-                raise BagError(f'{seg.path}: truncated or corrupt bag while reading '
-                               f'({_short(exc)})') from None
+                raise ReaderError(f'{seg.path}: truncated or corrupt bag while reading '
+                               f'({one_line(exc)})') from None
 
     def close(self) -> None:
         """Close the readers of all segments."""
@@ -191,15 +187,7 @@ class Recording:
         if hasattr(self, '_readers'):
             self.close()
 
-    @staticmethod
-    def decode(data: bytes, msgtype: str, topic: str = '') -> Any:
-        """Deserialise CDR bytes with the Jazzy type store; BagError if they are corrupt."""
-        try:
-            return typestore().deserialize_cdr(data, msgtype)
-        except Exception as exc:
-            where = f' on {topic}' if topic else ''
-            raise BagError(f'cannot decode a {msgtype} message{where}: corrupt data '
-                           f'({_short(exc)})') from None
+    decode = staticmethod(decode)
 
 
 def _candidates(path: Path) -> list[Path]:
@@ -226,7 +214,7 @@ def _metadata_of(segments: list[tuple[_Segment, Reader]], root: Path | None) -> 
             try:
                 value = json.loads(text)
             except ValueError:
-                raise BagError(f'{seg.path}: corrupt recording metadata (not JSON)') from None
+                raise ReaderError(f'{seg.path}: corrupt recording metadata (not JSON)') from None
             if isinstance(value, dict):
                 return value
     return _load_sidecar(root) if root is not None else None
@@ -240,7 +228,7 @@ def _open_all(cands: list[Path], segments: list, warnings: list[str]) -> None:
                 warnings.append(f'skipped {cand.name}: segment was never closed '
                                 '(recording killed?); its messages are lost')
                 continue
-            raise BagError(f'{cand}: segment has no metadata.yaml but is not the last '
+            raise ReaderError(f'{cand}: segment has no metadata.yaml but is not the last '
                            'one: the recording is damaged')
         try:
             segments.append(_open_segment(cand))
@@ -265,11 +253,11 @@ def open_bag(path: str | Path, warn: Callable[[str], None] | None = None,
     path = Path(path)
     warnings: list[str] = []
     if not path.exists():
-        raise BagError(f'no such bag: {path} does not exist')
+        raise ReaderError(f'no such bag: {path} does not exist')
     root: Path | None = None
     if path.is_file():
         if path.suffix not in STORAGE_SUFFIXES:
-            raise BagError(f'{path} is not a bag (expected a bag directory, a directory of '
+            raise ReaderError(f'{path} is not a bag (expected a bag directory, a directory of '
                            'segments, or a .mcap/.db3 file)')
         segments = [_open_segment(path)]
     elif _is_bag_dir(path):
@@ -285,7 +273,7 @@ def open_bag(path: str | Path, warn: Callable[[str], None] | None = None,
                 warnings.append(f'{path}: no metadata.yaml (recording not closed); '
                                 f'read {files[0].name} directly')
             else:
-                raise BagError(f'{path} is not a bag: no metadata.yaml, no .mcap/.db3 file '
+                raise ReaderError(f'{path} is not a bag: no metadata.yaml, no .mcap/.db3 file '
                                'and no bag segments inside')
         else:
             root = path
@@ -297,12 +285,12 @@ def open_bag(path: str | Path, warn: Callable[[str], None] | None = None,
                     _close(reader)
                 raise
             if not segments:
-                raise BagError(f'{path}: no readable segment ({len(cands)} found, none closed)')
+                raise ReaderError(f'{path}: no readable segment ({len(cands)} found, none closed)')
     if warn is not None:
         for line in warnings:
             warn(line)
     rec = Recording(path, segments, warnings, _metadata_of(segments, root))
     if not allow_empty and rec.message_count == 0:
         rec.close()
-        raise BagError(f'{path}: empty bag (no messages)')
+        raise ReaderError(f'{path}: empty bag (no messages)')
     return rec

@@ -25,36 +25,19 @@ from typing import Any, Callable
 import weakref
 
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import get_typestore, Stores
 
-from .errors import BagError
-
-FORMAT = 'bearing_twin.recording/1'
-"""Format tag stored with every segment and in ``recording.json``."""
-
-META_KEY = 'bearing_twin.metadata'
-"""Key of the recording's metadata (JSON) in each bag's ``custom_data``."""
-
-SEGMENT_KEY = 'bearing_twin.segment'
-"""Key of the segment number (decimal string) in each bag's ``custom_data``."""
-
-SIDECAR = 'recording.json'
-"""Name of the metadata file at the top of a segmented recording."""
+from .errors import WriterError
+from .format import FORMAT, META_KEY, SEGMENT_KEY, SIDECAR
+from .typestore import typestore
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
-
-
-@functools.lru_cache(maxsize=1)
-def typestore():
-    """Return the rosbags type store of ROS 2 Jazzy (shared, built once)."""
-    return get_typestore(Stores.ROS2_JAZZY)
 
 
 @functools.lru_cache(maxsize=None)
 def _msgdef(msgtype: str) -> tuple[str, str]:
     store = typestore()
     if msgtype not in store.types:
-        raise BagError(f'unknown message type {msgtype!r} (not in the ROS 2 Jazzy type store)')
+        raise WriterError(f'unknown message type {msgtype!r} (not in the ROS 2 Jazzy type store)')
     text, _ = store.generate_msgdef(msgtype, ros_version=2)
     return text, store.hash_rihs01(msgtype)
 
@@ -64,7 +47,7 @@ def storage_plugin(storage: str) -> StoragePlugin:
     try:
         return STORAGES[storage]
     except KeyError:
-        raise BagError(f'unknown storage {storage!r} (use mcap or sqlite3)') from None
+        raise WriterError(f'unknown storage {storage!r} (use mcap or sqlite3)') from None
 
 
 class BagWriter:
@@ -88,7 +71,7 @@ class BagWriter:
                 self._writer.set_custom_data(key, value)
             self._writer.open()
         except Exception as exc:  # rosbags raises WriterError, OSError, ...
-            raise BagError(f'cannot create bag {self.path}: {exc}') from None
+            raise WriterError(f'cannot create bag {self.path}: {exc}') from None
         self._connections: dict[tuple[str, str], Any] = {}
         self.count = 0
 
@@ -130,7 +113,7 @@ class BagWriter:
         try:
             writer.close()
         except Exception as exc:
-            raise BagError(f'cannot close bag {self.path}: {exc}') from None
+            raise WriterError(f'cannot close bag {self.path}: {exc}') from None
 
 
 def _write_json_atomic(path: Path, data: dict) -> None:
@@ -167,7 +150,7 @@ class SegmentedRecorder:
                  background: bool = True) -> None:
         if not (isinstance(segment_s, (int, float)) and math.isfinite(segment_s)
                 and segment_s > 0.0):
-            raise BagError(f'segment_s must be a finite time > 0 s, got {segment_s!r}')
+            raise WriterError(f'segment_s must be a finite time > 0 s, got {segment_s!r}')
         storage_plugin(storage)
         self.directory = Path(directory)
         self.storage = storage
@@ -183,14 +166,14 @@ class SegmentedRecorder:
         self.error = ''
         if self.directory.exists():
             if not self.directory.is_dir():
-                raise BagError(f'record directory {self.directory} is a file')
+                raise WriterError(f'record directory {self.directory} is a file')
             if any(self.directory.iterdir()):
-                raise BagError(f'record directory {self.directory} is not empty; '
+                raise WriterError(f'record directory {self.directory} is not empty; '
                                'choose a new one (recordings are never overwritten)')
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise BagError(f'cannot create record directory {self.directory}: '
+            raise WriterError(f'cannot create record directory {self.directory}: '
                            f'{exc.strerror}') from None
         self.set_metadata(metadata or {})
         self._stop = threading.Event()
@@ -211,7 +194,7 @@ class SegmentedRecorder:
         try:
             text = json.dumps(metadata, sort_keys=True)
         except (TypeError, ValueError) as exc:
-            raise BagError(f'recording metadata is not JSON-serialisable: {exc}') from None
+            raise WriterError(f'recording metadata is not JSON-serialisable: {exc}') from None
         with self._lock:
             self.metadata = json.loads(text)
             self._meta_text = text
@@ -223,7 +206,7 @@ class SegmentedRecorder:
         """Record one message: CDR bytes as on the wire, stamped t_ns (ns)."""
         with self._lock:
             if self._closed:
-                raise BagError(f'recorder of {self.directory} is closed')
+                raise WriterError(f'recorder of {self.directory} is closed')
             now = self._clock()
             if self._bag is not None and now - self._opened >= self.segment_s:
                 self._close_segment()
@@ -253,7 +236,7 @@ class SegmentedRecorder:
             self._finish(bag)
         atexit.unregister(self._atexit)
         if self.error:
-            raise BagError(self.error)
+            raise WriterError(self.error)
 
     def __enter__(self) -> 'SegmentedRecorder':
         return self
@@ -282,7 +265,7 @@ class SegmentedRecorder:
     def _finish(self, bag: BagWriter) -> None:
         try:
             bag.close()
-        except BagError as exc:  # kept for the owner: close() raises it
+        except WriterError as exc:  # kept for the owner: close() raises it
             self.error = self.error or str(exc)
             return
         self.segments.append(bag.path)

@@ -1,5 +1,6 @@
 """
-Offline replay of a bag through the same :class:`~bearing_twin.runner.TwinRunner` as the node.
+Offline replay of a bag through the same :class:`~bearing_twin.engine.runner.TwinRunner` as
+the node.
 
 Two sources of events (``docs/architecture.md``):
 
@@ -8,8 +9,8 @@ Two sources of events (``docs/architecture.md``):
   the recorded parameters and bearing, which reproduces the live outputs to rounding; the
   recorded outputs are then compared with the replayed ones;
 - any other bag (``ros2 bag record`` on a rig): speed and load events are synthesised from
-  the input messages at their stamps (header stamp if non-zero, else the bag's receive
-  time) and chunk events are added on a fixed period.
+  the input messages by the input adapters of the node (:mod:`.rig`: header stamp if > 0,
+  else the bag's receive time) and chunk events are added on a fixed period.
 
 The output bag has the layout of a twin recording: the outputs on the topics and types the
 live node publishes, ``/diagnostics``, the skid Bool and the event log (one JSON list of
@@ -22,284 +23,30 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from operator import itemgetter
 from pathlib import Path
 import struct
 import time
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 import numpy as np
 
 from . import codec
-from .errors import BagError
+from .errors import ReaderError
+from .format import FORMAT, META_KEY
 from .reader import open_bag, Recording
-from .recorder import BagWriter, META_KEY
-from .. import runner as rn
-from .. import topics as tp
-from ..model.params import params_from_dict
+from .recorder import BagWriter
+from .recording import (is_twin_metadata, recorded_bearing, recording_metadata,
+                        runner_from_metadata, topic_map, TopicMap)
+from .rig import InputOptions, rig_setup
+from ..engine.runner import EVENT_KINDS, runner_from_parameters, TwinRunner
+from ..interface import topics as tp
+from ..interface.stamps import ns_of_seconds
 
-STRING = 'std_msgs/msg/String'
-FLOAT64 = 'std_msgs/msg/Float64'
-JOINT_STATE = 'sensor_msgs/msg/JointState'
-WRENCH = 'geometry_msgs/msg/WrenchStamped'
-SPEED_TYPES = (FLOAT64, JOINT_STATE)
-LOAD_TYPES = (FLOAT64, WRENCH)
-DEFAULT_NODE = '/twin_node'
-AXES = ('x', 'y', 'z', 'xy', 'xz', 'yz')
-
-UNITS = {tp.CAGE_SPEED.name: 'rad/s', tp.CAGE_SLIP.name: '%', tp.ELEMENT_SPIN.name: 'rad/s',
-         tp.ELEMENT_ORBIT.name: 'rad/s', tp.ELEMENT_SLIP.name: '%',
-         tp.FRICTION_POWER.name: 'W', tp.SLIDING_ENERGY.name: 'J', tp.SKID.name: '-',
-         'diagnostics': '(levels and key values, mixed units)'}
+__all__ = ['InputOptions', 'ReplayResult', 'TopicDiff', 'recorded_events', 'replay',
+           'topic_map']
 
 _EVENT_LOG = json.JSONEncoder(sort_keys=True)
 """JSON of the event log, as ``json.dumps(events, sort_keys=True)`` (built once)."""
-
-
-# ----------------------------------------------------------------------------------------
-# Topic names
-# ----------------------------------------------------------------------------------------
-def resolve(node_name: str, relative: str) -> str:
-    """Absolute name of a topic of the node: 'x' in its namespace, '~/x' under the node."""
-    node_name = '/' + node_name.strip('/') if node_name.strip('/') else DEFAULT_NODE
-    if relative.startswith('/'):
-        return relative
-    if relative.startswith('~/'):
-        return f'{node_name}/{relative[2:]}'
-    namespace = node_name.rsplit('/', 1)[0]
-    return f'{namespace}/{relative}'
-
-
-@dataclasses.dataclass(frozen=True)
-class TopicMap:
-    """Absolute names of the node's topics (outputs, skid, diagnostics, events)."""
-
-    node_name: str
-    events_topic: str = ''
-
-    def name(self, relative: str) -> str:
-        return resolve(self.node_name, relative)
-
-    @property
-    def outputs(self) -> dict[str, tuple[str, str]]:
-        """Relative output name -> (absolute name, type), incl. skid and diagnostics."""
-        out = {t.name: (self.name(t.name), t.msgtype) for t in tp.OUTPUT_TOPICS}
-        out[tp.SKID.name] = (self.name(tp.SKID.name), tp.SKID.msgtype)
-        out['diagnostics'] = (tp.DIAGNOSTICS.name, tp.DIAGNOSTICS.msgtype)
-        return out
-
-    @property
-    def events(self) -> str:
-        if self.events_topic.startswith('/'):
-            return self.events_topic
-        return self.name(tp.EVENTS.name)
-
-
-# ----------------------------------------------------------------------------------------
-# Inputs of a rig bag
-# ----------------------------------------------------------------------------------------
-@dataclasses.dataclass
-class InputOptions:
-    """
-    How to find the inputs in a bag that is not a twin recording.
-
-    Fields:
-        speed_topic: shaft speed topic (Float64 rad/s or JointState), None: look for
-            ``*/shaft_speed`` or ``*/joint_states``.
-        speed_joint: joint whose velocity is the shaft speed (JointState; None: the only one).
-        load_topic: load topic (Float64 N or WrenchStamped), None: look for
-            ``*/radial_load`` or ``*/radial_load_wrench``.
-        load_axes: force components of the wrench whose norm is the radial load.
-        load_value: constant radial load, N, used instead of a load topic.
-        chunk: chunk period of the synthesised timeline, s.
-
-    """
-
-    speed_topic: str | None = None
-    speed_joint: str | None = None
-    load_topic: str | None = None
-    load_axes: str = 'xy'
-    load_value: float | None = None
-    chunk: float = 0.01
-
-
-def _find(rec: Recording, given: str | None, suffixes: tuple[str, ...], types: tuple[str, ...],
-          what: str, option: str) -> str:
-    if given:
-        topic = given if given.startswith('/') else '/' + given
-        rec.require(topic, types)
-        return topic
-    found = [t for t in sorted(rec.topics) if rec.topics[t] in types
-             and any(t == '/' + s or t.endswith('/' + s) for s in suffixes)]
-    if len(found) == 1:
-        return found[0]
-    if len(found) > 1:
-        raise BagError(f'several {what} topics ({", ".join(found)}): choose one with {option}')
-    # no conventional name: a single topic of the stamped type is unambiguous
-    stamped = [t for t in sorted(rec.topics) if rec.topics[t] in types[1:]]
-    if len(stamped) == 1:
-        return stamped[0]
-    raise BagError(f'no {what} topic found: give {option} (available: {rec.topic_list()})')
-
-
-def _joint_index(names: list[str], joint: str | None, topic: str) -> int | None:
-    if joint:
-        try:
-            return names.index(joint)
-        except ValueError:
-            return None
-    if len(names) == 1:
-        return 0
-    raise BagError(f'{topic} has joints {", ".join(names) or "(none)"}: choose one with '
-                   '--speed-joint')
-
-
-def _stamp_ns(msg: Any) -> int:
-    """Header stamp of a decoded message, ns."""
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
-def _joint_state(data: bytes, topic: str) -> tuple[int, list[str], list[float]]:
-    """(stamp ns, joint names, velocities) of a JointState."""
-    try:
-        return codec.parse_joint_state(data)
-    except (ValueError, struct.error, IndexError, UnicodeDecodeError):
-        msg = codec.decode(data, JOINT_STATE, topic)  # BagError if it is really corrupt
-        return _stamp_ns(msg), list(msg.name), [float(v) for v in msg.velocity]
-
-
-def _wrench(data: bytes, topic: str) -> tuple[int, tuple[float, float, float]]:
-    """(stamp ns, force x, y, z) of a WrenchStamped."""
-    try:
-        return codec.parse_wrench(data)
-    except (ValueError, struct.error, IndexError):
-        msg = codec.decode(data, WRENCH, topic)  # BagError if it is really corrupt
-        f = msg.wrench.force
-        return _stamp_ns(msg), (f.x, f.y, f.z)
-
-
-def input_samples(rec: Recording, wanted: dict[str, str], opts: InputOptions,
-                  note: Callable[[str], None], copy: Callable | None = None
-                  ) -> dict[str, list[tuple[int, float]]]:
-    """
-    (t_ns, value) samples of the input topics ``{topic: kind}``, read in one pass.
-
-    The time of a sample is its header stamp if it has a non-zero one, else the bag's
-    receive time. Stamps must not go backwards (BagError). ``copy(topic, type, t_ns,
-    data)`` receives every message as read.
-    """
-    samples: dict[str, list[tuple[int, float]]] = {topic: [] for topic in wanted}
-    prev = dict.fromkeys(wanted, -1)
-    skipped = dict.fromkeys(wanted, 0)
-    joints: set[str] = set()
-    decode_float64 = codec.decode_float64
-    axes = ['xyz'.index(a) for a in opts.load_axes]
-    index_of: dict[tuple, int | None] = {}
-    for topic, msgtype, t_ns, data in rec.messages(list(wanted)):
-        if copy is not None:
-            copy(topic, msgtype, t_ns, data)
-        if msgtype == FLOAT64:
-            value = decode_float64(data)
-        elif msgtype == WRENCH:
-            stamp, force = _wrench(data, topic)
-            if stamp:
-                t_ns = stamp
-            value = math.sqrt(sum([force[a] ** 2 for a in axes]))
-        else:
-            stamp, names, values = _joint_state(data, topic)
-            if stamp:
-                t_ns = stamp
-            key = tuple(names)
-            if key not in index_of:
-                index_of[key] = _joint_index(names, opts.speed_joint, topic)
-            idx = index_of[key]
-            if idx is None or idx >= len(values):
-                joints.update(names)
-                skipped[topic] += 1
-                continue
-            value = float(values[idx])
-        if t_ns < prev[topic]:
-            raise BagError(f'stamps go backwards on {topic}: {t_ns * 1e-9:.9f} s after '
-                           f'{prev[topic] * 1e-9:.9f} s (message '
-                           f'{len(samples[topic]) + skipped[topic] + 1})')
-        prev[topic] = t_ns
-        samples[topic].append((t_ns, value))
-    for topic, kind in wanted.items():
-        if not samples[topic]:
-            if joints and skipped[topic]:
-                raise BagError(f'joint {opts.speed_joint!r} is not in {topic} (joints: '
-                               f'{", ".join(sorted(joints))})')
-            raise BagError(f'no {kind} samples on {topic}')
-        if skipped[topic]:
-            note(f'{topic}: {skipped[topic]} message(s) without joint {opts.speed_joint!r} '
-                 'ignored')
-    return samples
-
-
-def rig_setup(rec: Recording, opts: InputOptions, note: Callable[[str], None],
-              copy: Callable | None = None
-              ) -> tuple[dict[str, Any], list[tuple[int, dict]], list[str]]:
-    """Node parameters, synthesised (t_ns, event) timeline and input topics of a rig bag."""
-    if not (math.isfinite(opts.chunk) and 0.001 <= opts.chunk <= 1.0):
-        raise BagError(f'--chunk must be between 0.001 and 1 s, got {opts.chunk}')
-    if opts.load_axes not in AXES:
-        raise BagError(f'--load-axes must be one of {", ".join(AXES)}, got {opts.load_axes!r}')
-    speed_topic = _find(rec, opts.speed_topic, (tp.SHAFT_SPEED.name, tp.JOINT_STATES.name),
-                        SPEED_TYPES, 'shaft speed', '--speed-topic')
-    wanted = {speed_topic: 'shaft speed'}
-    load_topic = None
-    if opts.load_value is not None:
-        if not (math.isfinite(opts.load_value) and opts.load_value >= 0.0):
-            raise BagError(f'--load-value must be a finite load >= 0 N, got {opts.load_value}')
-    else:
-        load_topic = _find(rec, opts.load_topic, (tp.RADIAL_LOAD.name, tp.LOAD_WRENCH.name),
-                           LOAD_TYPES, 'radial load', '--load-topic or --load-value N')
-        if load_topic == speed_topic:
-            raise BagError(f'{speed_topic} cannot be both the speed and the load topic')
-        wanted[load_topic] = 'radial load'
-    samples = input_samples(rec, wanted, opts, note, copy)
-    speed = samples[speed_topic]
-    load = samples[load_topic] if load_topic else []
-    used = list(wanted)
-    params = {
-        'chunk_period': float(opts.chunk), 'node_name': DEFAULT_NODE,
-        'speed_source': 'joint_state' if rec.topics[speed_topic] == JOINT_STATE else 'float64',
-        'joint_name': opts.speed_joint or '',
-        'load_source': 'wrench' if load_topic and rec.topics[load_topic] == WRENCH
-        else 'float64',
-        'load_axes': opts.load_axes,
-    }
-    return params, synthesise(speed, load, opts), used
-
-
-def synthesise(speed: list[tuple[int, float]], load: list[tuple[int, float]],
-               opts: InputOptions) -> list[tuple[int, dict]]:
-    """
-    Merge samples into one event timeline with chunks every ``opts.chunk`` seconds.
-
-    Chunks start once both inputs have a sample and end with one at the last sample; a
-    chunk at t comes after every sample stamped at or before t. With a constant load, a load event
-    precedes every chunk.
-    """
-    start = speed[0][0] if not load else max(speed[0][0], load[0][0])
-    end = speed[-1][0] if not load else max(speed[-1][0], load[-1][0])
-    period = int(round(opts.chunk * 1e9))
-    n_chunks = (end - start) // period + 1
-    chunk_times = [start + k * period for k in range(n_chunks)]
-    if chunk_times[-1] < end:
-        chunk_times.append(end)
-    # Each stream is in time order already; a stable sort by time keeps the streams in this
-    # order at equal times: samples, then the constant load, then the chunk.
-    streams = [[(t, {'kind': 'speed', 't': t * 1e-9, 'value': v}) for t, v in speed],
-               [(t, {'kind': 'load', 't': t * 1e-9, 'value': v}) for t, v in load]]
-    if opts.load_value is not None:
-        value = float(opts.load_value)
-        streams.append([(t, {'kind': 'load', 't': t * 1e-9, 'value': value})
-                        for t in chunk_times])
-    streams.append([(t, {'kind': 'chunk', 't': t * 1e-9}) for t in chunk_times])
-    events = [event for stream in streams for event in stream]
-    events.sort(key=itemgetter(0))
-    return events
 
 
 # ----------------------------------------------------------------------------------------
@@ -308,32 +55,16 @@ def synthesise(speed: list[tuple[int, float]], load: list[tuple[int, float]],
 def _string(data: bytes) -> str:
     """Text of a std_msgs/msg/String from its CDR bytes."""
     if len(data) < 8:
-        raise BagError('corrupt std_msgs/msg/String in the event log')
+        raise ReaderError('corrupt std_msgs/msg/String in the event log')
     (n,) = struct.unpack_from('<I' if data[1] == 1 else '>I', data, 4)
     if 8 + n > len(data):
-        raise BagError('corrupt std_msgs/msg/String in the event log (truncated)')
+        raise ReaderError('corrupt std_msgs/msg/String in the event log (truncated)')
     return data[8:8 + n].rstrip(b'\x00').decode('utf-8', 'replace')
 
 
 def is_twin_recording(rec: Recording) -> bool:
-    """Tell whether the bag holds runner metadata (:func:`.runner.recording_metadata`)."""
-    return isinstance(rec.metadata, dict) and rec.metadata.get('format') == rn.FORMAT
-
-
-def topic_map(metadata: dict) -> TopicMap:
-    """Topic names of the node that made a twin recording, from its metadata."""
-    params = metadata.get('parameters') or {}
-    node = str(metadata.get('node') or params.get('node_name') or DEFAULT_NODE)
-    return TopicMap(node, str(metadata.get('events_topic') or ''))
-
-
-def output_metadata(params: dict[str, Any], bearing: Any) -> dict:
-    """Metadata of a replay's output bag, as the node writes it for a recording."""
-    metadata = rn.recording_metadata(params, bearing)
-    names = TopicMap(str(params['node_name']))
-    metadata['node'] = names.node_name
-    metadata['events_topic'] = names.events
-    return metadata
+    """Tell whether the bag holds runner metadata (:func:`.recording.recording_metadata`)."""
+    return is_twin_metadata(rec.metadata)
 
 
 def recorded_events(rec: Recording, names: TopicMap, others: Any = (),
@@ -347,9 +78,9 @@ def recorded_events(rec: Recording, names: TopicMap, others: Any = (),
     """
     topic = names.events
     if topic not in rec.topics:
-        raise BagError(f'twin recording without event log: {topic} is missing (available: '
+        raise ReaderError(f'twin recording without event log: {topic} is missing (available: '
                        f'{rec.topic_list()}); use --ignore-events to replay its inputs')
-    rec.require(topic, (STRING,))
+    rec.require(topic, (tp.STRING,))
     events: list[tuple[int, dict]] = []
     for name, msgtype, t_ns, data in rec.messages([topic, *others]):
         if name != topic:
@@ -359,50 +90,17 @@ def recorded_events(rec: Recording, names: TopicMap, others: Any = (),
         try:
             value = json.loads(text)
         except ValueError:
-            raise BagError(f'corrupt event on {topic} at {t_ns * 1e-9:.6f} s (not JSON)') \
+            raise ReaderError(f'corrupt event on {topic} at {t_ns * 1e-9:.6f} s (not JSON)') \
                 from None
         for ev in (value if isinstance(value, list) else [value]):
-            if not isinstance(ev, dict) or ev.get('kind') not in rn.EVENT_KINDS:
-                raise BagError(f'bad event on {topic} at {t_ns * 1e-9:.6f} s: {text[:80]}')
+            if not isinstance(ev, dict) or ev.get('kind') not in EVENT_KINDS:
+                raise ReaderError(f'bad event on {topic} at {t_ns * 1e-9:.6f} s: {text[:80]}')
             events.append((t_ns, ev))
     if any('seq' in ev for _, ev in events):
         events.sort(key=lambda e: e[1].get('seq', 0))
     if not events:
-        raise BagError(f'the event log {topic} is empty')
+        raise ReaderError(f'the event log {topic} is empty')
     return events
-
-
-# ----------------------------------------------------------------------------------------
-# Output messages
-# ----------------------------------------------------------------------------------------
-def result_messages(result: rn.StepResult) -> Iterator[tuple[str, dict]]:
-    """(relative topic, field dict) of everything the node publishes for one result."""
-    yield from rn.output_fields(result).items()
-    if result.skid_changed:
-        yield tp.SKID.name, rn.skid_fields(result)
-    if result.publish_diagnostics:
-        yield 'diagnostics', rn.diagnostics_fields(result)
-
-
-def field_values(msgtype: str, fields: dict) -> np.ndarray:
-    """Return the numbers of a field dict, as :func:`codec.values_of` finds them in the bytes."""
-    if msgtype == FLOAT64:
-        return np.array([float(fields['data'])])
-    if msgtype == JOINT_STATE:
-        return np.asarray(fields['velocity'], dtype=float)
-    if msgtype == 'std_msgs/msg/Float64MultiArray':
-        return np.asarray(fields['data'], dtype=float)
-    if msgtype == 'std_msgs/msg/Bool':
-        return np.array([1.0 if fields['data'] else 0.0])
-    out = []
-    for status in fields['status']:
-        out.append(float(status['level']))
-        for kv in status['values']:
-            try:
-                out.append(float(kv['value']))
-            except ValueError:
-                continue
-    return np.array(out)
 
 
 @dataclasses.dataclass
@@ -501,20 +199,20 @@ def build_runner(rec: Recording, follow_events: bool, opts: InputOptions,
         own = {names.events} | {n for n, _ in names.outputs.values()}
         inputs = [t for t in sorted(rec.topics) if t not in own]
         events = recorded_events(rec, names, inputs if copy else (), copy)
-        runner = rn.runner_from_metadata(rec.metadata)
+        runner = runner_from_metadata(rec.metadata)
         return runner, events, names, inputs, rec.metadata, 'events'
     if is_twin_recording(rec):
         params = dict((rec.metadata.get('parameters') or {}))
-        if bearing is None and rec.metadata.get('bearing'):
-            bearing = params_from_dict(rec.metadata['bearing'], source='recorded bearing')
+        if bearing is None:
+            bearing = recorded_bearing(rec.metadata)
     else:
         params = {}
     rig_params, events, inputs = rig_setup(rec, opts, note, copy)
     params.update(rig_params)
     params.update(overrides)
     params['record_dir'] = ''
-    runner = rn.runner_from_parameters(params, bearing)
-    metadata = output_metadata(params, runner.params)
+    runner = runner_from_parameters(params, bearing)
+    metadata = recording_metadata(params, runner.params)
     return runner, events, topic_map(metadata), inputs, metadata, 'inputs'
 
 
@@ -552,7 +250,7 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
     writer = None
     try:
         if out is not None:
-            writer = BagWriter(out, storage, {'format': 'bearing_twin.replay/1'})
+            writer = BagWriter(out, storage, {'format': FORMAT})
         runner, events, names, inputs, metadata, source = build_runner(
             rec, follow_events, opts or InputOptions(), bearing, overrides or {}, note,
             writer.write if writer is not None and copy_inputs else None)
@@ -578,7 +276,7 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
                         model_s)
 
 
-def _run(runner: rn.TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
+def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
          writer: BagWriter | None, keep: bool, replayed: dict | None
          ) -> tuple[list, float, float]:
     """
@@ -597,7 +295,7 @@ def _run(runner: rn.TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
     dumps = _EVENT_LOG.encode
     encode = codec.encode
     if writer is not None:
-        writer.connection(names.events, STRING)
+        writer.connection(names.events, tp.STRING)
         for name, msgtype in outputs.values():
             writer.connection(name, msgtype)
     for seq, (t_ns, event) in enumerate(events):
@@ -610,7 +308,7 @@ def _run(runner: rn.TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
         if result is None:
             continue
         if writer is not None:
-            writer.write(names.events, STRING, batch_ns,
+            writer.write(names.events, tp.STRING, batch_ns,
                          _string_cdr(dumps(batch).encode()))
             batch = []
         if t_first is None:
@@ -620,15 +318,15 @@ def _run(runner: rn.TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
             results.append(result)
         if writer is None and replayed is None:
             continue
-        out_ns = int(round(result.t * 1e9))
-        for rel, fields in result_messages(result):
-            topic, msgtype = outputs[rel]
+        out_ns = ns_of_seconds(result.t)
+        for row, fields in tp.result_messages(result):
+            topic, msgtype = outputs[row.name]
             if replayed is not None:
-                replayed[rel].append(field_values(msgtype, fields))
+                replayed[row.name].append(row.numbers(fields))
             if writer is not None:
                 writer.write(topic, msgtype, out_ns, encode(msgtype, fields))
     if writer is not None and batch:
-        writer.write(names.events, STRING, batch_ns,
+        writer.write(names.events, tp.STRING, batch_ns,
                      _string_cdr(dumps(batch).encode()))
     span = (t_last - t_first) if t_first is not None else 0.0
     return results, model_s, span
@@ -641,10 +339,10 @@ def _string_cdr(text: bytes) -> bytes:
 def recorded_diffs(rec: Recording, outputs: dict[str, tuple[str, str]],
                    replayed: dict[str, list[np.ndarray]]) -> list[TopicDiff]:
     """Compare the recorded outputs of a twin recording with the replayed ones."""
-    by_name = {name: rel for rel, (name, _) in outputs.items()}
+    rows = {outputs[row.name][0]: row for row in tp.PUBLISHED}
     recorded: dict[str, list[np.ndarray]] = {rel: [] for rel in outputs}
-    present = [name for name in by_name if name in rec.topics]
-    for topic, msgtype, _, data in rec.messages(present):
-        recorded[by_name[topic]].append(codec.values_of(msgtype, data, topic))
-    return [compare(recorded[rel], replayed[rel], outputs[rel][0], UNITS[rel])
-            for rel in outputs if outputs[rel][0] in rec.topics or replayed[rel]]
+    present = [name for name in rows if name in rec.topics]
+    for topic, _, _, data in rec.messages(present):
+        recorded[rows[topic].name].append(codec.numbers(rows[topic], data, topic))
+    return [compare(recorded[row.name], replayed[row.name], name, row.unit)
+            for name, row in rows.items() if name in rec.topics or replayed[row.name]]

@@ -21,13 +21,9 @@ import argparse
 import math
 import os
 import random
-import signal
 import statistics
-import subprocess
-import sys
-import time
 
-from ..model.inputs import RPM
+from ..model import RPM
 
 NAME = 'bench-node'
 HELP = 'measure the live node: CPU per second of real time and shaft-speed step latency'
@@ -50,23 +46,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='publishing rate of the speed and load samples, Hz (default 200)')
 
 
-def _cpu_seconds(pid: int) -> float | None:
-    """User + system CPU time of a process, s (None where /proc is not available)."""
-    try:
-        with open(f'/proc/{pid}/stat') as f:
-            fields = f.read().rsplit(')', 1)[1].split()
-    except OSError:
-        return None
-    ticks = os.sysconf('SC_CLK_TCK')
-    return (int(fields[11]) + int(fields[12])) / ticks
-
-
 def run(args: argparse.Namespace) -> int:
-    from ..cli import CommandError
-    from ..model.inputs import parse_ramp
+    from .common import CommandError, parse_ramp
     try:
         rpm_a, rpm_b = parse_ramp(args.rpm)
-    except ValueError as exc:
+    except CommandError as exc:
         raise CommandError(str(exc).replace('--ramp', '--rpm')) from None
     if not (0.0 < args.chunk <= 1.0 and 0.0 < args.dt <= 1e-3 and args.steps >= 1
             and args.step_period > 2 * args.chunk and 1.0 <= args.rate <= 2000.0
@@ -74,96 +58,18 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError('bad arguments: need 0 < chunk <= 1 s, 0 < dt <= 1e-3 s, steps >= 1, '
                            'step period > 2 chunks, 1 <= rate <= 2000 Hz, load >= 0 N')
     try:
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from diagnostic_msgs.msg import DiagnosticArray
-        from std_msgs.msg import Float64
+        from ..ros.bench_node import measure
     except ImportError as exc:
         raise CommandError(f'bench-node needs rclpy ({exc})') from None
-
     domain = int(os.environ.get('BENCH_ROS_DOMAIN_ID', random.randint(50, 200)))
-    ns = f'/bench{os.getpid()}'
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    cmd = [sys.executable, '-m', 'bearing_twin.node', '--ros-args', '-r', f'__ns:={ns}',
-           '-p', f'bearing:={args.bearing}', '-p', f'dt:={args.dt!r}',
-           '-p', f'chunk_period:={args.chunk!r}', '-p', 'diagnostics_period:=0.5',
-           '--log-level', 'warn']
     print(f'bench-node: twin_node on {args.bearing}, dt = {args.dt:g} s, chunk '
           f'{args.chunk * 1e3:g} ms, {args.load:g} N, {args.steps} steps {rpm_a:g} <-> '
           f'{rpm_b:g} rpm (ROS domain {domain})', flush=True)
-    proc = subprocess.Popen(cmd, env=env)
-    os.environ['ROS_DOMAIN_ID'] = str(domain)
-    context = rclpy.Context()
-    rclpy.init(context=context, args=[])
-    node = rclpy.create_node('bench', namespace=ns, context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    speed_pub = node.create_publisher(Float64, 'shaft_speed', 10)
-    load_pub = node.create_publisher(Float64, 'radial_load', 10)
-    slips: list[tuple[float, float]] = []
-    health: list[dict[str, str]] = []
-    node.create_subscription(Float64, 'cage_slip',
-                             lambda m: slips.append((time.monotonic(), m.data)), 100)
-
-    def on_diag(msg):
-        for s in msg.status:
-            if s.name == f'{ns}/twin_node: twin health':
-                health.append({v.key: v.value for v in s.values})
-
-    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
-    state = {'speed': rpm_a * RPM}
-
-    def tick():
-        speed_pub.publish(Float64(data=state['speed']))
-        load_pub.publish(Float64(data=args.load))
-
-    node.create_timer(1.0 / args.rate, tick)
-
-    def spin_for(seconds, until=None):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            if proc.poll() is not None:
-                raise CommandError(f'twin_node exited with code {proc.returncode}')
-            executor.spin_once(timeout_sec=0.002)
-            if until is not None and until():
-                return True
-        return False
-
+    m = measure(args.bearing, args.dt, args.chunk, args.load, rpm_a * RPM, rpm_b * RPM,
+                args.steps, args.step_period, args.rate, domain)
+    cpu0, cpu1, wall0, wall1 = m.cpu0, m.cpu1, m.wall0, m.wall1
+    latencies, health, returncode = m.latencies, m.health, m.returncode
     code = 0
-    try:
-        if not spin_for(60.0, until=lambda: len(slips) > 50):
-            raise CommandError('no output from twin_node within 60 s')
-        spin_for(1.0)  # settle at the first speed
-        latencies = []
-        cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
-        for k in range(args.steps):
-            before = slips[-1][1]
-            state['speed'] = (rpm_b if k % 2 == 0 else rpm_a) * RPM
-            t_step = time.monotonic()
-            tick()  # the first sample with the new speed leaves now
-            n_seen = len(slips)
-
-            def reflected():
-                return any(math.isfinite(s) and abs(s - before) > 10.0
-                           for _, s in slips[n_seen:])
-
-            if spin_for(args.step_period, until=reflected):
-                t_out = next(t for t, s in slips[n_seen:]
-                             if math.isfinite(s) and abs(s - before) > 10.0)
-                latencies.append(t_out - t_step)
-                spin_for(args.step_period - (time.monotonic() - t_step))
-        cpu1, wall1 = _cpu_seconds(proc.pid), time.monotonic()
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
     period_ms = args.chunk * 1e3
     if cpu0 is not None and cpu1 is not None:
         cores = (cpu1 - cpu0) / (wall1 - wall0)
@@ -192,5 +98,5 @@ def run(args: argparse.Namespace) -> int:
                   f'{statistics.median(compute):.2f} ms, real-time factor median '
                   f'{statistics.median(rtf):.1f}, dropped time '
                   f'{health[-1]["dropped_total_s"]} s')
-    print(f'twin_node exit code on SIGINT: {proc.returncode}')
-    return code if proc.returncode == 0 else 1
+    print(f'twin_node exit code on SIGINT: {returncode}')
+    return code if returncode == 0 else 1

@@ -1,11 +1,30 @@
-"""Arguments shared by several sub-commands: bearing, parameter overrides, time step."""
+"""What several sub-commands share: their error type, the bearing arguments, the ramp."""
 
 from __future__ import annotations
 
 import argparse
+import math
 
 from ..model import load_yaml, resolve_bearing, TwinConfig
 from ..model.params import BearingParams
+
+
+class CommandError(Exception):
+    """A user error: printed as one line, exit code 2."""
+
+
+def parse_ramp(text: str) -> tuple[float, float]:
+    """Parse ``A:B`` (two speeds) into floats; raise :class:`CommandError` with a reason."""
+    parts = text.split(':')
+    if len(parts) != 2:
+        raise CommandError(f'--ramp wants START:END in rpm, e.g. 0:5000, got {text!r}')
+    try:
+        a, b = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise CommandError(f'--ramp wants two numbers START:END in rpm, got {text!r}') from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise CommandError(f'--ramp speeds must be finite, got {text!r}')
+    return a, b
 
 
 def add_bearing_arguments(p: argparse.ArgumentParser) -> None:

@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from pathlib import Path
-import time
 
+import numpy as np
+
+from .common import CommandError
 from .simulate import summary_table
-from ..model import preset, Profile, RPM, simulate, TwinConfig
+from ..engine.alarms import LEVEL_NAMES
+from ..model import Outputs, preset, Profile, RPM, simulate, TwinConfig
 
 NAME = 'demo'
 HELP = ('run the embedded default: the twin node live on ROS 2 topics, fed a gearbox run-up '
@@ -67,131 +69,29 @@ def run(args: argparse.Namespace) -> int:
     if args.offline:
         return run_offline(args)
     if not (math.isfinite(args.time_scale) and 0.1 <= args.time_scale <= 100.0):
-        from ..cli import CommandError
         raise CommandError(f'--time-scale must be in [0.1, 100], got {args.time_scale}')
     return run_live(args)
 
 
 # ----------------------------------------------------------------------------------------
-def _status_values(status) -> dict[str, str]:
-    return {v.key: v.value for v in status.values}
-
-
 def run_live(args: argparse.Namespace) -> int:
     try:
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.parameter import Parameter
-        from diagnostic_msgs.msg import DiagnosticArray
-        from std_msgs.msg import Bool, Float64
+        from ..ros.demo import run_live as live
     except ImportError as exc:
-        from ..cli import CommandError
         raise CommandError(f'the live demo needs rclpy ({exc}); try --offline') from None
-    from ..alarms import LEVEL_NAMES
-    from ..model import Outputs
-    from ..node import LATCHED_QOS, TwinNode
-
-    scale = float(args.time_scale)
     overrides = {'bearing': '6304', 'diagnostics_period': 0.25, 'alarm.hold_s': 0.2,
                  'alarm.min_speed': 50.0}
     if args.record:
         overrides['record_dir'] = str(args.record)
-    context = rclpy.Context()
-    rclpy.init(context=context, args=[])
-    twin = rig = executor = None
-    results = []
-    lines: list[str] = []
-    skid_changes: list[tuple[float, bool]] = []
-    try:
-        twin = TwinNode(namespace=args.namespace, context=context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in overrides.items()])
-        status_name = twin.get_fully_qualified_name() + ': '
-        publish = twin.publish
-
-        def keep(result):
-            results.append(result)
-            publish(result)
-
-        twin.publish = keep
-        rig = rclpy.create_node('demo_rig', namespace=args.namespace, context=context)
-        speed_pub = rig.create_publisher(Float64, 'shaft_speed', 10)
-        load_pub = rig.create_publisher(Float64, 'radial_load', 10)
-        start = [None]
-
-        def rig_tick():
-            if start[0] is None:
-                start[0] = time.monotonic()
-            t = (time.monotonic() - start[0]) / scale
-            speed, load = rig_inputs(t)
-            speed_pub.publish(Float64(data=speed))
-            load_pub.publish(Float64(data=load))
-
-        rig.create_timer(0.005, rig_tick)
-        header = (f'{"t [s]":>6} {"shaft [rpm]":>11} {"load [N]":>8} {"cage [rad/s]":>12} '
-                  f'{"kinem. [rad/s]":>14} {"S_c [%]":>8} {"alarm":>6} {"RTF":>6}')
-        t0 = [None]
-
-        def on_diagnostics(msg):
-            statuses = {s.name[len(status_name):]: s for s in msg.status
-                        if s.name.startswith(status_name)}
-            if 'skid' not in statuses or start[0] is None:
-                return
-            skid = _status_values(statuses['skid'])
-            health = _status_values(statuses.get('twin health', statuses['skid']))
-            if t0[0] is None:
-                t0[0] = results[0].t if results else 0.0
-                print(header, flush=True)
-            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            line = (f'{stamp - t0[0]:6.2f} '
-                    f'{float(skid["shaft_speed_rpm"]):11.0f} {float(skid["radial_load_N"]):8.2f} '
-                    f'{float(skid["cage_speed_rad_s"]):12.2f} '
-                    f'{float(skid["cage_kinematic_rad_s"]):14.2f} '
-                    f'{float(skid["cage_slip_pct"]):8.2f} {skid["alarm_level"]:>6} '
-                    f'{float(health.get("real_time_factor", "nan")):6.1f}')
-            lines.append(line)
-            print(line, flush=True)
-
-        def on_skid(msg):
-            if not results:
-                return
-            t = results[-1].t - results[0].t
-            if skid_changes and skid_changes[-1][1] == msg.data:
-                return
-            skid_changes.append((t, msg.data))
-            if len(skid_changes) > 1 or msg.data:
-                print(f'{t:6.2f}   skid alarm {"RAISED" if msg.data else "cleared"}', flush=True)
-
-        rig.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
-        rig.create_subscription(Bool, 'skid', on_skid, LATCHED_QOS)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(twin)
-        executor.add_node(rig)
-        print(f'bearing-twin demo: {twin.runner.params.name} twinned live by '
-              f'{twin.get_fully_qualified_name()} (ROS domain '
-              f'{os.environ.get("ROS_DOMAIN_ID", "0")}); rig: 0 -> {RUN_UP["top_rpm"]:g} rpm '
-              f'in {RUN_UP["ramp_s"]:g} s at {RUN_UP["light_load_N"]:g} N, load step to '
-              f'{RUN_UP["heavy_load_N"]:g} N at {RUN_UP["load_step_s"]:g} s', flush=True)
-        end = RUN_UP['end_s'] * scale
-        while start[0] is None or time.monotonic() - start[0] < end:
-            executor.spin_once(timeout_sec=0.05)
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        for node in (twin, rig):
-            if node is not None:
-                if node is twin:
-                    node.close()
-                node.destroy_node()
-        rclpy.try_shutdown(context=context)
-    return _summary(results, args, Outputs, LEVEL_NAMES)
+    results = live(args.namespace, float(args.time_scale), overrides, RUN_UP, rig_inputs)
+    return _summary(results, args)
 
 
-def _summary(results, args, outputs_cls, level_names) -> int:
+def _summary(results: list, args: argparse.Namespace) -> int:
     if not results:
         print('no output from the twin')
         return 1
-    import numpy as np
-    out = outputs_cls.concat([r.outputs for r in results])
+    out = Outputs.concat([r.outputs for r in results])
     t = out.t - out.t[0]
     health = results[-1].health
     rtf = [r.health.real_time_factor for r in results if math.isfinite(r.health.real_time_factor)]
@@ -210,7 +110,7 @@ def _summary(results, args, outputs_cls, level_names) -> int:
               f'({out.omega_i[peak] / RPM:.0f} rpm, {out.W[peak]:g} N)')
     print(f'  final: shaft {out.omega_i[-1] / RPM:.0f} rpm, load {out.W[-1]:g} N, cage '
           f'{out.omega_c[-1]:.2f} rad/s vs kinematic {out.omega_cr[-1]:.2f} rad/s, slip '
-          f'{out.S_c[-1]:.2f} %, alarm {level_names[results[-1].alarm.level]}')
+          f'{out.S_c[-1]:.2f} %, alarm {LEVEL_NAMES[results[-1].alarm.level]}')
     changes = [(r.t - results[0].t, r.alarm.skid) for r in results[1:] if r.skid_changed]
     raised = [tc for tc, on in changes if on]
     cleared = [tc for tc, on in changes if not on]
@@ -238,21 +138,8 @@ def run_offline(args: argparse.Namespace) -> int:
         runs[W] = out
         print(summary_table(params, out, every_s=0.2))
         print()
-    try:
-        import matplotlib
-        matplotlib.use('Agg')
-        import matplotlib.pyplot as plt
-    except ImportError:  # pragma: no cover - matplotlib is a dependency
-        return 0
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for W, out in runs.items():
-        ax.plot(out.t, out.S_c, label=f'W = {W:g} N')
-    ax.set_xlabel('time [s]')
-    ax.set_ylabel('cage slip ratio S_c [%]')
-    ax.set_title('NTN 6304, 0 -> 5000 rpm in 1 s (Tu et al. 2012, Fig. 13)')
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out_dir / 'cage_slip.png', dpi=110)
+    from ..report import plot_runups
+    plot_runups(runs, out_dir / 'cage_slip.png',
+                'NTN 6304, 0 -> 5000 rpm in 1 s (Tu et al. 2012, Fig. 13)')
     print(f'wrote {out_dir}/cage_slip.png and runup_*.csv')
     return 0

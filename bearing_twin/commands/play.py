@@ -33,7 +33,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..bag.play import play, PlayOptions
+    from ..ros.player import play, PlayOptions
     if not (args.rate > 0.0):
         raise ValueError(f'--rate must be > 0, got {args.rate}')
     if not (args.clock_rate > 0.0):

@@ -26,7 +26,7 @@ def add_input_arguments(p: argparse.ArgumentParser) -> None:
                    '(default: */shaft_speed or */joint_states, or the only JointState topic)')
     g.add_argument('--speed-joint', metavar='NAME',
                    help='JointState joint whose velocity (rad/s) is the shaft speed '
-                   '(default: the only joint)')
+                   '(default: the first joint, as twin_node with an empty joint_name)')
     g.add_argument('--load-topic', metavar='T',
                    help='radial load topic: std_msgs/Float64 in N or geometry_msgs/WrenchStamped '
                    '(default: */radial_load or */radial_load_wrench, or the only WrenchStamped)')

@@ -33,12 +33,16 @@ def _warn(line: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..bag import open_bag
-    from ..bag.replay import replay, topic_map
-    from ..report import run_from_bag, run_from_results, summary, write_report
+    from ..bag.recording import topic_map
+    from ..bag.replay import replay
+    from ..bag.series import run_from_bag
+    from ..engine.series import run_from_results, summary
+    from ..interface.topics import CAGE_SPEED
+    from ..report import write_report
     bag = Path(args.bag)
     rec = open_bag(bag, warn=_warn)
     names = topic_map(rec.metadata or {})
-    cage = names.outputs['cage_speed'][0]
+    cage = names.outputs[CAGE_SPEED.name][0]
     if cage in rec.topics and rec.counts.get(cage) and not args.replay:
         run_data = run_from_bag(rec)
         rec.close()

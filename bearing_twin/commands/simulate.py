@@ -8,9 +8,8 @@ import time
 
 import numpy as np
 
-from .common import add_bearing_arguments, bearing_from, config_from
+from .common import add_bearing_arguments, bearing_from, CommandError, config_from, parse_ramp
 from ..model import Profile, RPM, simulate
-from ..model.inputs import InputError, parse_ramp
 
 NAME = 'simulate'
 HELP = 'simulate a run-up offline and write the outputs as CSV (SI units)'
@@ -36,15 +35,15 @@ def check(args: argparse.Namespace) -> tuple[float, float]:
     for name in ('load', 'ramp_time', 'duration', 'output_rate', 'dt'):
         value = getattr(args, name)
         if not np.isfinite(value):
-            raise InputError(f'--{name.replace("_", "-")} must be finite, got {value}')
+            raise CommandError(f'--{name.replace("_", "-")} must be finite, got {value}')
     if args.load < 0.0:
-        raise InputError(f'--load must be >= 0 N, got {args.load}')
+        raise CommandError(f'--load must be >= 0 N, got {args.load}')
     if args.duration <= 0.0:
-        raise InputError(f'--duration must be > 0 s, got {args.duration}')
+        raise CommandError(f'--duration must be > 0 s, got {args.duration}')
     if args.ramp_time < 0.0:
-        raise InputError(f'--ramp-time must be >= 0 s, got {args.ramp_time}')
+        raise CommandError(f'--ramp-time must be >= 0 s, got {args.ramp_time}')
     if max(abs(rpm0), abs(rpm1)) > 1e5:
-        raise InputError('--ramp speeds beyond 100000 rpm are out of range')
+        raise CommandError('--ramp speeds beyond 100000 rpm are out of range')
     return rpm0, rpm1
 
 

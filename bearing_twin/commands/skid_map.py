@@ -6,8 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from .common import add_bearing_arguments
-from ..cli import CommandError
+from .common import add_bearing_arguments, CommandError
 
 NAME = 'skid-map'
 HELP = ('sweep shaft acceleration and radial load; report the minimum load that keeps the '
@@ -52,6 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..validation import figures as F
     from ..validation import skidmap as M
     from ..validation.parallel import BackendError
     if args.workers is not None and args.workers < 1:
@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     M.write_csv(smap, out / 'skid_map.csv', out / 'skid_map_min_load.csv')
-    M.plot(smap, out / 'skid_map.png', nu=args.nu, dm_mm=dm)
+    F.skid_map(smap, out / 'skid_map.png', nu=args.nu, dm_mm=dm)
     print(M.table_text(smap, nu=args.nu, dm_mm=dm))
     print(f'wrote {out}/skid_map.csv, skid_map_min_load.csv, skid_map.png')
     return 0

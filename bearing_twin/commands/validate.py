@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..cli import CommandError
+from .common import CommandError
 
 NAME = 'validate'
 HELP = ("regenerate the validation report: the paper's Figs. 7-13 and claims, sensitivity, "

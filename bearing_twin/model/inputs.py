@@ -83,20 +83,6 @@ class Profile:
         return self.times.tolist(), self.values.tolist()
 
 
-def parse_ramp(text: str) -> tuple[float, float]:
-    """Parse ``A:B`` (two speeds) into floats; raise :class:`InputError` with a reason."""
-    parts = text.split(':')
-    if len(parts) != 2:
-        raise InputError(f'--ramp wants START:END in rpm, e.g. 0:5000, got {text!r}')
-    try:
-        a, b = float(parts[0]), float(parts[1])
-    except ValueError:
-        raise InputError(f'--ramp wants two numbers START:END in rpm, got {text!r}') from None
-    if not (math.isfinite(a) and math.isfinite(b)):
-        raise InputError(f'--ramp speeds must be finite, got {text!r}')
-    return a, b
-
-
 @dataclasses.dataclass
 class SampleBuffer:
     """

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from . import skidmap as M
 from ..model import Outputs
 
 TITLE = 'NTN 6304, 0 -> 5000 rpm in 1 s'
@@ -197,3 +200,51 @@ def sensitivity(rows: list[dict], out_dir: Path) -> str:
     fig.suptitle(f'Sensitivity of the cage slip ratio at the end of the run-up ({TITLE})',
                  fontsize=10)
     return _save(fig, out_dir / 'sensitivity.png')
+
+
+def skid_map(smap: Any, path, nu: float = M.DEFAULT_NU, dm_mm: float | None = None) -> None:
+    """Two panels: max cage slip ratio over the grid with the minimum-load line, and curves."""
+    from matplotlib.colors import LogNorm
+    plt = _plt()
+    grid = smap.grid()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
+    A, L = np.meshgrid(smap.accels, smap.loads, indexing='ij')
+    clipped = np.clip(grid, 0.1, 100.0)
+    sc = ax1.scatter(A.ravel(), L.ravel(), c=clipped.ravel(), cmap='viridis_r',
+                     norm=LogNorm(0.1, 100.0), s=80,
+                     marker='o', edgecolors=['k' if g < smap.threshold else 'r'
+                                             for g in grid.ravel()])
+    fig.colorbar(sc, ax=ax1, label='max cage slip ratio S_c during run-up [%]')
+    rows = smap.min_load()
+    ys = [r['min_load_N'] for r in rows]
+    finite = [(r['accel_rad_s2'], y) for r, y in zip(rows, ys) if math.isfinite(y)]
+    if finite:
+        ax1.plot(*zip(*finite), 'k-', lw=2,
+                 label=f'model: min load for S_c < {smap.threshold:g} %')
+    if dm_mm is not None:
+        for v, style in ((nu, '--'), (10.0, ':')):
+            frm = M.skf_min_load(v, smap.final_rpm, dm_mm)
+            ax1.axhline(frm, color='tab:red', ls=style,
+                        label=f'SKF Frm at {smap.final_rpm:g} rpm, nu = {v:.3g} mm$^2$/s: '
+                              f'{frm:.0f} N')
+    ax1.set_xscale('log')
+    ax1.set_yscale('log')
+    ax1.set_xlabel('shaft acceleration [rad/s$^2$]')
+    ax1.set_ylabel('radial load W [N]')
+    ax1.set_title(f'{smap.bearing}: run-up to {smap.final_rpm:g} rpm (red edge: fails)')
+    ax1.grid(True, which='both', alpha=0.3)
+    ax1.legend(fontsize=7, loc='lower right')
+    for i, a in enumerate(smap.accels):
+        ax2.plot(smap.loads, np.clip(grid[i], 0.01, None), 'o-', label=f'{a:g} rad/s$^2$')
+    ax2.axhline(smap.threshold, color='k', ls='--', label=f'threshold {smap.threshold:g} %')
+    ax2.set_xscale('log')
+    ax2.set_yscale('log')
+    ax2.set_ylim(0.01, 200.0)
+    ax2.set_xlabel('radial load W [N]')
+    ax2.set_ylabel(f'max cage slip ratio S_c above {smap.arm_rpm:g} rpm [%] (>= 0.01)')
+    ax2.set_title('max cage slip ratio through the run-up')
+    ax2.grid(True, which='both', alpha=0.3)
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -160,7 +160,7 @@ def validate(out_dir: str | Path, quick: bool = False, workers: int | None = Non
                        cluster=cluster)
         tag = f'arm{arm:g}rpm'
         M.write_csv(smap, out / f'skid_map_{tag}.csv', out / f'skid_map_min_load_{tag}.csv')
-        M.plot(smap, out / f'skid_map_{tag}.png', dm_mm=dm)
+        F.skid_map(smap, out / f'skid_map_{tag}.png', dm_mm=dm)
         maps[arm] = smap
         log(M.table_text(smap, dm_mm=dm))
     timings['skid_map'] = time.perf_counter() - t0

@@ -2,8 +2,10 @@
 ``twin_node``: the live digital twin of one bearing on ROS 2 topics (``ros2 run``).
 
 The node turns every input sample, timer tick, ``~/reset`` call and run-time parameter
-change into an event and hands it to a :class:`~bearing_twin.runner.TwinRunner`; it
-publishes what the runner returns. With ``record_dir`` set it records the exact wire bytes of
+change into an event and hands it to a :class:`~bearing_twin.engine.runner.TwinRunner`; it
+publishes what the runner returns. Input messages are read by the input adapters
+(:mod:`bearing_twin.interface.inputs`) that the offline replay uses too; outputs follow the
+topic table (:mod:`bearing_twin.interface.topics`). With ``record_dir`` set it records the exact wire bytes of
 every input, every message it publishes and the event log (JSON on ``~/events``) to a
 directory of bag segments, from which the offline replay reproduces the live outputs.
 
@@ -12,20 +14,12 @@ Topics, parameters, services and diagnostics: ``docs/node.md``.
 
 from __future__ import annotations
 
-import array
 import collections
-import functools
-import importlib
 import json
-import math
 import sys
 import time
 from typing import Any, Callable
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
 import rclpy
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
@@ -33,24 +27,21 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
-                       ReliabilityPolicy)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64, MultiArrayDimension, String
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from . import runner as R
-from . import topics as T
+from .messages import (descriptor, fill_message, input_qos, LATCHED_QOS, message_class,
+                       NUMERIC_LOOKING, QOS)
+from ..engine import settings as S
+from ..engine.runner import runner_from_parameters, StepResult
+from ..interface import topics as T
+from ..interface.inputs import adapters_for, InputAdapter
+from ..interface.stamps import ns_of_seconds, seconds_of_ns
+from ..model import ParameterError
 
-OUTPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                        history=HistoryPolicy.KEEP_LAST)
-"""QoS of the model outputs and /diagnostics: reliable, volatile, depth 10."""
-
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""QoS of the skid Bool: latched (transient local), depth 1."""
+__all__ = ['LATCHED_QOS', 'TwinNode', 'main']
 
 # No QoS event handlers on the twin's own publishers and input subscriptions. rclpy gives each
 # two by default (incompatible QoS and incompatible type, which log a warning), and the
@@ -71,11 +62,12 @@ PLAUSIBLE_NS = 1_000_000_000
 WAITING_MAX = 10000
 """Samples without a header kept, the newest, while no /clock has come (use_sim_time)."""
 
-STAMPED_INPUTS = (JointState, WrenchStamped)
-"""Input types whose header stamp gives the sample time (when it is not zero)."""
-
 TIE_NS = 1_000_000
 """Arrival times this close (ns) to the one before on the same topic count as ties."""
+
+PADDED_TYPES = (T.JOINT_STATE,)
+"""Types that rclpy serialises with trailing garbage padding (empty float64 sequence): the
+recording gets the bag layer's bytes of them instead."""
 
 
 class TakenByTheTimer(CallbackGroup):
@@ -103,143 +95,25 @@ def _never_called(data: bytes) -> None:
     """Do nothing: the callback of the input subscriptions, which the executor never runs."""
 
 
-def input_qos(depth: int) -> QoSProfile:
-    """Return the inputs' QoS: rclpy's sensor-data profile with a queue of ``depth``."""
-    return QoSProfile(depth=depth, reliability=qos_profile_sensor_data.reliability,
-                      history=HistoryPolicy.KEEP_LAST,
-                      durability=qos_profile_sensor_data.durability)
-
-
-NUMERIC_LOOKING = ('bearing', 'joint_name', 'hardware_id')
-"""Text parameters whose values may look like numbers on the command line."""
-
-PADDED_TYPES = ('sensor_msgs/msg/JointState',)
-"""Types that rclpy serialises with trailing garbage padding (empty float64 sequence)."""
-
-
-@functools.lru_cache(maxsize=None)
-def message_class(msgtype: str) -> type:
-    """Return the rclpy class of a ``pkg/msg/Name`` type string."""
-    pkg, kind, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
-
-
-def stamp_fields(t: float) -> tuple[int, int]:
-    """(sec, nanosec) of a time in seconds (float), rounded to the nanosecond."""
-    sec = math.floor(t)
-    nanosec = int(round((t - sec) * 1e9))
-    if nanosec >= 1_000_000_000:
-        sec += 1
-        nanosec -= 1_000_000_000
-    return int(sec), nanosec
-
-
-def _set_stamp(header: Any, t: float) -> None:
-    header.stamp.sec, header.stamp.nanosec = stamp_fields(t)
-
-
-def stamp_seconds(stamp: Any) -> float:
-    """Seconds of a builtin_interfaces/Time (0.0 for an unset stamp)."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def fill_message(msgtype: str, fields: dict, msg: Any = None) -> Any:
-    """
-    Build an rclpy message of one of the twin's output types from its field dict.
-
-    With ``msg`` given (one of the same type, already published: rclpy serialises at publish
-    time), fill that one instead of a new one. Float64 sequences go in as array('d'), which
-    the generated setters take without checking every element.
-    """
-    if msg is None:
-        msg = message_class(msgtype)()
-    if msgtype in ('std_msgs/msg/Float64', 'std_msgs/msg/Bool'):
-        msg.data = fields['data']
-    elif msgtype == 'sensor_msgs/msg/JointState':
-        _set_stamp(msg.header, fields['stamp'])
-        msg.header.frame_id = fields['frame_id']
-        if list(msg.name) != fields['name']:
-            msg.name = list(fields['name'])
-        msg.position = array.array('d', fields['position'])
-        msg.velocity = array.array('d', fields['velocity'])
-        msg.effort = array.array('d', fields['effort'])
-    elif msgtype == 'std_msgs/msg/Float64MultiArray':
-        layout = fields['layout']
-        dims = [(d['label'], d['size'], d['stride']) for d in layout['dim']]
-        if [(d.label, d.size, d.stride) for d in msg.layout.dim] != dims:
-            msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride)
-                              for label, size, stride in dims]
-        msg.layout.data_offset = layout['data_offset']
-        msg.data = array.array('d', fields['data'])
-    elif msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
-        _set_stamp(msg.header, fields['stamp'])
-        msg.header.frame_id = fields['frame_id']
-        msg.status = [DiagnosticStatus(
-            level=bytes([s['level']]), name=s['name'], message=s['message'],
-            hardware_id=s['hardware_id'],
-            values=[KeyValue(key=v['key'], value=v['value']) for v in s['values']])
-            for s in fields['status']]
-    elif msgtype == 'std_msgs/msg/String':
-        msg.data = fields['data']
-    else:
-        raise ValueError(f'no field filler for {msgtype}')
-    return msg
-
-
-def _rosbags_joint_state(fields: dict) -> bytes:
-    """CDR bytes of a JointState field dict, serialised with the rosbags type store."""
-    import numpy as np
-    from .bag.recorder import typestore
-    store = typestore()
-    sec, nanosec = stamp_fields(fields['stamp'])
-    header = store.types['std_msgs/msg/Header'](
-        stamp=store.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
-        frame_id=fields['frame_id'])
-    msg = store.types['sensor_msgs/msg/JointState'](
-        header=header, name=list(fields['name']),
-        position=np.array(fields['position'], dtype=np.float64),
-        velocity=np.array(fields['velocity'], dtype=np.float64),
-        effort=np.array(fields['effort'], dtype=np.float64))
-    return bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
-
-
-def _descriptor(spec: R.ParamSpec) -> ParameterDescriptor:
-    unit = f' [{spec.unit}]' if spec.unit else ''
-    extra = ' (read-only)' if spec.read_only else ' (changeable at run time)'
-    desc = ParameterDescriptor(description=spec.description + unit + extra,
-                               read_only=spec.read_only)
-    if spec.name in NUMERIC_LOOKING:
-        # `-p bearing:=6304` arrives as an integer: accept it and read it as text
-        desc.dynamic_typing = True
-    if isinstance(spec.default, float) and spec.low is not None:
-        desc.floating_point_range = [FloatingPointRange(
-            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
-    elif isinstance(spec.default, int) and not isinstance(spec.default, bool) \
-            and spec.low is not None:
-        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
-                                           step=1)]
-    if spec.choices:
-        desc.additional_constraints = 'one of: ' + ', '.join(spec.choices)
-    return desc
-
-
 class TwinNode(Node):
     """The live twin of one bearing (see the module docstring and ``docs/node.md``)."""
 
     def __init__(self, node_name: str = 'twin_node', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        for spec in R.PARAMETERS:
-            self.declare_parameter(spec.name, spec.default, _descriptor(spec))
-        values = {spec.name: self.get_parameter(spec.name).value for spec in R.PARAMETERS}
+        for spec in S.PARAMETERS:
+            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+        values = {spec.name: self.get_parameter(spec.name).value for spec in S.PARAMETERS}
         for name in NUMERIC_LOOKING:
             values[name] = str(values[name])
         values['node_name'] = self.get_fully_qualified_name()
-        self.parameter_values = R.complete_parameters(values)
-        self.runner = R.runner_from_parameters(self.parameter_values)
+        self.parameter_values = S.complete_parameters(values)
+        self.runner = runner_from_parameters(self.parameter_values)
         self.warm_up_s = self.runner.warm_up()
         self.chunk_count = 0
         self.published = 0
-        self.last_result: R.StepResult | None = None
+        self.last_result: StepResult | None = None
+        self.result_listeners: list[Callable[[StepResult], None]] = []
+        """Called with every result after it is published (e.g. the demo's printout)."""
         self._compute_s: float | None = None
         self._lag_s: float | None = None
         self._ignored_logged = 0.0
@@ -249,36 +123,24 @@ class TwinNode(Node):
         if values['record_dir']:
             self._open_recorder(values)
 
-        self._outputs = {}
+        self._topic_pubs = {}
         self._messages: dict[str, Any] = {}
-        for topic in T.OUTPUT_TOPICS:
-            pub = self.create_publisher(message_class(topic.msgtype), topic.name, OUTPUT_QOS,
-                                        event_callbacks=NO_PUBLISHER_EVENTS)
-            self._outputs[topic.name] = (topic.msgtype, pub)
-        self._skid_pub = self.create_publisher(Bool, T.SKID.name, LATCHED_QOS,
-                                               event_callbacks=NO_PUBLISHER_EVENTS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, OUTPUT_QOS,
-                                               event_callbacks=NO_PUBLISHER_EVENTS)
+        for topic in T.PUBLISHED:
+            self._topic_pubs[topic.name] = self.create_publisher(
+                message_class(topic.msgtype), topic.name, QOS[topic.qos],
+                event_callbacks=NO_PUBLISHER_EVENTS)
 
-        self._joint_name = values['joint_name']
-        self._load_axes = values['load_axes']
         # sensor-data QoS (best effort, volatile) with a queue deep enough for the samples
         # that arrive between two takes, even of a slow chunk
         self._input_qos = input_qos(int(values['input_queue_depth']))
-        self._inputs: list[tuple[Any, type, T.Topic, Callable]] = []
+        self._inputs: list[tuple[Any, type, InputAdapter]] = []
         self._last_at: list[int] = []  # arrival time given to the last sample, per input, ns
         # taken before the first /clock, applied once it comes (newest kept)
         self._waiting: collections.deque = collections.deque(maxlen=WAITING_MAX)
         self._taken_by_timer = TakenByTheTimer()
         self._last_take = (self._now()[0], time.time_ns())
-        if values['speed_source'] == 'joint_state':
-            self._subscribe(T.JOINT_STATES, JointState, self._on_joint_state)
-        else:
-            self._subscribe(T.SHAFT_SPEED, Float64, self._on_speed)
-        if values['load_source'] == 'wrench':
-            self._subscribe(T.LOAD_WRENCH, WrenchStamped, self._on_wrench)
-        else:
-            self._subscribe(T.RADIAL_LOAD, Float64, self._on_load)
+        for adapter in adapters_for(values):
+            self._subscribe(adapter)
 
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -295,17 +157,18 @@ class TwinNode(Node):
 
     # ------------------------------------------------------------------------------------
     def _open_recorder(self, values: dict) -> None:
-        from .bag.recorder import SegmentedRecorder
-        metadata = R.recording_metadata(self.parameter_values, self.runner.params)
-        metadata['node'] = self.get_fully_qualified_name()
-        metadata['events_topic'] = self._events_topic
+        from ..bag.recorder import SegmentedRecorder
+        from ..bag.recording import recording_metadata
+        metadata = recording_metadata(self.parameter_values, self.runner.params,
+                                      node=self.get_fully_qualified_name(),
+                                      events_topic=self._events_topic)
         self.recorder = SegmentedRecorder(values['record_dir'], storage=values['record_storage'],
                                           segment_s=values['record_segment_s'],
                                           metadata=metadata)
 
     def _now(self) -> tuple[int, float]:
         ns = self.get_clock().now().nanoseconds
-        return ns, ns * 1e-9
+        return ns, seconds_of_ns(ns)
 
     def _record(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
         try:
@@ -314,11 +177,13 @@ class TwinNode(Node):
             self.get_logger().error(f'recording stopped: {exc}', once=True)
             self.recorder = None
 
-    def _subscribe(self, topic: T.Topic, msg_class: type, handler: Callable) -> None:
-        sub = self.create_subscription(msg_class, topic.name, _never_called, self._input_qos,
-                                       callback_group=self._taken_by_timer, raw=True,
-                                       event_callbacks=NO_SUBSCRIPTION_EVENTS)
-        self._inputs.append((sub, msg_class, topic, handler))
+    def _subscribe(self, adapter: InputAdapter) -> None:
+        msg_class = message_class(adapter.msgtype)
+        sub = self.create_subscription(msg_class, adapter.topic.name, _never_called,
+                                       self._input_qos, callback_group=self._taken_by_timer,
+                                       raw=True, event_callbacks=NO_SUBSCRIPTION_EVENTS)
+        adapter.name = sub.topic_name
+        self._inputs.append((sub, msg_class, adapter))
         self._last_at.append(-TIE_NS)
 
     def _take_inputs(self) -> None:
@@ -336,7 +201,7 @@ class TwinNode(Node):
         first message, samples without a header wait (recorded) for the first take on it.
         """
         taken_all = []
-        for k, (sub, msg_class, _topic, _handler) in enumerate(self._inputs):
+        for k, (sub, msg_class, _adapter) in enumerate(self._inputs):
             for _ in range(self._input_qos.depth):
                 try:
                     with sub.handle:
@@ -361,12 +226,12 @@ class TwinNode(Node):
             # applied at its stamp; one without (Float64) is recorded now and applied at the
             # first take on the clock (time 0 would make the twin's epoch 0).
             for k, data, _info, _taken_ns in taken_all:
-                sub, msg_class, topic, _handler = self._inputs[k]
-                if msg_class in STAMPED_INPUTS:
+                sub, _msg_class, adapter = self._inputs[k]
+                if adapter.stamped:
                     self._apply_message(k, data, 0)
                     continue
                 if self.recorder is not None:
-                    self._record(sub.topic_name, topic.msgtype, 0, data)
+                    self._record(sub.topic_name, adapter.msgtype, 0, data)
                 self._waiting.append((k, data))
             return
         while self._waiting:
@@ -394,18 +259,26 @@ class TwinNode(Node):
         if last_ns - TIE_NS < at_ns <= last_ns:
             at_ns = last_ns + 1
         self._last_at[k] = at_ns
-        sub, msg_class, topic, handler = self._inputs[k]
+        sub, msg_class, adapter = self._inputs[k]
         if record and self.recorder is not None:
-            self._record(sub.topic_name, topic.msgtype, at_ns, data)
+            self._record(sub.topic_name, adapter.msgtype, at_ns, data)
         try:
             msg = deserialize_message(data, msg_class)
         except Exception as exc:  # noqa: B902
-            self.get_logger().warning(f'{topic.name}: undecodable message ({exc})',
+            self.get_logger().warning(f'{adapter.where}: undecodable message ({exc})',
                                       throttle_duration_sec=5.0)
             return
-        handler(msg, at_ns * 1e-9)
+        sample = adapter.from_message(msg, at_ns)
+        if isinstance(sample, str):
+            self.get_logger().warning(f'input ignored: {sample}', throttle_duration_sec=5.0)
+            return
+        t_ns, value = sample
+        try:
+            self.apply({'kind': adapter.kind, 't': seconds_of_ns(t_ns), 'value': value})
+        except Exception as exc:  # noqa: B902 - the node stays up
+            self.get_logger().error(f'{adapter.kind} sample: {exc}')
 
-    def apply(self, event: dict) -> R.StepResult | None:
+    def apply(self, event: dict) -> StepResult | None:
         """Record one event and apply it to the runner (the only way state changes)."""
         if self.recorder is not None:
             # seq keeps the order of application: a bag is read back in time order, and an
@@ -418,42 +291,6 @@ class TwinNode(Node):
         return self.runner.apply(event)
 
     # ------------------------------------------------------------------------------------
-    def _ignore(self, why: str) -> None:
-        self.get_logger().warning(f'input ignored: {why}', throttle_duration_sec=5.0)
-
-    def _sample(self, kind: str, t: float, value: float) -> None:
-        try:
-            self.apply({'kind': kind, 't': t, 'value': float(value)})
-        except Exception as exc:  # noqa: B902 - the node stays up
-            self.get_logger().error(f'{kind} sample: {exc}')
-
-    def _on_speed(self, msg: Float64, t: float) -> None:
-        self._sample('speed', t, msg.data)
-
-    def _on_load(self, msg: Float64, t: float) -> None:
-        self._sample('load', t, msg.data)
-
-    def _on_joint_state(self, msg: JointState, t: float) -> None:
-        if self._joint_name:
-            try:
-                k = list(msg.name).index(self._joint_name)
-            except ValueError:
-                return self._ignore(f'joint_states has no joint {self._joint_name!r}')
-        else:
-            k = 0
-        if len(msg.velocity) <= k:
-            return self._ignore('joint_states message without velocity of the shaft joint')
-        stamp = stamp_seconds(msg.header.stamp)
-        self._sample('speed', stamp if stamp > 0.0 else t, msg.velocity[k])
-
-    def _on_wrench(self, msg: WrenchStamped, t: float) -> None:
-        force = msg.wrench.force
-        radial = math.sqrt(sum(getattr(force, axis) ** 2 for axis in self._load_axes))
-        if not all(math.isfinite(getattr(force, axis)) for axis in self._load_axes):
-            radial = math.nan
-        stamp = stamp_seconds(msg.header.stamp)
-        self._sample('load', stamp if stamp > 0.0 else t, radial)
-
     def _on_timer(self) -> None:
         wall0 = time.perf_counter()
         self._take_inputs()
@@ -491,7 +328,7 @@ class TwinNode(Node):
         return response
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
-        values = {p.name: p.value for p in params if p.name in R.PARAMETER_SPECS}
+        values = {p.name: p.value for p in params if p.name in S.PARAMETER_SPECS}
         if not values:
             return SetParametersResult(successful=True)
         reason = self.runner.check_params(values)
@@ -504,29 +341,26 @@ class TwinNode(Node):
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------------------------
-    def _send(self, pub: Any, topic: str, msgtype: str, fields: dict, t_ns: int) -> None:
+    def _send(self, topic: T.Topic, fields: dict, t_ns: int) -> None:
         # one message object per topic, refilled each time (building a JointState costs more
         # than publishing it)
-        msg = self._messages[topic] = fill_message(msgtype, fields, self._messages.get(topic))
+        msg = fill_message(topic.msgtype, fields, self._messages.get(topic.name))
+        self._messages[topic.name] = msg
+        pub = self._topic_pubs[topic.name]
         pub.publish(msg)
         if self.recorder is not None:
-            if msgtype in PADDED_TYPES:
-                data = _rosbags_joint_state(fields)
+            if topic.msgtype in PADDED_TYPES:
+                from ..bag.codec import encode
+                data = encode(topic.msgtype, fields)
             else:
                 data = serialize_message(msg)
-            self._record(pub.topic_name, msgtype, t_ns, data)
+            self._record(pub.topic_name, topic.msgtype, t_ns, data)
 
-    def publish(self, result: R.StepResult) -> None:
-        """Publish the outputs of one result (and the skid Bool and diagnostics when due)."""
-        t_ns = int(round(result.t * 1e9))
-        for name, fields in R.output_fields(result).items():
-            msgtype, pub = self._outputs[name]
-            self._send(pub, name, msgtype, fields, t_ns)
-        if result.skid_changed:
-            self._send(self._skid_pub, T.SKID.name, T.SKID.msgtype, R.skid_fields(result), t_ns)
-        if result.publish_diagnostics:
-            self._send(self._diag_pub, T.DIAGNOSTICS.name, T.DIAGNOSTICS.msgtype,
-                       R.diagnostics_fields(result), t_ns)
+    def publish(self, result: StepResult) -> None:
+        """Publish every topic due with one result (the topic table says which)."""
+        t_ns = ns_of_seconds(result.t)
+        for topic, fields in T.result_messages(result):
+            self._send(topic, fields, t_ns)
         if result.reset_reason:
             log = self.get_logger().error if result.reset_reason == 'model failure' \
                 else self.get_logger().warning
@@ -538,6 +372,8 @@ class TwinNode(Node):
                                    f'({result.alarm.source} slip {result.alarm.slip_pct:.3g} %)')
         self.last_result = result
         self.published += 1
+        for listener in self.result_listeners:
+            listener(result)
 
     def close(self) -> None:
         """Take and record the inputs still queued, then close the recording (idempotent)."""
@@ -561,7 +397,7 @@ def main(args: list[str] | None = None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (R.ParameterError, ParameterException, ValueError) as exc:
+    except (ParameterError, ParameterException, ValueError) as exc:
         sys.stderr.write(f'twin_node: error: {exc}\n')
         code = 2
     except Exception:  # noqa: B902

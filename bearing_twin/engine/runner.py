@@ -1,0 +1,425 @@
+"""
+TwinRunner: the twin, its input buffers, the skid alarm and its health, driven by events.
+
+The live node (``bearing_twin.ros.twin_node``) never calls the :class:`~bearing_twin.model.Twin`
+directly: it turns every received sample, timer tick, service call and parameter change into
+an event (``docs/architecture.md``) and hands it to :meth:`TwinRunner.apply`. The offline
+replay applies the recorded events, in order, to a fresh runner built from the recorded
+parameters (:func:`bearing_twin.bag.recording.runner_from_metadata`) and reproduces the live
+outputs to rounding.
+
+Events are plain dicts; times ``t`` are seconds on the node's clock:
+
+==========  ==========================================  =======================================
+kind        fields                                      effect
+==========  ==========================================  =======================================
+``speed``   ``t``, ``value`` (rad/s)                    one shaft-speed sample
+``load``    ``t``, ``value`` (N)                        one radial-load sample
+``chunk``   ``t``; optional ``compute_s``, ``lag_s``    advance the twin up to ``t``; returns a
+            (wall figures of the previous chunk)        :class:`StepResult` to publish
+``reset``   ``t``, optional ``reason``                  restart the twin at the current inputs
+``params``  ``t``, ``values`` (dict)                    run-time parameter change
+==========  ==========================================  =======================================
+
+Everything here depends only on the event sequence, never on the wall clock: the wall
+figures (compute time, lag) enter only as fields of chunk events measured by the caller.
+No rclpy here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from .alarms import AlarmState, ERROR, OK, SkidAlarm, WARN
+from .diagnostics import StatusWrapper
+from .settings import (check_parameters, RunnerSettings, runtime_values, split_parameters,
+                       with_runtime_values)
+from ..model import (BearingParams, ModelDivergedError, Outputs, Profile, SampleBuffer, Twin,
+                     TwinConfig)
+
+EVENT_KINDS = ('speed', 'load', 'chunk', 'reset', 'params')
+
+TIME_TOLERANCE = 1e-9
+"""A chunk this far (s) before the model time is a backwards time jump."""
+
+
+def runner_from_parameters(values: dict[str, Any],
+                           bearing: BearingParams | None = None) -> 'TwinRunner':
+    """Build a fresh runner from a plain dict of node parameters (:func:`split_parameters`)."""
+    params, config, settings = split_parameters(values, bearing)
+    return TwinRunner(params, config, settings)
+
+
+@dataclasses.dataclass(frozen=True)
+class Health:
+    """
+    The twin's own health after a chunk (a snapshot; deterministic in the events).
+
+    Fields:
+        level: OK, WARN or ERROR.
+        message: one line summarising the worst problem.
+        chunks: chunks applied since start.
+        model_time_s: model time integrated since start, s.
+        span_s: clock span of the last chunk, s.
+        dropped_last_s: time dropped in the last chunk (catch-up cap), s.
+        dropped_total_s: time dropped since start, s.
+        compute_s: wall time of the previous chunk, s (NaN if not measured).
+        lag_s: node-clock delay from the previous chunk's tick to its publication, s.
+        real_time_factor: previous chunk span / its compute time (> 1 keeps up).
+        speed_stale: no accepted speed sample for input_timeout_s.
+        load_stale: no accepted load sample for input_timeout_s.
+        speed_age_s: time since the last accepted speed sample, s (inf if none).
+        load_age_s: time since the last accepted load sample, s (inf if none).
+        speed_accepted: accepted speed samples.
+        speed_rejected: rejected speed samples.
+        load_accepted: accepted load samples.
+        load_rejected: rejected load samples.
+        rejected_by_reason: rejected samples by input and reason class.
+        last_rejected: reason of the last rejected sample ('' if none).
+        resets: resets since start.
+        last_reset: reason of the last reset.
+        failures: model failures since start.
+        last_failure: message of the last model failure.
+
+    """
+
+    level: int
+    message: str
+    chunks: int
+    model_time_s: float
+    span_s: float
+    dropped_last_s: float
+    dropped_total_s: float
+    compute_s: float
+    lag_s: float
+    real_time_factor: float
+    speed_stale: bool
+    load_stale: bool
+    speed_age_s: float
+    load_age_s: float
+    speed_accepted: int
+    speed_rejected: int
+    load_accepted: int
+    load_rejected: int
+    rejected_by_reason: dict
+    last_rejected: str
+    resets: int
+    last_reset: str
+    failures: int
+    last_failure: str
+
+
+@dataclasses.dataclass(frozen=True)
+class StepResult:
+    """
+    What a chunk (or a reset) produces: one output row and the alarm and health states.
+
+    Fields:
+        t: model time of the outputs, s (node clock).
+        outputs: the Outputs row at the chunk end (Twin.sample(), node-clock times).
+        alarm: skid alarm state.
+        health: twin health.
+        publish_diagnostics: /diagnostics is due with this result.
+        skid_changed: the skid Bool changed (or is published for the first time).
+        reset_reason: why the twin was reset by this event ('' if it was not).
+        settings: settings in force (thresholds for the diagnostics).
+        bearing: bearing name.
+
+    """
+
+    t: float
+    outputs: Outputs
+    alarm: AlarmState
+    health: Health
+    publish_diagnostics: bool
+    skid_changed: bool
+    reset_reason: str
+    settings: RunnerSettings
+    bearing: str
+
+
+def _reason_class(reason: str) -> str:
+    if 'not finite' in reason:
+        return 'not finite'
+    if 'does not increase' in reason:
+        return 'time not increasing'
+    if 'below the limit' in reason:
+        return 'below limit'
+    if 'above the limit' in reason:
+        return 'above limit'
+    return 'other'
+
+
+# ----------------------------------------------------------------------------------------
+class TwinRunner:
+    """
+    The twin of one bearing driven by events (see the module docstring).
+
+    Times in events are node-clock seconds. Internally they are taken relative to an epoch
+    (the whole second of the first timed event) so that the model keeps sub-microsecond
+    resolution with wall-clock times around 1.7e9 s.
+    """
+
+    def __init__(self, params: BearingParams, config: TwinConfig | None = None,
+                 settings: RunnerSettings | None = None) -> None:
+        self.params = params
+        self.config = config or TwinConfig()
+        self.settings = settings or RunnerSettings()
+        s = self.settings
+        self.twin = Twin(params, self.config)
+        self.speed = SampleBuffer('shaft speed', 'rad/s', -s.max_shaft_speed,
+                                  s.max_shaft_speed, keep=s.keep_s)
+        self.load = SampleBuffer('radial load', 'N', 0.0, s.max_radial_load, keep=s.keep_s)
+        self.alarm = SkidAlarm(s.alarm)
+        self.epoch: float | None = None
+        self.started = False
+        self.chunks = 0
+        self.model_time = 0.0
+        self.dropped_total = 0.0
+        self.resets = 0
+        self.last_reset = ''
+        self.failures = 0
+        self.last_failure = ''
+        self.rejected_by_reason: dict[str, int] = {}
+        self.last_rejected = ''
+        self.param_refusals = 0
+        self.last_param_refusal = ''
+        self._error_until = -math.inf
+        self._last_reject_t = -math.inf
+        self._last_drop_t = -math.inf
+        self._last_diag_t = -math.inf
+        self._last_health_level = -1
+        self._last_skid: bool | None = None
+        self._span = 0.0
+        self._dropped_last = 0.0
+        self._prev_span = math.nan
+        self._compute = math.nan
+        self._lag = math.nan
+
+    def warm_up(self) -> float:
+        """
+        Compile the kernel before the first chunk (numba); return the time it took, s.
+
+        Runs a few steps on a throwaway twin: the runner's own state is untouched.
+        """
+        import time
+        start = time.perf_counter()
+        twin = Twin(self.params, self.config)
+        twin.advance(5 * self.config.dt, Profile.constant(100.0), Profile.constant(1.0),
+                     record=False)
+        twin.sample()
+        return time.perf_counter() - start
+
+    # ------------------------------------------------------------------------------------
+    def apply(self, event: dict) -> StepResult | None:
+        """
+        Apply one event; return a StepResult for chunk and reset events, else None.
+
+        Bad samples are rejected and counted, never raised; an unknown event kind or a
+        missing field raises ValueError (a bug of the caller, not bad input).
+        """
+        kind = event.get('kind')
+        if kind == 'speed' or kind == 'load':  # first: one event per input sample
+            self._add_sample(self.speed if kind == 'speed' else self.load, kind,
+                             self._event_time(event), float(event['value']))
+            return None
+        if kind not in EVENT_KINDS:
+            raise ValueError(f'unknown event kind {kind!r} (expected one of '
+                             f'{", ".join(EVENT_KINDS)})')
+        if kind == 'params':
+            self._apply_params(event)
+            return None
+        t = self._event_time(event)
+        if not math.isfinite(t):
+            raise ValueError(f'{kind} event time is not finite: {t}')
+        if kind == 'reset':
+            return self._reset(t, str(event.get('reason') or 'reset requested'))
+        return self._chunk(t, event)
+
+    def check_params(self, values: dict[str, Any]) -> str | None:
+        """Reason to refuse a run-time change of these parameters, or None to accept."""
+        return check_parameters(values, runtime_only=True, base=self.parameter_values())
+
+    def parameter_values(self) -> dict[str, Any]:
+        """Return the current values of the run-time parameters."""
+        return runtime_values(self.settings)
+
+    # ------------------------------------------------------------------------------------
+    def _event_time(self, event: dict) -> float:
+        """Time of an event (s, node clock); the first finite one sets the epoch."""
+        t = float(event['t'])
+        if self.epoch is None and math.isfinite(t):
+            self.epoch = float(math.floor(t))
+        return t
+
+    def _rel(self, t: float) -> float:
+        return t - (self.epoch or 0.0)
+
+    def _add_sample(self, buffer: SampleBuffer, name: str, t: float, value: float) -> None:
+        reason = buffer.add(self._rel(t) if math.isfinite(t) else t, value)
+        if reason is not None:
+            key = f'{name}: {_reason_class(reason)}'
+            self.rejected_by_reason[key] = self.rejected_by_reason.get(key, 0) + 1
+            self.last_rejected = reason
+            if math.isfinite(t):
+                self._last_reject_t = t
+            elif self.started:
+                self._last_reject_t = self.twin.t + (self.epoch or 0.0)
+
+    def _apply_params(self, event: dict) -> None:
+        values = event.get('values', event.get('value'))
+        if not isinstance(values, dict):
+            raise ValueError('a params event needs a dict of values')
+        reason = self.check_params(values)
+        if reason:
+            self.param_refusals += 1
+            self.last_param_refusal = reason
+            return
+        merged = self.parameter_values()
+        merged.update(values)
+        self.settings = with_runtime_values(self.settings, merged)
+        self.speed.low = -self.settings.max_shaft_speed
+        self.speed.high = self.settings.max_shaft_speed
+        self.load.high = self.settings.max_radial_load
+        self.alarm.configure(self.settings.alarm)
+
+    def _inputs_at(self, t_rel: float) -> tuple[float, float]:
+        return (float(self.speed.profile(since=t_rel).at(t_rel)),
+                float(self.load.profile(since=t_rel).at(t_rel)))
+
+    def _restart(self, t: float) -> None:
+        speed, load = self._inputs_at(self._rel(t))
+        self.twin.reset(speed, load, self._rel(t))
+        self.alarm.reset(t)
+
+    def _reset(self, t: float, reason: str) -> StepResult:
+        self.resets += 1
+        self.last_reset = reason
+        if self.started and self._rel(t) < self.twin.t - TIME_TOLERANCE:
+            self._clear_inputs(t)
+        self._restart(t)
+        self.started = True
+        self._span = 0.0
+        self._dropped_last = 0.0
+        return self._result(t, reset_reason=reason)
+
+    def _clear_inputs(self, t: float) -> None:
+        """Forget the samples after a backwards time jump; keep their last values."""
+        for buffer in (self.speed, self.load):
+            buffer.default = buffer.last_value
+            buffer.clear()
+        self.epoch = float(math.floor(t))
+        # markers in the old time frame would hold warnings for the whole jump
+        self._error_until = -math.inf
+        self._last_reject_t = -math.inf
+        self._last_drop_t = -math.inf
+        self._last_diag_t = -math.inf
+
+    def _chunk(self, t: float, event: dict) -> StepResult | None:
+        compute = event.get('compute_s')
+        lag = event.get('lag_s')
+        if compute is not None:
+            self._compute = float(compute)
+            self._lag = float(lag) if lag is not None else math.nan
+        if not self.started:
+            self.started = True
+            self._restart(t)
+            self.chunks += 1
+            return self._result(t)
+        t_rel = self._rel(t)
+        span = t_rel - self.twin.t
+        if span < -TIME_TOLERANCE:
+            return self._reset(t, f'time jumped back by {-span:.6g} s')
+        if self.twin.steps_until(t_rel) == 0:
+            return None
+        run = min(span, self.settings.max_catchup_s)
+        dropped = span - run if span > self.settings.max_catchup_s else 0.0
+        self._prev_span = self._span
+        self._span = span
+        self._dropped_last = dropped
+        self.chunks += 1
+        t_before = self.twin.t
+        speed_profile = self.speed.profile(since=t_before)
+        load_profile = self.load.profile(since=t_before)
+        try:
+            self.twin.advance(t_before + run, speed_profile, load_profile, record=False)
+        except ModelDivergedError as exc:
+            self.failures += 1
+            self.last_failure = str(exc)
+            self._error_until = t + self.settings.error_hold_s
+            self.resets += 1
+            self.last_reset = 'model failure'
+            self._restart(t)
+            return self._result(t, reset_reason='model failure')
+        self.model_time += self.twin.t - t_before
+        if dropped > 0.0:
+            self.twin.jump_to(t_rel)
+            self.dropped_total += dropped
+            self._last_drop_t = t
+        return self._result(t)
+
+    # ------------------------------------------------------------------------------------
+    def _age(self, buffer: SampleBuffer, t_rel: float) -> float:
+        return t_rel - buffer.last_time if not buffer.empty else math.inf
+
+    def _health(self, t: float) -> Health:
+        s = self.settings
+        t_rel = self._rel(t)
+        speed_age = self._age(self.speed, t_rel)
+        load_age = self._age(self.load, t_rel)
+        speed_stale = speed_age > s.input_timeout_s
+        load_stale = load_age > s.input_timeout_s
+        if self._compute > 0.0 and self._prev_span > 0.0:
+            rtf = self._prev_span / self._compute
+        else:
+            rtf = math.nan
+        window = max(s.diagnostics_period, 1.0)
+        stat = StatusWrapper()
+        stat.summary(OK, 'running')
+        if t < self._error_until:
+            stat.merge_summary(ERROR, f'model failure: {self.last_failure}')
+        if speed_stale:
+            stat.merge_summary(WARN, 'shaft speed stale' if self.speed.accepted
+                               else 'no shaft speed received')
+        if load_stale:
+            stat.merge_summary(WARN, 'radial load stale' if self.load.accepted
+                               else 'no radial load received')
+        if t - self._last_reject_t < window:
+            stat.merge_summary(WARN, f'rejected samples: {self.last_rejected}')
+        if t - self._last_drop_t < window:
+            stat.merge_summary(WARN, 'twin behind the clock: time dropped')
+        if math.isfinite(rtf) and rtf < 1.0:
+            stat.merge_summary(WARN, f'twin slower than real time (factor {rtf:.2f})')
+        return Health(
+            level=stat.level, message=stat.message, chunks=self.chunks, model_time_s=self.model_time,
+            span_s=self._span, dropped_last_s=self._dropped_last,
+            dropped_total_s=self.dropped_total, compute_s=self._compute, lag_s=self._lag,
+            real_time_factor=rtf, speed_stale=speed_stale, load_stale=load_stale,
+            speed_age_s=speed_age, load_age_s=load_age,
+            speed_accepted=self.speed.accepted, speed_rejected=self.speed.rejected,
+            load_accepted=self.load.accepted, load_rejected=self.load.rejected,
+            rejected_by_reason=dict(sorted(self.rejected_by_reason.items())),
+            last_rejected=self.last_rejected, resets=self.resets, last_reset=self.last_reset,
+            failures=self.failures, last_failure=self.last_failure)
+
+    def _result(self, t: float, reset_reason: str = '') -> StepResult:
+        row = self.twin.sample()
+        row.t = row.t + (self.epoch or 0.0)  # a fresh row: node-clock time
+        t_model = float(row.t[0])
+        alarm = self.alarm.update(t_model, float(row.omega_i[0]), float(row.S_c[0]),
+                                  row.S_r[0])
+        health = self._health(t)
+        skid_changed = self._last_skid is None or self._last_skid != alarm.skid
+        self._last_skid = alarm.skid
+        due = (t_model >= self._last_diag_t + self.settings.diagnostics_period - 1e-9
+               or alarm.changed or skid_changed or bool(reset_reason)
+               or health.level != self._last_health_level)
+        if due:
+            self._last_diag_t = t_model
+            self._last_health_level = health.level
+        return StepResult(t=t_model, outputs=row, alarm=alarm, health=health,
+                          publish_diagnostics=due, skid_changed=skid_changed,
+                          reset_reason=reset_reason, settings=self.settings,
+                          bearing=self.params.name)

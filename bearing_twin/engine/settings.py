@@ -1,0 +1,298 @@
+"""
+Every parameter of ``twin_node``, declared once, and where each one goes.
+
+A :class:`ParamSpec` carries a parameter's name, default (whose Python type is the
+parameter's type), unit, range, whether it may change at run time, and its destination:
+
+==============  ===============================================================
+``dest``        the value goes to
+==============  ===============================================================
+``CONFIG``      a field of :class:`~bearing_twin.model.TwinConfig`
+``RUNNER``      a field of :class:`RunnerSettings`
+``ALARM``       a field of :class:`~bearing_twin.engine.alarms.AlarmSettings`
+``BEARING``     the bearing lookup (:func:`~bearing_twin.model.resolve_bearing`)
+``FRONT_END``   the front end only (input choice, queue, recording)
+==============  ===============================================================
+
+The field is the last dotted part of the name unless ``field`` says otherwise. Adding a
+field to TwinConfig, RunnerSettings or AlarmSettings that a parameter sets is one line in
+:data:`PARAMETERS`; :func:`split_parameters`, the run-time changes of the runner and the
+node's parameter declarations all follow the table. No rclpy here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Callable
+
+from .alarms import AlarmSettings
+from ..model import BearingParams, ParameterError, resolve_bearing, TwinConfig
+
+CONFIG = 'config'
+RUNNER = 'runner'
+ALARM = 'alarm'
+BEARING = 'bearing'
+FRONT_END = 'front end'
+
+
+@dataclasses.dataclass(frozen=True)
+class ParamSpec:
+    """
+    One node parameter.
+
+    Fields:
+        name: ROS parameter name (dots nest in YAML).
+        default: default value; its Python type is the parameter type.
+        description: one line for ``ros2 param describe``.
+        unit: SI unit ('' for none).
+        low: lowest allowed value (numbers), or None.
+        high: highest allowed value (numbers), or None.
+        read_only: structural parameter, fixed at start-up.
+        choices: allowed values (strings), or ().
+        dest: where the value goes (CONFIG, RUNNER, ALARM, BEARING, FRONT_END).
+        field: field name at the destination (default: the last dotted part of ``name``).
+        convert: turns the parameter value into the destination's value (default: the
+            parameter type, e.g. ``float``); e.g. ``lambda v: v or None`` for "0 = automatic".
+
+    """
+
+    name: str
+    default: Any
+    description: str
+    unit: str = ''
+    low: float | None = None
+    high: float | None = None
+    read_only: bool = True
+    choices: tuple = ()
+    dest: str = FRONT_END
+    field: str = ''
+    convert: Callable[[Any], Any] | None = None
+
+    @property
+    def target(self) -> str:
+        """Name of the field at the destination."""
+        return self.field or self.name.rsplit('.', 1)[-1]
+
+    def value_for_dest(self, value: Any) -> Any:
+        """The parameter value as the destination takes it."""
+        if self.convert is not None:
+            return self.convert(value)
+        return type(self.default)(value)
+
+    def check(self, value: Any) -> str | None:
+        """Return None if value is allowed, else the reason it is not."""
+        kind = type(self.default)
+        if kind is float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                return f'{self.name} must be a number, got {value!r}'
+            if not math.isfinite(value):
+                return f'{self.name} must be finite, got {value}'
+        elif kind is bool:
+            if not isinstance(value, bool):
+                return f'{self.name} must be true or false, got {value!r}'
+        elif kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                return f'{self.name} must be an integer, got {value!r}'
+        elif not isinstance(value, kind):
+            return f'{self.name} must be a {kind.__name__}, got {value!r}'
+        unit = f' {self.unit}' if self.unit else ''
+        if self.low is not None and value < self.low:
+            return f'{self.name} = {value}{unit} is below its range [{self.low}, {self.high}]'
+        if self.high is not None and value > self.high:
+            return f'{self.name} = {value}{unit} is above its range [{self.low}, {self.high}]'
+        if self.choices and value not in self.choices:
+            return f'{self.name} = {value!r} is not one of {", ".join(self.choices)}'
+        return None
+
+
+P = ParamSpec
+PARAMETERS: tuple[ParamSpec, ...] = (
+    P('bearing', '6304', 'bearing preset name (6304, harris1966) or a bearing YAML file path',
+      dest=BEARING),
+    P('dt', 1e-5, 'RK4 time step of the model', 's', 1e-7, 1e-3, dest=CONFIG),
+    P('chunk_period', 0.01, 'timer period: the twin advances and publishes once per period '
+      '(node clock)', 's', 0.001, 1.0, dest=RUNNER),
+    P('max_catchup_s', 0.1, 'longest span one chunk integrates; the rest of a longer clock '
+      'step is dropped and reported', 's', 0.001, 10.0, dest=RUNNER),
+    P('slip_min_speed', 10.0, 'below this |shaft speed| the slip ratios are NaN', 'rad/s',
+      0.0, 1e4, dest=CONFIG),
+    P('speed_source', 'float64', 'shaft speed input: float64 (std_msgs/Float64 on '
+      'shaft_speed) or joint_state (sensor_msgs/JointState on joint_states)',
+      choices=('float64', 'joint_state')),
+    P('joint_name', '', 'joint of the JointState input whose velocity is the shaft speed '
+      '(empty: the first joint)'),
+    P('load_source', 'float64', 'radial load input: float64 (std_msgs/Float64 on '
+      'radial_load) or wrench (geometry_msgs/WrenchStamped on radial_load_wrench)',
+      choices=('float64', 'wrench')),
+    P('load_axes', 'xy', 'force components of the wrench that make the radial load: their '
+      'Euclidean norm (one or two of x, y, z)', choices=('x', 'y', 'z', 'xy', 'xz', 'yz')),
+    P('input_queue_depth', 1000, 'depth of the input subscriptions (sensor-data QoS: best '
+      'effort, volatile); samples wait here until the next chunk (or every 0.1 s) takes '
+      'them, and a full queue drops the oldest', 'messages', 1, 10000),
+    P('max_shaft_speed', 2000.0, 'speed samples with |value| above this are rejected',
+      'rad/s', 1.0, 1e5, read_only=False, dest=RUNNER),
+    P('max_radial_load', 1e4, 'load samples above this are rejected (negative ones always)',
+      'N', 0.0, 1e7, read_only=False, dest=RUNNER),
+    P('input_timeout_s', 0.5, 'an input with no accepted sample for this long is flagged '
+      'stale', 's', 0.001, 3600.0, read_only=False, dest=RUNNER),
+    P('diagnostics_period', 1.0, 'period of /diagnostics (also sent at once on a level '
+      'change), model time', 's', 0.01, 60.0, dest=RUNNER),
+    P('error_hold_s', 2.0, 'the health status stays ERROR this long after a model failure',
+      's', 0.0, 3600.0, dest=RUNNER),
+    P('hardware_id', '', 'hardware_id of the diagnostics (empty: the bearing name)',
+      dest=RUNNER),
+    P('alarm.warn_pct', 10.0, 'cage slip ratio that raises the WARN skid alarm', '%', 0.01,
+      1000.0, read_only=False, dest=ALARM),
+    P('alarm.error_pct', 30.0, 'cage slip ratio that raises the ERROR skid alarm (>= warn)',
+      '%', 0.01, 1000.0, read_only=False, dest=ALARM),
+    P('alarm.hysteresis_pct', 2.0, 'a level clears only below its threshold minus this', '%',
+      0.0, 100.0, read_only=False, dest=ALARM),
+    P('alarm.hold_s', 0.2, 'a level change must be called for this long first (model time)',
+      's', 0.0, 60.0, read_only=False, dest=ALARM),
+    P('alarm.min_speed', 50.0, 'the skid alarm is armed only at |shaft speed| >= this '
+      '(disarmed below 95 % of it)', 'rad/s', 0.0, 1e4, read_only=False, dest=ALARM),
+    P('alarm.include_element_slip', False, 'also raise the alarm on the largest |element '
+      'slip ratio|', read_only=False, dest=ALARM),
+    P('record_dir', '', 'record inputs, outputs, diagnostics and the event log to this '
+      'directory of bag segments (empty: off)'),
+    P('record_storage', 'mcap', 'storage of the recorded bags', choices=('mcap', 'sqlite3')),
+    P('record_segment_s', 5.0, 'wall-clock life of one recorded bag segment', 's', 0.1,
+      3600.0),
+)
+"""Every parameter of ``twin_node``, in declaration order."""
+del P
+
+PARAMETER_SPECS = {spec.name: spec for spec in PARAMETERS}
+RUNTIME_PARAMETERS = tuple(spec.name for spec in PARAMETERS if not spec.read_only)
+"""Parameters that may change while the node runs (validated; refused with a reason)."""
+
+EXTRA_KEYS = ('node_name',)
+"""Keys of a parameter dict that are not ROS parameters (the node's fully qualified name)."""
+
+
+def _default(name: str) -> Any:
+    return PARAMETER_SPECS[name].default
+
+
+@dataclasses.dataclass(frozen=True)
+class RunnerSettings:
+    """
+    Settings of a runner beyond the bearing and the numerics (see :data:`PARAMETERS`).
+
+    The defaults are those of the parameters. Fields:
+        chunk_period: nominal chunk period, s (informational: chunks follow the events).
+        max_catchup_s: longest span integrated by one chunk, s.
+        input_timeout_s: an input without accepted samples for this long is stale, s.
+        max_shaft_speed: |speed| samples above this are rejected, rad/s.
+        max_radial_load: load samples above this are rejected, N.
+        diagnostics_period: period of the diagnostics, model time, s.
+        error_hold_s: health stays ERROR this long after a model failure, s.
+        keep_s: accepted samples are kept this long behind the newest, s (derived).
+        name: prefix of the diagnostic status names (the node's name; derived).
+        hardware_id: hardware_id of the diagnostic statuses.
+        alarm: skid alarm thresholds.
+
+    """
+
+    chunk_period: float = _default('chunk_period')
+    max_catchup_s: float = _default('max_catchup_s')
+    input_timeout_s: float = _default('input_timeout_s')
+    max_shaft_speed: float = _default('max_shaft_speed')
+    max_radial_load: float = _default('max_radial_load')
+    diagnostics_period: float = _default('diagnostics_period')
+    error_hold_s: float = _default('error_hold_s')
+    keep_s: float = 1.0
+    name: str = 'twin_node'
+    hardware_id: str = _default('hardware_id')
+    alarm: AlarmSettings = dataclasses.field(default_factory=AlarmSettings)
+
+
+def default_parameters() -> dict[str, Any]:
+    """Every parameter at its default, as a plain dict."""
+    return {spec.name: spec.default for spec in PARAMETERS}
+
+
+def fields_for(values: dict[str, Any], dest: str) -> dict[str, Any]:
+    """The destination's fields set by the parameters in ``values`` (names not given: none)."""
+    return {spec.target: spec.value_for_dest(values[spec.name]) for spec in PARAMETERS
+            if spec.dest == dest and spec.name in values}
+
+
+def alarm_settings(values: dict[str, Any], check: bool = True) -> AlarmSettings:
+    """Alarm settings from a full parameter dict (unchecked with ``check=False``)."""
+    kwargs = fields_for(values, ALARM)
+    if check:
+        return AlarmSettings(**kwargs)
+    obj = object.__new__(AlarmSettings)
+    for key, value in kwargs.items():
+        object.__setattr__(obj, key, value)
+    return obj
+
+
+def check_parameters(values: dict[str, Any], runtime_only: bool = False,
+                     base: dict[str, Any] | None = None) -> str | None:
+    """
+    Validate a (partial) parameter dict; return None or the reason of the first refusal.
+
+    With ``runtime_only`` a read-only parameter is refused too. Cross-checks (warn <= error,
+    hysteresis < warn) take the names not given from ``base`` (default: the defaults).
+    """
+    for name, value in values.items():
+        if name in EXTRA_KEYS:
+            continue
+        spec = PARAMETER_SPECS.get(name)
+        if spec is None:
+            return f'unknown parameter {name!r}'
+        if runtime_only and spec.read_only:
+            return f'{name} is read-only: it is fixed at start-up'
+        reason = spec.check(value)
+        if reason:
+            return reason
+    merged = default_parameters()
+    merged.update(base or {})
+    merged.update(values)
+    return alarm_settings(merged, check=False).check()
+
+
+def complete_parameters(values: dict[str, Any]) -> dict[str, Any]:
+    """Return the defaults updated by ``values``, validated (ParameterError with a reason)."""
+    full = default_parameters()
+    full.update(values)
+    reason = check_parameters(full)
+    if reason:
+        raise ParameterError(reason)
+    return full
+
+
+def split_parameters(values: dict[str, Any], bearing: BearingParams | None = None
+                     ) -> tuple[BearingParams, TwinConfig, RunnerSettings]:
+    """
+    Bearing, twin config and runner settings from a plain dict of node parameters.
+
+    Missing names take their defaults. ``bearing`` (e.g. the definition stored in a
+    recording) replaces the lookup of the ``bearing`` parameter. Derived, not declared:
+    ``keep_s`` (twice the catch-up span, at least 1 s), ``name`` (the ``node_name`` key)
+    and an empty ``hardware_id`` (the bearing's name).
+    """
+    full = complete_parameters(values)
+    params = bearing if bearing is not None else resolve_bearing(str(full['bearing']))
+    config = TwinConfig(**fields_for(full, CONFIG))
+    runner = fields_for(full, RUNNER)
+    runner.update(keep_s=max(1.0, 2.0 * runner['max_catchup_s']),
+                  name=str(full.get('node_name') or 'twin_node'),
+                  hardware_id=runner['hardware_id'] or params.name)
+    return params, config, RunnerSettings(alarm=alarm_settings(full), **runner)
+
+
+def runtime_values(settings: RunnerSettings) -> dict[str, Any]:
+    """Return the current values of the run-time parameters, read from their destinations."""
+    where = {RUNNER: settings, ALARM: settings.alarm}
+    return {spec.name: getattr(where[spec.dest], spec.target) for spec in PARAMETERS
+            if not spec.read_only}
+
+
+def with_runtime_values(settings: RunnerSettings, values: dict[str, Any]) -> RunnerSettings:
+    """Settings with run-time parameters changed (``values``: a full set, already checked)."""
+    return dataclasses.replace(settings, alarm=alarm_settings(values),
+                               **fields_for(values, RUNNER))

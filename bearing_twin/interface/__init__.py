@@ -1,0 +1,6 @@
+"""
+The twin's ROS interface as plain data: the topic table, the input adapters, stamps.
+
+No rclpy and no rosbags here: the live node (``bearing_twin.ros``) and the bag tooling
+(``bearing_twin.bag``) both use these, so they agree on every message.
+"""
