@@ -7,7 +7,9 @@
   ros__parameters:
     # structural (read-only)
     bearing: '6304'            # preset (6304, harris1966) or a bearing YAML file
-    dt: 1.0e-05                # RK4 time step, s
+    dt: 0.0                    # fixed RK4 step, s; 0.0: automatic (the largest stable step)
+    dt_max: 5.0e-05            # largest automatic step, s
+    stability_margin: 0.9      # fraction of RK4's stability limit the automatic step uses
     chunk_period: 0.01         # timer period, s (node clock; follows /clock with use_sim_time)
     max_catchup_s: 0.1         # longest span integrated per chunk, s; the rest is dropped
     slip_min_speed: 10.0       # slip ratios are NaN below this shaft speed, rad/s
@@ -23,8 +25,9 @@
     record_storage: mcap       # mcap or sqlite3
     record_segment_s: 5.0      # life of one bag segment, s (wall clock)
     # changeable at run time (validated; a refusal gives the reason)
-    max_shaft_speed: 2000.0    # |speed| samples above this are rejected, rad/s
-    max_radial_load: 10000.0   # load samples above this are rejected, N
+    max_shaft_speed: 0.0       # |speed| samples above this are rejected, rad/s; 0.0: the
+                               # bearing's limiting speed (its envelope)
+    max_radial_load: 0.0       # load samples above this are rejected, N; 0.0: its C0
     input_timeout_s: 0.5       # an input without samples this long is stale, s
     alarm:
       warn_pct: 10.0           # cage slip raising WARN, %

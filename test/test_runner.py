@@ -65,7 +65,7 @@ def test_runner_matches_offline_twin(bearing):
     last = apply_all(runner, events)[-1]
     epoch = math.floor(T0)
     speed = [(e['t'] - epoch, e['value']) for e in events if e['kind'] == 'speed']
-    twin = Twin(bearing, TwinConfig(dt=1e-5), omega_i=0.0, W=5.0, t=T0 - epoch)
+    twin = Twin(bearing, TwinConfig(), omega_i=0.0, W=5.0, t=T0 - epoch)
     twin.advance(last.t - epoch + 1e-12, Profile(*map(np.array, zip(*speed))),
                  Profile.constant(5.0), record=False)
     offline = twin.sample()
@@ -131,7 +131,7 @@ def test_catch_up_capped_and_dropped_time_reported(bearing):
     # next normal chunk carries on from there
     nxt = runner.apply({'kind': 'chunk', 't': T0 + 0.51})
     assert nxt.health.dropped_last_s == 0.0
-    assert nxt.health.model_time_s == pytest.approx(0.03, abs=2e-5)  # +- one step
+    assert nxt.health.model_time_s == pytest.approx(0.03, abs=5e-5)  # +- one step (dt_max)
 
 
 def test_backwards_time_jump_resets_cleanly(bearing):
@@ -214,6 +214,52 @@ def test_parameter_dict_round_trip(bearing):
     assert runner.settings.name == '/g/in/twin_node'
     assert runner.params == bearing
     with pytest.raises(ParameterError, match='below its range'):
-        runner_from_parameters({'dt': 0.0})
+        runner_from_parameters({"dt": 1e-8})  # 0 is automatic; (0, 1e-7) is refused
     with pytest.raises(ParameterError, match='unknown parameter'):
         runner_from_parameters({'dtt': 1e-5})
+
+
+def test_skid_status_is_stale_while_the_model_fails_and_the_margin_widens(bearing):
+    """Issue 13: while the model fails or resets, the skid status says STALE, not OK."""
+    from bearing_twin.engine.alarms import STALE
+    from bearing_twin.engine.diagnostics import skid_status
+    params, _config, settings = split_parameters({'error_hold_s': 0.05}, bearing)
+    runner = TwinRunner(params, TwinConfig(limit_speed=50.0), settings)
+    results = apply_all(runner, ramp_events(n_chunks=40, omega_end=600.0))
+    failed = [r for r in results if r.reset_reason == 'model failure']
+    assert failed
+    status = skid_status(failed[0])
+    assert status['level'] == STALE and 'model failure' in status['message']
+    # a runaway with the automatic step resets once and halves the stability margin
+    assert runner.twin.margin <= 0.9 * 0.5 + 1e-12
+    assert 'stability margin now' in failed[0].health.last_failure
+    # healthy and fed: a verdict again
+    ok = runner_from_parameters({}, bearing)
+    last = apply_all(ok, ramp_events(n_chunks=10, omega_end=300.0))[-1]
+    assert skid_status(last)['level'] != STALE
+
+
+def test_input_limits_default_to_the_envelope(bearing):
+    """Loads above C0 and speeds above the limiting speed are rejected with a reason."""
+    runner = runner_from_parameters({}, bearing)
+    env = bearing.limits
+    assert runner.settings.load_limit == env.C0
+    assert runner.settings.speed_limit == pytest.approx(env.speed_limit)
+    apply_all(runner, [{'kind': 'load', 't': T0, 'value': 0.9 * env.C0},
+                       {'kind': 'load', 't': T0 + 0.001, 'value': 1.1 * env.C0},
+                       {'kind': 'speed', 't': T0, 'value': 1.1 * env.speed_limit}])
+    assert runner.load.accepted == 1 and runner.load.rejected == 1
+    assert runner.speed.rejected == 1 and 'above the limit' in runner.last_rejected
+    # an explicit limit still wins
+    assert runner_from_parameters({'max_radial_load': 100.0}, bearing).settings.load_limit == 100.0
+
+
+def test_3kN_run_up_runs_without_failure_and_reports_the_step(bearing):
+    """At 3 kN the twin ran into a reset loop with dt 1e-5; with the automatic step it runs."""
+    runner = runner_from_parameters({}, bearing)
+    results = apply_all(runner, ramp_events(n_chunks=50, omega_end=500.0, load=3000.0))
+    last = results[-1]
+    assert last.health.failures == 0 and last.health.resets == 0
+    step = last.health.step
+    assert 1e-6 < step['dt_mean_s'] < 1e-5 and step['chatter_events'] == 0
+    assert health_status(last)['level'] != ERROR

@@ -27,7 +27,9 @@ import math
 OK = 0
 WARN = 1
 ERROR = 2
-LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR'}
+STALE = 3
+"""No verdict: the model failed or was reset, or an input is stale (diagnostic_msgs STALE)."""
+LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
 
 DISARM_FRACTION = 0.95
 """The alarm disarms below this fraction of ``min_speed`` (hysteresis of the arming)."""

@@ -16,7 +16,7 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from .alarms import ERROR, LEVEL_NAMES, OK
+from .alarms import ERROR, LEVEL_NAMES, OK, STALE
 from ..model import RPM
 
 
@@ -88,7 +88,10 @@ def skid_task(stat: StatusWrapper, result: Any) -> None:
     with np.errstate(all='ignore'):
         max_sr = float(np.nanmax(np.abs(s_r))) if np.any(np.isfinite(s_r)) else math.nan
     slip = format_value(alarm.slip_pct)
-    if not alarm.armed:
+    blocked = result.health.no_verdict
+    if blocked:
+        message = f'no verdict: {blocked}'
+    elif not alarm.armed:
         message = (f'not armed: shaft speed {abs(omega_i):.4g} rad/s below '
                    f'{a.min_speed:.4g} rad/s')
     elif alarm.level == OK:
@@ -96,7 +99,7 @@ def skid_task(stat: StatusWrapper, result: Any) -> None:
     else:
         threshold = a.error_pct if alarm.level == ERROR else a.warn_pct
         message = f'skid: {alarm.source} slip {slip} % (threshold {threshold:.4g} %)'
-    stat.summary(alarm.level, message)
+    stat.summary(STALE if blocked else alarm.level, message)
     stat.add('shaft_speed_rad_s', omega_i)
     stat.add('shaft_speed_rpm', omega_i / RPM)
     stat.add('radial_load_N', out.W[0])
@@ -140,6 +143,13 @@ def health_task(stat: StatusWrapper, result: Any) -> None:
     stat.add('last_reset', h.last_reset)
     stat.add('model_failures', h.failures)
     stat.add('last_model_failure', h.last_failure)
+    step = h.step
+    if step:
+        stat.add('step_mean_s', step.get('dt_mean_s', math.nan))
+        stat.add('step_max_s', step['dt_max_s'])
+        stat.add('largest_eigenvalue_per_s', step['lambda_per_s'])
+        stat.add('stability_margin', step['margin'])
+        stat.add('chatter_events', int(step['chatter_events']))
 
 
 Task = Callable[[StatusWrapper, Any], None]

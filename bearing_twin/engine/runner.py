@@ -82,6 +82,10 @@ class Health:
         last_reset: reason of the last reset.
         failures: model failures since start.
         last_failure: message of the last model failure.
+        no_verdict: why the skid status cannot judge now ('' if it can): a model failure or
+            reset, or a stale input; the skid status is then STALE.
+        step: the step figures of the last chunk (:meth:`Twin.step_stats`: steps, dt_mean_s,
+            dt_max_s, lambda_per_s, h_rho, margin, chatter_events).
 
     """
 
@@ -109,6 +113,8 @@ class Health:
     last_reset: str
     failures: int
     last_failure: str
+    no_verdict: str = ''
+    step: dict = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -169,9 +175,9 @@ class TwinRunner:
         self.settings = settings or RunnerSettings()
         s = self.settings
         self.twin = Twin(params, self.config)
-        self.speed = SampleBuffer('shaft speed', 'rad/s', -s.max_shaft_speed,
-                                  s.max_shaft_speed, keep=s.keep_s)
-        self.load = SampleBuffer('radial load', 'N', 0.0, s.max_radial_load, keep=s.keep_s)
+        self.speed = SampleBuffer('shaft speed', 'rad/s', -s.speed_limit, s.speed_limit,
+                                  keep=s.keep_s)
+        self.load = SampleBuffer('radial load', 'N', 0.0, s.load_limit, keep=s.keep_s)
         self.alarm = SkidAlarm(s.alarm)
         self.epoch: float | None = None
         self.started = False
@@ -187,6 +193,9 @@ class TwinRunner:
         self.param_refusals = 0
         self.last_param_refusal = ''
         self._error_until = -math.inf
+        self._chatter_seen = 0.0
+        self._last_chatter_t = -math.inf
+        self._step_span = 0.0
         self._last_reject_t = -math.inf
         self._last_drop_t = -math.inf
         self._last_diag_t = -math.inf
@@ -280,9 +289,9 @@ class TwinRunner:
         merged = self.parameter_values()
         merged.update(values)
         self.settings = with_runtime_values(self.settings, merged)
-        self.speed.low = -self.settings.max_shaft_speed
-        self.speed.high = self.settings.max_shaft_speed
-        self.load.high = self.settings.max_radial_load
+        self.speed.low = -self.settings.speed_limit
+        self.speed.high = self.settings.speed_limit
+        self.load.high = self.settings.load_limit
         self.alarm.configure(self.settings.alarm)
 
     def _inputs_at(self, t_rel: float) -> tuple[float, float]:
@@ -341,6 +350,7 @@ class TwinRunner:
         self._dropped_last = dropped
         self.chunks += 1
         t_before = self.twin.t
+        self._step_span = 0.0
         speed_profile = self.speed.profile(since=t_before)
         load_profile = self.load.profile(since=t_before)
         try:
@@ -348,12 +358,17 @@ class TwinRunner:
         except ModelDivergedError as exc:
             self.failures += 1
             self.last_failure = str(exc)
+            if self.twin.config.automatic:
+                # reset once, and widen the stability margin so that it does not run away again
+                margin = self.twin.widen_margin(0.5)
+                self.last_failure += f'; reset, stability margin now {margin:.3g}'
             self._error_until = t + self.settings.error_hold_s
             self.resets += 1
             self.last_reset = 'model failure'
             self._restart(t)
             return self._result(t, reset_reason='model failure')
         self.model_time += self.twin.t - t_before
+        self._step_span = self.twin.t - t_before
         if dropped > 0.0:
             self.twin.jump_to(t_rel)
             self.dropped_total += dropped
@@ -364,7 +379,7 @@ class TwinRunner:
     def _age(self, buffer: SampleBuffer, t_rel: float) -> float:
         return t_rel - buffer.last_time if not buffer.empty else math.inf
 
-    def _health(self, t: float) -> Health:
+    def _health(self, t: float, reset_reason: str = '') -> Health:
         s = self.settings
         t_rel = self._rel(t)
         speed_age = self._age(self.speed, t_rel)
@@ -390,8 +405,37 @@ class TwinRunner:
             stat.merge_summary(WARN, f'rejected samples: {self.last_rejected}')
         if t - self._last_drop_t < window:
             stat.merge_summary(WARN, 'twin behind the clock: time dropped')
+        step = self.twin.step_stats()
+        if step['steps'] and self.twin.t > 0.0:
+            step['dt_mean_s'] = self._step_span / step['steps']
+        chatter = step['chatter_events']
+        if chatter > self._chatter_seen:
+            self._chatter_seen = chatter
+            self._last_chatter_t = t
+        if t - self._last_chatter_t < window:
+            if self.twin.config.automatic:
+                stat.merge_summary(WARN, f'traction chatter detected: step margin lowered to '
+                                   f'{step["margin"]:.3g}')
+            else:
+                stat.merge_summary(WARN, f'traction chatter: the fixed step dt = '
+                                   f'{self.twin.config.dt:g} s is beyond RK4 stability here; '
+                                   'use dt 0 (automatic)')
         if math.isfinite(rtf) and rtf < 1.0:
-            stat.merge_summary(WARN, f'twin slower than real time (factor {rtf:.2f})')
+            slow = f'twin slower than real time (factor {rtf:.2f})'
+            if self.twin.config.automatic and step.get('dt_max_s'):
+                slow += (f': RK4 needs steps of {step["dt_max_s"]:.2g} s here (largest '
+                         f'eigenvalue {step["lambda_per_s"]:.3g} 1/s); a stiff (implicit) '
+                         'integrator, the gearbox issue, is the remedy')
+            stat.merge_summary(WARN, slow)
+        no_verdict = ''
+        if t < self._error_until:
+            no_verdict = 'model failure'
+        elif reset_reason:
+            no_verdict = f'twin reset ({reset_reason})'
+        elif speed_stale or load_stale:
+            no_verdict = ('shaft speed' if speed_stale else 'radial load') + (
+                ' stale' if (self.speed if speed_stale else self.load).accepted
+                else ' never received')
         return Health(
             level=stat.level, message=stat.message, chunks=self.chunks, model_time_s=self.model_time,
             span_s=self._span, dropped_last_s=self._dropped_last,
@@ -402,7 +446,8 @@ class TwinRunner:
             load_accepted=self.load.accepted, load_rejected=self.load.rejected,
             rejected_by_reason=dict(sorted(self.rejected_by_reason.items())),
             last_rejected=self.last_rejected, resets=self.resets, last_reset=self.last_reset,
-            failures=self.failures, last_failure=self.last_failure)
+            failures=self.failures, last_failure=self.last_failure, no_verdict=no_verdict,
+            step=step)
 
     def _result(self, t: float, reset_reason: str = '') -> StepResult:
         row = self.twin.sample()
@@ -410,7 +455,7 @@ class TwinRunner:
         t_model = float(row.t[0])
         alarm = self.alarm.update(t_model, float(row.omega_i[0]), float(row.S_c[0]),
                                   row.S_r[0])
-        health = self._health(t)
+        health = self._health(t, reset_reason)
         skid_changed = self._last_skid is None or self._last_skid != alarm.skid
         self._last_skid = alarm.skid
         due = (t_model >= self._last_diag_t + self.settings.diagnostics_period - 1e-9

@@ -28,6 +28,7 @@ from typing import Any, Callable
 
 from .alarms import AlarmSettings
 from ..model import BearingParams, ParameterError, resolve_bearing, TwinConfig
+from ..model.twin import DT_LIMIT, DT_MIN
 
 CONFIG = 'config'
 RUNNER = 'runner'
@@ -110,7 +111,12 @@ P = ParamSpec
 PARAMETERS: tuple[ParamSpec, ...] = (
     P('bearing', '6304', 'bearing preset name (6304, harris1966) or a bearing YAML file path',
       dest=BEARING),
-    P('dt', 1e-5, 'RK4 time step of the model', 's', 1e-7, 1e-3, dest=CONFIG),
+    P('dt', 0.0, 'fixed RK4 time step of the model (0: automatic, the largest stable step; '
+      f'else in [{DT_MIN:g}, {DT_LIMIT:g}]; the paper used 1e-5)', 's', 0.0, DT_LIMIT,
+      dest=CONFIG, convert=lambda v: float(v) or None),
+    P('dt_max', 5e-5, 'largest automatic step', 's', DT_MIN, DT_LIMIT, dest=CONFIG),
+    P('stability_margin', 0.9, "fraction of RK4's stability limit the automatic step may "
+      'use (halved after a runaway)', '', 0.05, 1.0, dest=CONFIG),
     P('chunk_period', 0.01, 'timer period: the twin advances and publishes once per period '
       '(node clock)', 's', 0.001, 1.0, dest=RUNNER),
     P('max_catchup_s', 0.1, 'longest span one chunk integrates; the rest of a longer clock '
@@ -130,10 +136,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     P('input_queue_depth', 1000, 'depth of the input subscriptions (sensor-data QoS: best '
       'effort, volatile); samples wait here until the next chunk (or every 0.1 s) takes '
       'them, and a full queue drops the oldest', 'messages', 1, 10000),
-    P('max_shaft_speed', 2000.0, 'speed samples with |value| above this are rejected',
-      'rad/s', 1.0, 1e5, read_only=False, dest=RUNNER),
-    P('max_radial_load', 1e4, 'load samples above this are rejected (negative ones always)',
-      'N', 0.0, 1e7, read_only=False, dest=RUNNER),
+    P('max_shaft_speed', 0.0, 'speed samples with |value| above this are rejected (0: the '
+      "bearing's limiting speed, its envelope)", 'rad/s', 0.0, 1e5, read_only=False,
+      dest=RUNNER),
+    P('max_radial_load', 0.0, 'load samples above this are rejected, negative ones always '
+      "(0: the bearing's static rating C0, its envelope)", 'N', 0.0, 1e7, read_only=False,
+      dest=RUNNER),
     P('input_timeout_s', 0.5, 'an input with no accepted sample for this long is flagged '
       'stale', 's', 0.001, 3600.0, read_only=False, dest=RUNNER),
     P('diagnostics_period', 1.0, 'period of /diagnostics (also sent at once on a level '
@@ -184,8 +192,10 @@ class RunnerSettings:
         chunk_period: nominal chunk period, s (informational: chunks follow the events).
         max_catchup_s: longest span integrated by one chunk, s.
         input_timeout_s: an input without accepted samples for this long is stale, s.
-        max_shaft_speed: |speed| samples above this are rejected, rad/s.
-        max_radial_load: load samples above this are rejected, N.
+        max_shaft_speed: |speed| samples above this are rejected, rad/s (0: the envelope).
+        max_radial_load: load samples above this are rejected, N (0: the envelope).
+        envelope_speed: the bearing's limiting speed, rad/s (derived).
+        envelope_load: the bearing's static rating C0, N (derived).
         diagnostics_period: period of the diagnostics, model time, s.
         error_hold_s: health stays ERROR this long after a model failure, s.
         keep_s: accepted samples are kept this long behind the newest, s (derived).
@@ -202,10 +212,22 @@ class RunnerSettings:
     max_radial_load: float = _default('max_radial_load')
     diagnostics_period: float = _default('diagnostics_period')
     error_hold_s: float = _default('error_hold_s')
+    envelope_speed: float = 1e5
+    envelope_load: float = 1e7
     keep_s: float = 1.0
     name: str = 'twin_node'
     hardware_id: str = _default('hardware_id')
     alarm: AlarmSettings = dataclasses.field(default_factory=AlarmSettings)
+
+    @property
+    def speed_limit(self) -> float:
+        """Largest accepted |shaft speed|, rad/s: max_shaft_speed, or the envelope's."""
+        return self.max_shaft_speed or self.envelope_speed
+
+    @property
+    def load_limit(self) -> float:
+        """Largest accepted radial load, N: max_radial_load, or the envelope's C0."""
+        return self.max_radial_load or self.envelope_load
 
 
 def default_parameters() -> dict[str, Any]:
@@ -252,6 +274,8 @@ def check_parameters(values: dict[str, Any], runtime_only: bool = False,
     merged = default_parameters()
     merged.update(base or {})
     merged.update(values)
+    if 0.0 < merged['dt'] < DT_MIN:
+        return f'dt = {merged["dt"]} s is below its range [{DT_MIN:g}, {DT_LIMIT:g}] (0: automatic)'
     return alarm_settings(merged, check=False).check()
 
 
@@ -279,7 +303,9 @@ def split_parameters(values: dict[str, Any], bearing: BearingParams | None = Non
     params = bearing if bearing is not None else resolve_bearing(str(full['bearing']))
     config = TwinConfig(**fields_for(full, CONFIG))
     runner = fields_for(full, RUNNER)
+    env = params.limits
     runner.update(keep_s=max(1.0, 2.0 * runner['max_catchup_s']),
+                  envelope_speed=env.speed_limit, envelope_load=env.C0,
                   name=str(full.get('node_name') or 'twin_node'),
                   hardware_id=runner['hardware_id'] or params.name)
     return params, config, RunnerSettings(alarm=alarm_settings(full), **runner)

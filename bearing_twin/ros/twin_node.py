@@ -151,7 +151,9 @@ class TwinNode(Node):
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         recording = f', recording to {values["record_dir"]}' if self.recorder else ''
         self.get_logger().info(
-            f'twinning {self.runner.params.name}: dt = {values["dt"]:g} s, chunk '
+            f'twinning {self.runner.params.name}: {self.runner.twin.config.describe_step()}, '
+            f'inputs up to {self.runner.settings.speed_limit:.6g} rad/s and '
+            f'{self.runner.settings.load_limit:.6g} N, chunk '
             f'{values["chunk_period"] * 1e3:g} ms, speed from {values["speed_source"]}, load '
             f'from {values["load_source"]}{recording}')
 
