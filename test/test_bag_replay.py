@@ -51,7 +51,7 @@ def test_rig_bag_replays_like_an_offline_twin(rig_bag, tmp_path, capsys):
     stamps = (T0_NS + np.arange(301) * 10**6) * 1e-9
     speed = Profile(stamps - EPOCH, shaft_speed(np.arange(301) * 1e-3))
     load = Profile.constant(1.0)  # |(0.6, -0.8)| N; the axial 5 N must not count
-    twin = Twin(params, TwinConfig(dt=1e-5), omega_i=0.0, W=1.0, t=0.0)
+    twin = Twin(params, TwinConfig(), omega_i=0.0, W=1.0, t=0.0)  # the node's automatic step
     expected = [float(twin.sample().omega_c[0])]
     for k in range(1, 31):
         twin.advance((T0_NS + k * 10**7) * 1e-9 - EPOCH, speed, load, record=False)

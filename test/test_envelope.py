@@ -13,14 +13,13 @@ import math
 import subprocess
 import sys
 
-import numpy as np
-import pytest
-
 from bearing_twin.model import kernel as K
 from bearing_twin.model import (ModelDivergedError, ParameterError, preset, Profile, RPM, Twin,
                                 TwinConfig)
 from bearing_twin.model.params import derive_envelope, params_from_dict
 from bearing_twin.validation import envelope as E
+import numpy as np
+import pytest
 
 
 def settled(name: str, W: float, rpm: float, span: float = 0.004) -> Twin:
@@ -145,7 +144,7 @@ def test_model_time_is_a_whole_number_of_ticks():
 
 
 def test_runaway_names_the_automatic_step():
-    twin = Twin(preset("6304"), TwinConfig(limit_speed=20.0), W=1.0)  # cage 37 rad/s at 0.2 s
+    twin = Twin(preset('6304'), TwinConfig(limit_speed=20.0), W=1.0)  # cage 37 rad/s at 0.2 s
     with pytest.raises(ModelDivergedError, match='automatic step'):
         twin.advance(0.2, Profile.ramp(0.0, 5000 * RPM, 0.2), Profile.constant(1.0))
     assert twin.widen_margin() == pytest.approx(0.45)

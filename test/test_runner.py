@@ -214,7 +214,7 @@ def test_parameter_dict_round_trip(bearing):
     assert runner.settings.name == '/g/in/twin_node'
     assert runner.params == bearing
     with pytest.raises(ParameterError, match='below its range'):
-        runner_from_parameters({"dt": 1e-8})  # 0 is automatic; (0, 1e-7) is refused
+        runner_from_parameters({'dt': 1e-8})  # 0 is automatic; (0, 1e-7) is refused
     with pytest.raises(ParameterError, match='unknown parameter'):
         runner_from_parameters({'dtt': 1e-5})
 

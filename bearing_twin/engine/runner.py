@@ -216,7 +216,8 @@ class TwinRunner:
         import time
         start = time.perf_counter()
         twin = Twin(self.params, self.config)
-        twin.advance(5 * self.config.dt, Profile.constant(100.0), Profile.constant(1.0),
+        twin.advance(5 * (self.config.dt or self.config.dt_max), Profile.constant(100.0),
+                     Profile.constant(1.0),
                      record=False)
         twin.sample()
         return time.perf_counter() - start
@@ -437,7 +438,8 @@ class TwinRunner:
                 ' stale' if (self.speed if speed_stale else self.load).accepted
                 else ' never received')
         return Health(
-            level=stat.level, message=stat.message, chunks=self.chunks, model_time_s=self.model_time,
+            level=stat.level, message=stat.message, chunks=self.chunks,
+            model_time_s=self.model_time,
             span_s=self._span, dropped_last_s=self._dropped_last,
             dropped_total_s=self.dropped_total, compute_s=self._compute, lag_s=self._lag,
             real_time_factor=rtf, speed_stale=speed_stale, load_stale=load_stale,

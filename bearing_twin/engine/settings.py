@@ -275,7 +275,8 @@ def check_parameters(values: dict[str, Any], runtime_only: bool = False,
     merged.update(base or {})
     merged.update(values)
     if 0.0 < merged['dt'] < DT_MIN:
-        return f'dt = {merged["dt"]} s is below its range [{DT_MIN:g}, {DT_LIMIT:g}] (0: automatic)'
+        return (f'dt = {merged["dt"]} s is below its range [{DT_MIN:g}, {DT_LIMIT:g}] '
+                '(0: automatic)')
     return alarm_settings(merged, check=False).check()
 
 

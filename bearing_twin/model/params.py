@@ -340,7 +340,6 @@ _BOOL_FIELDS = {'inner_race_weight', 'frame_spin_term'}
 _STR_FIELDS = {'name', 'notes'}
 
 
-
 def _traction_from(raw: Any, base: dict[str, Any] | None = None) -> Traction:
     if not isinstance(raw, dict):
         raise ParameterError(f'traction must be a mapping with k0, km, um, kinf, got {raw!r}')

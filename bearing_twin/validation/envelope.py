@@ -127,8 +127,8 @@ def compare(a, b) -> dict[str, float]:
         tol = np.maximum(rel * np.abs(y), abs_)
         with np.errstate(invalid='ignore', divide='ignore'):
             r = np.abs(x - y) / tol
-        r = np.where(np.isfinite(x) & np.isfinite(y), r, np.where(np.isnan(x) == np.isnan(y),
-                                                                   0.0, np.inf))
+        same_gaps = np.where(np.isnan(x) == np.isnan(y), 0.0, np.inf)
+        r = np.where(np.isfinite(x) & np.isfinite(y), r, same_gaps)
         return float(np.max(r)) if r.size else 0.0
 
     # The friction power as the mean over each output period (the difference quotient of

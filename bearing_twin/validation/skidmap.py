@@ -65,9 +65,11 @@ def skid_point(point: dict[str, Any]) -> dict[str, Any]:
     accel = float(point['accel'])
     w_end = float(point['final_rpm']) * RPM
     duration = w_end / accel
-    rate = min(1000.0, 1.0 / float(point['dt']))
-    rate = max(rate, min(1.0 / float(point['dt']), 200.0 / duration))
-    cfg = TwinConfig(dt=float(point['dt']), output_rate=rate,
+    dt = point['dt']  # None: the automatic step
+    step = float(dt) if dt is not None else 1e-5
+    rate = min(1000.0, 1.0 / step)
+    rate = max(rate, min(1.0 / step, 200.0 / duration))
+    cfg = TwinConfig(dt=None if dt is None else float(dt), output_rate=rate,
                      slip_min_speed=float(point['arm_rpm']) * RPM)
     out = simulate(params, Profile.ramp(0.0, w_end, duration), Profile.constant(point['W']),
                    duration, cfg)
@@ -148,7 +150,8 @@ def sweep(bearing: str = '6304', threshold: float = 5.0,
         raise ValueError('the arming speed must lie in [0, final speed) rpm')
     resolve_bearing(bearing)  # fail early on a bad bearing
     base = {'bearing': bearing, 'final_rpm': float(final_rpm), 'arm_rpm': float(arm_rpm),
-            'threshold': float(threshold), 'dt': float(dt)}
+            'threshold': float(threshold),
+            'dt': None if dt is None else float(dt)}
     if overrides:
         base['overrides'] = dict(overrides)
     # Longest runs first keeps the pool busy to the end.
