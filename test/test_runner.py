@@ -217,3 +217,20 @@ def test_parameter_dict_round_trip(bearing):
         runner_from_parameters({'dt': 0.0})
     with pytest.raises(ParameterError, match='unknown parameter'):
         runner_from_parameters({'dtt': 1e-5})
+
+
+def test_each_parameter_is_declared_once_with_its_destination():
+    """The defaults of TwinConfig, RunnerSettings and AlarmSettings are the parameters'."""
+    import dataclasses
+    from bearing_twin.engine import settings as S
+    from bearing_twin.engine.alarms import AlarmSettings
+    targets = {S.CONFIG: TwinConfig(), S.RUNNER: S.RunnerSettings(), S.ALARM: AlarmSettings()}
+    for spec in S.PARAMETERS:
+        if spec.dest in targets:
+            obj = targets[spec.dest]
+            assert spec.target in {f.name for f in dataclasses.fields(obj)}, spec.name
+            assert getattr(obj, spec.target) == spec.default, spec.name
+        if not spec.read_only:  # run-time changes go to the runner's settings or alarm
+            assert spec.dest in (S.RUNNER, S.ALARM), spec.name
+    _params, config, settings = split_parameters({'dt': 2e-5, 'alarm.warn_pct': 15.0})
+    assert config.dt == 2e-5 and settings.alarm.warn_pct == 15.0
