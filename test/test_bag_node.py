@@ -11,10 +11,10 @@ import threading
 import time
 
 from bearing_twin.bag import open_bag
-from bearing_twin.ros.player import play, PlayOptions
 from bearing_twin.bag.recording import topic_map
 from bearing_twin.bag.replay import replay
 from bearing_twin.cli import main
+from bearing_twin.ros.player import play, PlayOptions
 import numpy as np
 import pytest
 

@@ -11,8 +11,8 @@ import time
 
 from bearing_twin.bag import codec, open_bag, SegmentedRecorder
 from bearing_twin.bag.typestore import typestore
-from bearing_twin.model import preset, Twin
 from bearing_twin.interface.topics import output_messages, OUTPUT_TOPICS
+from bearing_twin.model import preset, Twin
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,13 +5,13 @@ import math
 from pathlib import Path
 import sys
 
-from bearing_twin.engine.runner import runner_from_parameters
-from bearing_twin.engine.settings import default_parameters
 from bearing_twin.bag import codec, open_bag, SegmentedRecorder
 from bearing_twin.bag.recording import recording_metadata, topic_map
 from bearing_twin.bag.replay import replay
-from bearing_twin.interface.topics import result_messages
 from bearing_twin.cli import main
+from bearing_twin.engine.runner import runner_from_parameters
+from bearing_twin.engine.settings import default_parameters
+from bearing_twin.interface.topics import result_messages
 from bearing_twin.model import preset, Profile, Twin, TwinConfig
 import numpy as np
 import pytest

@@ -1,8 +1,8 @@
 """The input adapters: the node's reading (rclpy) and the replay's (bag bytes) agree."""
 
 import math
-import sys
 from pathlib import Path
+import sys
 
 from bearing_twin.bag import codec
 from bearing_twin.engine.settings import PARAMETER_SPECS

@@ -4,8 +4,8 @@ import json
 import math
 
 from bearing_twin.bag.recording import recording_metadata, runner_from_metadata
-from bearing_twin.engine.diagnostics import diagnostics_fields, health_status
 from bearing_twin.engine.alarms import ERROR, OK, WARN
+from bearing_twin.engine.diagnostics import diagnostics_fields, health_status
 from bearing_twin.engine.runner import runner_from_parameters, TwinRunner
 from bearing_twin.engine.settings import split_parameters
 from bearing_twin.interface.topics import output_messages
@@ -55,7 +55,8 @@ def test_same_events_identical_outputs(bearing):
             np.testing.assert_array_equal(getattr(ra.outputs, name), getattr(rb.outputs, name))
         # NaN != NaN: compare the JSON texts
         assert json.dumps(diagnostics_fields(ra)) == json.dumps(diagnostics_fields(rb))
-        assert json.dumps(output_messages(ra.outputs, 0)) == json.dumps(output_messages(rb.outputs, 0))
+        assert (json.dumps(output_messages(ra.outputs, 0))
+                == json.dumps(output_messages(rb.outputs, 0)))
 
 
 def test_runner_matches_offline_twin(bearing):

@@ -290,7 +290,7 @@ _FAST_PARTS = {tp.FLOAT64: decode_float64, tp.JOINT_STATE: lambda data: parse_jo
 
 def input_parts(adapter: InputAdapter, data: bytes, topic: str = '') -> Any:
     """
-    The parts of an input message for its adapter (:mod:`bearing_twin.interface.inputs`).
+    Return the parts of an input message for its adapter (:mod:`bearing_twin.interface.inputs`).
 
     A fast path reads them from the CDR bytes; a message it cannot read (e.g. big endian
     with odd padding) is decoded in full and handed to ``adapter.parts``; DecodeError if the
@@ -308,7 +308,7 @@ def numbers(topic: tp.Topic, data: bytes, name: str = '') -> np.ndarray:
 
 
 def reading(topic: tp.Topic, data: bytes, name: str = '') -> Any:
-    """What the report reads from an output message (its topic row's ``reading``)."""
+    """Return what the report reads from an output message (its topic row's ``reading``)."""
     return topic.read(_decoded(topic, data, name))
 
 

@@ -27,6 +27,6 @@ class EncodeError(BagError):
 
 
 def one_line(exc: BaseException) -> str:
-    """The text of an exception on one line, at most 160 characters."""
+    """Return the text of an exception on one line, at most 160 characters."""
     text = ' '.join(str(exc).split()) or type(exc).__name__
     return text if len(text) <= 160 else text[:157] + '...'

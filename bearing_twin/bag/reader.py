@@ -63,7 +63,7 @@ def _open_segment(path: Path) -> tuple[_Segment, Reader]:
             old = topics.get(conn.topic)
             if old is not None and old != conn.msgtype:
                 raise ReaderError(f'{path}: topic {conn.topic} has two types, {old} and '
-                               f'{conn.msgtype}')
+                                  f'{conn.msgtype}')
             topics[conn.topic] = conn.msgtype
             counts[conn.topic] = counts.get(conn.topic, 0) + int(conn.msgcount or 0)
         n = reader.message_count
@@ -114,7 +114,7 @@ class Recording:
                 old = self.topics.setdefault(topic, msgtype)
                 if old != msgtype:
                     raise ReaderError(f'{path}: topic {topic} is {old} in one segment and '
-                                   f'{msgtype} in {seg.path.name}')
+                                      f'{msgtype} in {seg.path.name}')
                 self.counts[topic] = self.counts.get(topic, 0) + seg.counts.get(topic, 0)
         nonempty = [s for s in segments if sum(s.counts.values())]
         self.start_ns = min((s.start_ns for s in nonempty), default=0)
@@ -140,11 +140,11 @@ class Recording:
         """Return the type of ``topic``; BagError if missing or not one of ``types``."""
         if topic not in self.topics:
             raise ReaderError(f'topic {topic} is not in {self.path} (available: '
-                           f'{self.topic_list()})')
+                              f'{self.topic_list()})')
         msgtype = self.topics[topic]
         if types is not None and msgtype not in tuple(types):
             raise ReaderError(f'topic {topic} has unsupported type {msgtype} (supported: '
-                           f'{", ".join(types)})')
+                              f'{", ".join(types)})')
         if not self.counts.get(topic):
             raise ReaderError(f'topic {topic} in {self.path} has no messages')
         return msgtype
@@ -169,7 +169,7 @@ class Recording:
                     yield conn.topic, conn.msgtype, t_ns, data
             except Exception as exc:
                 raise ReaderError(f'{seg.path}: truncated or corrupt bag while reading '
-                               f'({one_line(exc)})') from None
+                                  f'({one_line(exc)})') from None
 
     def close(self) -> None:
         """Close the readers of all segments."""
@@ -229,7 +229,7 @@ def _open_all(cands: list[Path], segments: list, warnings: list[str]) -> None:
                                 '(recording killed?); its messages are lost')
                 continue
             raise ReaderError(f'{cand}: segment has no metadata.yaml but is not the last '
-                           'one: the recording is damaged')
+                              'one: the recording is damaged')
         try:
             segments.append(_open_segment(cand))
         except BagError as exc:
@@ -258,7 +258,7 @@ def open_bag(path: str | Path, warn: Callable[[str], None] | None = None,
     if path.is_file():
         if path.suffix not in STORAGE_SUFFIXES:
             raise ReaderError(f'{path} is not a bag (expected a bag directory, a directory of '
-                           'segments, or a .mcap/.db3 file)')
+                              'segments, or a .mcap/.db3 file)')
         segments = [_open_segment(path)]
     elif _is_bag_dir(path):
         segments = [_open_segment(path)]
@@ -274,7 +274,7 @@ def open_bag(path: str | Path, warn: Callable[[str], None] | None = None,
                                 f'read {files[0].name} directly')
             else:
                 raise ReaderError(f'{path} is not a bag: no metadata.yaml, no .mcap/.db3 file '
-                               'and no bag segments inside')
+                                  'and no bag segments inside')
         else:
             root = path
             segments = []

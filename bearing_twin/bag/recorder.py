@@ -169,12 +169,12 @@ class SegmentedRecorder:
                 raise WriterError(f'record directory {self.directory} is a file')
             if any(self.directory.iterdir()):
                 raise WriterError(f'record directory {self.directory} is not empty; '
-                               'choose a new one (recordings are never overwritten)')
+                                  'choose a new one (recordings are never overwritten)')
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise WriterError(f'cannot create record directory {self.directory}: '
-                           f'{exc.strerror}') from None
+                              f'{exc.strerror}') from None
         self.set_metadata(metadata or {})
         self._stop = threading.Event()
         self._finishing: queue.Queue = queue.Queue()

@@ -77,7 +77,7 @@ def is_twin_metadata(metadata: Any) -> bool:
 
 
 def recorded_bearing(metadata: dict) -> BearingParams | None:
-    """The bearing stored in a recording's metadata (None if it has none)."""
+    """Return the bearing stored in a recording's metadata (None if it has none)."""
     bearing = metadata.get('bearing')
     return params_from_dict(bearing, source='recorded bearing') if bearing else None
 

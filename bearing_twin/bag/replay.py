@@ -1,6 +1,7 @@
 """
-Offline replay of a bag through the same :class:`~bearing_twin.engine.runner.TwinRunner` as
-the node.
+Offline replay of a bag through the same runner as the node.
+
+The runner is :class:`~bearing_twin.engine.runner.TwinRunner`.
 
 Two sources of events (``docs/architecture.md``):
 
@@ -79,7 +80,7 @@ def recorded_events(rec: Recording, names: TopicMap, others: Any = (),
     topic = names.events
     if topic not in rec.topics:
         raise ReaderError(f'twin recording without event log: {topic} is missing (available: '
-                       f'{rec.topic_list()}); use --ignore-events to replay its inputs')
+                          f'{rec.topic_list()}); use --ignore-events to replay its inputs')
     rec.require(topic, (tp.STRING,))
     events: list[tuple[int, dict]] = []
     for name, msgtype, t_ns, data in rec.messages([topic, *others]):

@@ -50,7 +50,7 @@ class InputOptions:
 
 
 def find_input(rec: Recording, given: str | None, kind: str, what: str, option: str) -> str:
-    """The topic of input ``kind``: given, else by its conventional names, else by type."""
+    """Return the topic of input ``kind``: given, else by its conventional names, else by type."""
     sources = ip.sources(kind)
     types = tuple(s.topic.msgtype for s in sources)
     if given:

@@ -79,7 +79,7 @@ class StatusWrapper:
 # Tasks
 # ----------------------------------------------------------------------------------------
 def skid_task(stat: StatusWrapper, result: Any) -> None:
-    """The skid alarm: level from the slip ratios, key values of the bearing."""
+    """Fill the skid alarm status: level from the slip ratios, key values of the bearing."""
     out = result.outputs
     alarm = result.alarm
     a = result.settings.alarm
@@ -114,7 +114,7 @@ def skid_task(stat: StatusWrapper, result: Any) -> None:
 
 
 def health_task(stat: StatusWrapper, result: Any) -> None:
-    """The twin's own health: real time, inputs, rejections, resets, failures."""
+    """Fill the twin's own health: real time, inputs, rejections, resets, failures."""
     h = result.health
     stat.summary(h.level, h.message)
     stat.add('real_time_factor', h.real_time_factor)

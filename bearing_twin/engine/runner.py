@@ -393,7 +393,8 @@ class TwinRunner:
         if math.isfinite(rtf) and rtf < 1.0:
             stat.merge_summary(WARN, f'twin slower than real time (factor {rtf:.2f})')
         return Health(
-            level=stat.level, message=stat.message, chunks=self.chunks, model_time_s=self.model_time,
+            level=stat.level, message=stat.message, chunks=self.chunks,
+            model_time_s=self.model_time,
             span_s=self._span, dropped_last_s=self._dropped_last,
             dropped_total_s=self.dropped_total, compute_s=self._compute, lag_s=self._lag,
             real_time_factor=rtf, speed_stale=speed_stale, load_stale=load_stale,

@@ -75,7 +75,7 @@ class ParamSpec:
         return self.field or self.name.rsplit('.', 1)[-1]
 
     def value_for_dest(self, value: Any) -> Any:
-        """The parameter value as the destination takes it."""
+        """Return the parameter value as the destination takes it."""
         if self.convert is not None:
             return self.convert(value)
         return type(self.default)(value)
@@ -214,7 +214,7 @@ def default_parameters() -> dict[str, Any]:
 
 
 def fields_for(values: dict[str, Any], dest: str) -> dict[str, Any]:
-    """The destination's fields set by the parameters in ``values`` (names not given: none)."""
+    """Return the destination's fields set by the parameters in ``values``."""
     return {spec.target: spec.value_for_dest(values[spec.name]) for spec in PARAMETERS
             if spec.dest == dest and spec.name in values}
 
@@ -293,6 +293,6 @@ def runtime_values(settings: RunnerSettings) -> dict[str, Any]:
 
 
 def with_runtime_values(settings: RunnerSettings, values: dict[str, Any]) -> RunnerSettings:
-    """Settings with run-time parameters changed (``values``: a full set, already checked)."""
+    """Return the settings with run-time parameters changed (``values``: full, checked)."""
     return dataclasses.replace(settings, alarm=alarm_settings(values),
                                **fields_for(values, RUNNER))

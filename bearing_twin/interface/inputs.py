@@ -65,7 +65,7 @@ class InputAdapter:
 
 
 def _time(stamp_ns: int, arrival_ns: int) -> int:
-    """The stamp rule: a header stamp > 0 is the sample time, else the arrival."""
+    """Apply the stamp rule: a header stamp > 0 is the sample time, else the arrival."""
     return stamp_ns if stamp_ns > 0 else arrival_ns
 
 
@@ -171,7 +171,7 @@ SOURCE_PARAMETER = {SPEED: 'speed_source', LOAD: 'load_source'}
 
 
 def sources(kind: str) -> list[Source]:
-    """The sources of one input kind."""
+    """Return the sources of one input kind."""
     return [s for s in ADAPTERS if s.kind == kind]
 
 
@@ -185,7 +185,7 @@ def adapter_for_type(kind: str, msgtype: str, joint_name: str = '',
 
 
 def adapters_for(parameters: dict[str, Any]) -> list[InputAdapter]:
-    """The node's adapters (speed, then load) chosen by its parameters."""
+    """Return the node's adapters (speed, then load) chosen by its parameters."""
     out = []
     for kind, name in SOURCE_PARAMETER.items():
         wanted = parameters.get(name, 'float64')
@@ -196,7 +196,7 @@ def adapters_for(parameters: dict[str, Any]) -> list[InputAdapter]:
 
 
 def source_parameters(speed_type: str, load_type: str | None) -> dict[str, str]:
-    """The ``speed_source`` / ``load_source`` parameters of inputs of these types."""
+    """Return the ``speed_source`` / ``load_source`` parameters of inputs of these types."""
     out = {}
     for kind, msgtype in ((SPEED, speed_type), (LOAD, load_type)):
         match = [s.source for s in sources(kind) if s.topic.msgtype == msgtype]

@@ -108,7 +108,7 @@ class Topic:
         return self.qos == 'latched'
 
     def read(self, obj: Any) -> Any:
-        """What the report reads from one message of this topic."""
+        """Return what the report reads from one message of this topic."""
         return (self.reading or self.numbers)(obj)
 
     def is_due(self, result: Any) -> bool:

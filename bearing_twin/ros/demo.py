@@ -113,5 +113,3 @@ def run_live(namespace: str, scale: float, overrides: dict[str, Any], run_up: di
                 node.destroy_node()
         rclpy.try_shutdown(context=context)
     return results
-
-

@@ -116,7 +116,7 @@ NUMERIC_LOOKING = ('bearing', 'joint_name', 'hardware_id')
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """The ParameterDescriptor of a parameter declaration (range, read-only, choices)."""
+    """Return the ParameterDescriptor of a parameter declaration (range, read-only, choices)."""
     unit = f' [{spec.unit}]' if spec.unit else ''
     extra = ' (read-only)' if spec.read_only else ' (changeable at run time)'
     desc = ParameterDescriptor(description=spec.description + unit + extra,

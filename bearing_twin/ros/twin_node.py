@@ -2,12 +2,13 @@
 ``twin_node``: the live digital twin of one bearing on ROS 2 topics (``ros2 run``).
 
 The node turns every input sample, timer tick, ``~/reset`` call and run-time parameter
-change into an event and hands it to a :class:`~bearing_twin.engine.runner.TwinRunner`; it
-publishes what the runner returns. Input messages are read by the input adapters
-(:mod:`bearing_twin.interface.inputs`) that the offline replay uses too; outputs follow the
-topic table (:mod:`bearing_twin.interface.topics`). With ``record_dir`` set it records the exact wire bytes of
-every input, every message it publishes and the event log (JSON on ``~/events``) to a
-directory of bag segments, from which the offline replay reproduces the live outputs.
+change into an event and hands it to a :class:`~bearing_twin.engine.runner.TwinRunner`;
+it publishes what the runner returns. Input messages are read by the input adapters
+(:mod:`bearing_twin.interface.inputs`) that the offline replay uses too; the outputs
+follow the topic table (:mod:`bearing_twin.interface.topics`). With ``record_dir`` set it
+records the exact wire bytes of every input, every message it publishes and the event log
+(JSON on ``~/events``) to a directory of bag segments, from which the offline replay
+reproduces the live outputs.
 
 Topics, parameters, services and diagnostics: ``docs/node.md``.
 """
@@ -20,6 +21,7 @@ import sys
 import time
 from typing import Any, Callable
 
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
@@ -27,7 +29,6 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
