@@ -4,8 +4,8 @@ import json
 import math
 
 from bearing_twin.bag.recording import recording_metadata, runner_from_metadata
-from bearing_twin.engine.diagnostics import diagnostics_fields, health_status
 from bearing_twin.engine.alarms import ERROR, OK, WARN
+from bearing_twin.engine.diagnostics import diagnostics_fields, health_status
 from bearing_twin.engine.runner import runner_from_parameters, TwinRunner
 from bearing_twin.engine.settings import split_parameters
 from bearing_twin.interface.topics import output_messages
@@ -55,7 +55,8 @@ def test_same_events_identical_outputs(bearing):
             np.testing.assert_array_equal(getattr(ra.outputs, name), getattr(rb.outputs, name))
         # NaN != NaN: compare the JSON texts
         assert json.dumps(diagnostics_fields(ra)) == json.dumps(diagnostics_fields(rb))
-        assert json.dumps(output_messages(ra.outputs, 0)) == json.dumps(output_messages(rb.outputs, 0))
+        assert (json.dumps(output_messages(ra.outputs, 0))
+                == json.dumps(output_messages(rb.outputs, 0)))
 
 
 def test_runner_matches_offline_twin(bearing):
@@ -263,3 +264,20 @@ def test_3kN_run_up_runs_without_failure_and_reports_the_step(bearing):
     step = last.health.step
     assert 1e-6 < step['dt_mean_s'] < 1e-5 and step['chatter_events'] == 0
     assert health_status(last)['level'] != ERROR
+
+
+def test_each_parameter_is_declared_once_with_its_destination():
+    """The defaults of TwinConfig, RunnerSettings and AlarmSettings are the parameters'."""
+    import dataclasses
+    from bearing_twin.engine import settings as S
+    from bearing_twin.engine.alarms import AlarmSettings
+    targets = {S.CONFIG: TwinConfig(), S.RUNNER: S.RunnerSettings(), S.ALARM: AlarmSettings()}
+    for spec in S.PARAMETERS:
+        if spec.dest in targets:
+            obj = targets[spec.dest]
+            assert spec.target in {f.name for f in dataclasses.fields(obj)}, spec.name
+            assert getattr(obj, spec.target) == spec.value_for_dest(spec.default), spec.name
+        if not spec.read_only:  # run-time changes go to the runner's settings or alarm
+            assert spec.dest in (S.RUNNER, S.ALARM), spec.name
+    _params, config, settings = split_parameters({'dt': 2e-5, 'alarm.warn_pct': 15.0})
+    assert config.dt == 2e-5 and settings.alarm.warn_pct == 15.0
