@@ -1,6 +1,7 @@
 """
-The operating envelope: the automatic RK4 step keeps every preset stable and accurate from
-0.1 N to C0 and up to the limiting speed (issue: operating envelope).
+The operating envelope: the automatic RK4 step keeps every preset stable and accurate.
+
+From 0.1 N to C0 and up to the limiting speed (issue: operating envelope).
 
 Independent expectations: finite-difference eigenvalues of the right-hand side (numpy's
 eig), runs at a quarter of the chosen step and at small fixed steps, and the paper-style
@@ -23,7 +24,7 @@ import pytest
 
 
 def settled(name: str, W: float, rpm: float, span: float = 0.004) -> Twin:
-    """A twin rolling at rpm under W after a short settling run at a small fixed step."""
+    """Return a twin rolling at rpm under W after a short settling run at a small step."""
     twin = Twin(preset(name), TwinConfig(dt=1e-6), omega_i=rpm * RPM, W=W)
     twin.advance(span, Profile.constant(rpm * RPM), Profile.constant(W), record=False)
     return twin

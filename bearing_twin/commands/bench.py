@@ -32,9 +32,11 @@ HELP = "real-time factor of the kernel on the paper's 1 s run-up (6304 and 36-ro
 @dataclasses.dataclass(frozen=True)
 class Case:
     """
-    One benchmark case: a preset at a load, with a fixed step ``dt`` (s) or the automatic
-    step (dt None); ``ramp`` True runs the paper's run-up, else constant ``rpm`` (None: the
-    bearing's limiting speed). ``reference`` names the fixed-step case it is compared with.
+    One benchmark case: a preset at a load, with a fixed or the automatic step.
+
+    ``dt`` is the fixed step, s (None: automatic); ``ramp`` True runs the paper's run-up,
+    else constant ``rpm`` (None: the bearing's limiting speed); ``reference`` names the
+    fixed-step case it is compared with.
     """
 
     label: str

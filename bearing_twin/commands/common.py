@@ -49,7 +49,7 @@ def add_step_arguments(p: argparse.ArgumentParser, automatic_default: bool = Tru
 
 
 def step_settings(args: argparse.Namespace) -> dict:
-    """The TwinConfig fields of the step arguments that were given, checked (ValueError)."""
+    """Return the TwinConfig fields of the step arguments given, checked (ValueError)."""
     out = {}
     if getattr(args, 'dt', None) is not None:
         if not (DT_MIN <= args.dt <= DT_LIMIT):  # NaN fails too

@@ -265,8 +265,9 @@ def power_law(n, ball):
 @nb.njit(inline='always', **_JIT)
 def _hertz_q(delta, delta_dot, k, c_fac, n, law, da):
     """
-    Return (force, q) of :func:`hertz` with its power law given (law, da from
-    :func:`_root18_excess`); q = delta^((n-1)/2) in contact, 0 out of it.
+    Return (force, q) of :func:`hertz` with its power law given.
+
+    law and da come from :func:`_root18_excess`; q = delta^((n-1)/2) in contact, 0 out of it.
 
     The linearised contact has stiffness n k q^2 (N/m) and damping c_fac q (N s/m):
     :func:`_element` uses them for the step-size control.
@@ -835,7 +836,7 @@ MARGIN_MIN = 0.05
 
 
 def new_controller(margin: float) -> np.ndarray:
-    """Controller array of the automatic step at stability margin ``margin`` (0, 1]."""
+    """Return the controller array of the automatic step at stability margin (0, 1]."""
     ctl = np.zeros(N_CTL)
     ctl[C_MARGIN] = margin
     ctl[C_BASE] = margin

@@ -254,7 +254,7 @@ class BearingParams:
 
     @property
     def limits(self) -> Envelope:
-        """The operating envelope: the one given, else :func:`derive_envelope`."""
+        """Return the operating envelope: the one given, else :func:`derive_envelope`."""
         return self.envelope if self.envelope is not None else derive_envelope(self)
 
     def omega_rr(self, omega_i: Any) -> Any:

@@ -84,7 +84,7 @@ class TwinConfig:
 
     @property
     def tick(self) -> float:
-        """Unit of model time, s: the fixed step, or :data:`TICK` with the automatic step."""
+        """Return the unit of model time, s: the fixed step, or :data:`TICK` (automatic)."""
         return TICK if self.dt is None else float(self.dt)
 
     @property
@@ -98,7 +98,7 @@ class TwinConfig:
         return max(1, int(round(1.0 / (self.output_rate * self.tick))))
 
     def describe_step(self) -> str:
-        """The step setting in words, for logs and summaries."""
+        """Return the step setting in words, for logs and summaries."""
         if self.dt is None:
             return (f'automatic step (RK4, up to {self.dt_max:g} s, stability margin '
                     f'{self.stability_margin:g})')
@@ -301,9 +301,11 @@ class Twin:
 
     def step_stats(self) -> dict[str, float]:
         """
-        Figures of the last advance: steps taken, smallest and largest step (s), the largest
-        eigenvalue estimate (1/s), the stiffness detector's largest h rho (-), the margin and
-        the number of chatter events since the start.
+        Return the figures of the last advance.
+
+        Steps taken, smallest and largest step (s), the largest eigenvalue estimate (1/s),
+        the stiffness detector's largest h rho (-), the margin and the number of chatter
+        events since the start.
         """
         c = self.ctl
         tick = self.config.tick

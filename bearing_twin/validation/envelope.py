@@ -113,8 +113,10 @@ def run(point: Point, config: TwinConfig, params: BearingParams | None = None):
 
 def compare(a, b) -> dict[str, float]:
     """
-    Worst difference of outputs ``a`` from reference ``b`` per criterion, as a fraction of
-    its tolerance (<= 1 passes): cage speed, cage slip, slip velocities, power, energy.
+    Return the worst difference of outputs ``a`` from reference ``b`` per criterion.
+
+    Each as a fraction of its tolerance (<= 1 passes): cage speed, cage slip, slip
+    velocities, power, energy.
     """
     n = min(len(a), len(b))
     a_t, b_t = a.t[:n], b.t[:n]
@@ -151,9 +153,11 @@ def compare(a, b) -> dict[str, float]:
 @dataclasses.dataclass
 class Result:
     """
-    One point's result: the mean and the largest step (s; steps are cut short to land on
-    output times), the speed (x real time), the worst difference per criterion as a fraction
-    of its tolerance, and the chatter events of the guard.
+    One point's result.
+
+    The mean and the largest step (s; steps are cut short to land on output times), the
+    speed (x real time), the worst difference per criterion as a fraction of its tolerance,
+    and the chatter events of the guard.
     """
 
     point: Point
