@@ -115,7 +115,7 @@ class Rig:
         """Advance the clock to t and wait for the chunk it triggers."""
         self.set_clock(t)
         self.spin_until(lambda: self.twin.last_result is not None
-                        and self.twin.last_result.t >= t - 2e-5)
+                        and self.twin.last_result.t >= t - 6e-5)  # one dt_max behind at most
 
     def speed(self, value):
         n = self.twin.runner.speed.accepted + self.twin.runner.speed.rejected
