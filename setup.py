@@ -15,6 +15,11 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools', 'numpy', 'numba', 'PyYAML', 'rosbags', 'matplotlib'],
+    # `colcon test` (colcon-core's pytest step) runs pytest only for a package that declares it as
+    # a test dependency; otherwise it runs `python -m unittest`, which finds none of these tests.
+    # extras_require, not tests_require: setuptools >= 72 drops tests_require as an unknown
+    # option, so colcon would never see it.
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='bearing_twin developers',
     maintainer_email='dev@bearing-twin.invalid',
