@@ -36,8 +36,19 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def package_version() -> str:
+    """Return the installed version (from setup.py), else the source tree's __version__."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version('bearing_twin')
+    except PackageNotFoundError:
+        from . import __version__
+        return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog='bearing-twin', description=__doc__.splitlines()[0])
+    parser.add_argument('--version', action='version', version=f'%(prog)s {package_version()}')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', parser_class=_Parser)
     sub.required = True
     for mod_name in COMMANDS:
