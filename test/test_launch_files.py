@@ -26,8 +26,8 @@ LAUNCH_DIR = ROOT / 'launch'
 LAUNCH_FILES = ('twin.launch.py', 'gearbox.launch.py')
 
 # Where the node's parameter table and the topic list live (the first module found is used).
-PARAMETER_MODULES = ('bearing_twin.runner', 'bearing_twin.ros.runner')
-TOPIC_MODULES = ('bearing_twin.topics', 'bearing_twin.ros.topics')
+PARAMETER_MODULES = ('bearing_twin.engine.settings', 'bearing_twin.runner')
+TOPIC_MODULES = ('bearing_twin.interface.topics', 'bearing_twin.topics')
 ROS_BUILTIN_PARAMETERS = {'use_sim_time'}
 
 
