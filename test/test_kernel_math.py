@@ -104,11 +104,15 @@ def test_wide_ball_loop_matches_the_four_lane_loop():
         narrow = np.full_like(s, np.nan)
         wide = np.full_like(s, np.nan)
         forces = np.empty((9, 1))
-        a = K._elements(s, omega_i, p, narrow, forces, psi, math.cos(psi), math.sin(psi),
-                        False, False, K.LAW_BALL)
-        b = K._elements_wide(s, omega_i, p, wide, psi, math.cos(psi), math.sin(psi),
-                             K.LAW_BALL)
+        rates_a = K.new_rates(n_b)
+        rates_b = K.new_rates(n_b)
+        a = K._elements(s, omega_i, p, narrow, forces, rates_a, psi, math.cos(psi),
+                        math.sin(psi), False, False, K.LAW_BALL, True)
+        b = K._elements_wide(s, omega_i, p, wide, rates_b, psi, math.cos(psi), math.sin(psi),
+                             K.LAW_BALL, True)
         assert a[3] == b[3]  # elements beyond the series range
+        # the rates of the step-size control agree too (the wide loop's dead lane gives 0)
+        np.testing.assert_allclose(K._rate(b, rates_b, p), K._rate(a, rates_a, p), rtol=1e-12)
         scale = np.maximum(np.abs(narrow[blocks]).reshape(K.N_BLOCKS, n_b).max(axis=1), 1e-300)
         diff = np.abs(wide[blocks] - narrow[blocks]).reshape(K.N_BLOCKS, n_b)
         assert (diff.max(axis=1) <= 1e-13 * scale).all(), diff.max(axis=1) / scale

@@ -67,9 +67,13 @@ def test_runner_matches_offline_twin(bearing):
     epoch = math.floor(T0)
     speed = [(e['t'] - epoch, e['value']) for e in events if e['kind'] == 'speed']
     twin = Twin(bearing, TwinConfig(), omega_i=0.0, W=5.0, t=T0 - epoch)
-    twin.advance(last.t - epoch + 1e-12, Profile(*map(np.array, zip(*speed))),
+    # up to the last chunk's clock time, as the runner was (last.t, near 1.7e9 s, is only
+    # good to 2e-7 s; the steps are the same whatever the chunking)
+    t_last = [e['t'] for e in events if e['kind'] == 'chunk'][-1]
+    twin.advance(t_last - epoch, Profile(*map(np.array, zip(*speed))),
                  Profile.constant(5.0), record=False)
     offline = twin.sample()
+    assert twin.k == runner.twin.k
     assert last.t == pytest.approx(offline.t[0] + epoch, abs=1e-9)
     np.testing.assert_allclose(last.outputs.omega_c, offline.omega_c, rtol=1e-12)
     np.testing.assert_allclose(last.outputs.omega_r, offline.omega_r, rtol=1e-12)
@@ -126,7 +130,7 @@ def test_catch_up_capped_and_dropped_time_reported(bearing):
     h = result.health
     assert h.dropped_last_s == pytest.approx(0.48)
     assert h.dropped_total_s == pytest.approx(0.48)
-    assert h.model_time_s == pytest.approx(0.02, abs=1e-5)
+    assert h.model_time_s == pytest.approx(0.02, abs=5e-5)  # up to one automatic step short
     assert result.t == pytest.approx(T0 + 0.5, abs=1e-6)
     assert h.level == WARN and 'dropped' in h.message
     # next normal chunk carries on from there

@@ -116,7 +116,7 @@ def _warm_up() -> tuple[float, str]:
 
 
 def _cache_misses() -> int:
-    return sum(sum(f.stats.cache_misses.values()) for f in (K.rk4_run, K.evaluate, K.rhs))
+    return sum(sum(f.stats.cache_misses.values()) for f in K.ENTRY_POINTS + (K.rhs,))
 
 
 def _timed_run(twin: Twin, speed: Profile, load: Profile, w0: float, W0: float,

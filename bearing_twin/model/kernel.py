@@ -323,16 +323,43 @@ def traction(v, a, b, c, d):
     return traction_slope(v, a, b, c, d)[0]
 
 
-@nb.njit(inline='always', **_JIT)
-def oscillator_rate(m, c, k):
-    """
-    Largest |root| of m s^2 + c s + k = 0 (m in kg, c in N s/m, k in N/m), 1/s.
+RK4_RADII = (2.82, 2.89, 2.83, 2.78, 2.6)
+"""RK4's stability radius h |lambda| taken from below (see :func:`rk4_radius_sq`): damping
+ratio 0 to 0.04, to 0.25, to 0.3, overdamped (real), and any other direction (0.3 to 1), -."""
 
-    sqrt(k/m) when underdamped, (c + sqrt(c^2 - 4 m k)) / 2m when overdamped.
+
+@nb.njit(inline='always', **_JIT)
+def oscillator_rate_sq(m, c, k):
+    """
+    Square of the largest |root| of m s^2 + c s + k = 0 (m in kg, c in N s/m, k in N/m), 1/s^2.
+
+    k/m when underdamped, ((c + sqrt(c^2 - 4 m k)) / 2m)^2 when overdamped: one square root.
     """
     h = 0.5 * c / m
-    disc = h * h - k / m
-    return h + math.sqrt(disc) if disc > 0.0 else math.sqrt(k / m)
+    w = k / m
+    disc = h * h - w
+    r = h + math.sqrt(disc if disc > 0.0 else 0.0)
+    return r * r if disc > 0.0 else w
+
+
+@nb.njit(inline='always', **_JIT)
+def rk4_radius_sq(m, c, k):
+    """
+    Square of RK4's stability radius in the direction of the roots of m s^2 + c s + k, -.
+
+    The boundary of RK4's region |R(h lambda)| = 1 lies at h |lambda| = 2.83 on the
+    imaginary axis, 2.91-2.96 for damping ratios zeta 0.05-0.25, 2.62 at its nearest
+    (zeta 0.5) and 2.785 on the negative real axis (overdamped). Taken from below, by
+    zeta^2 = c^2 / (4 m k), without a division or a root: :data:`RK4_RADII`.
+    """
+    c2 = c * c
+    q4 = 4.0 * m * k
+    r = RK4_RADII[4]
+    r = RK4_RADII[2] if c2 <= 0.09 * q4 else r
+    r = RK4_RADII[1] if c2 <= 0.0625 * q4 else r
+    r = RK4_RADII[0] if c2 <= 0.0016 * q4 else r
+    r = RK4_RADII[3] if c2 >= q4 else r
+    return r * r
 
 
 @nb.njit(inline='always', **_JIT)
@@ -389,7 +416,7 @@ ETA_SERIES = 1e-2
 
 
 @nb.njit(inline='always', **_JIT)
-def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact):
+def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
     """
     Equations of motion of one rolling element (Eqs. 2-19); see :func:`rhs`.
 
@@ -462,32 +489,47 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact):
 
     # Step-size control (docs/model.md, "Automatic step"): the fastest local modes of the
     # linearised element. Contacts: stiffness n K q^2, damping c_fac q (see _hertz_q).
-    k_i = n * K_i * q_i * q_i
-    k_o = n * K_o * q_o * q_o
-    k_c = n * K_c * q_c * q_c
-    c_i = cd_i * q_i
-    c_c = cd_c * q_c
-    lam_rad = oscillator_rate(m_r, c_i + cd_o * q_o, k_i + k_o)
-    lam_tan = oscillator_rate(m_r, c_c, k_c)
-    # Traction mode: the Jacobian of (psi_dot_j, omega_r_j) through the slopes of Eq. 8
-    # (dV_i = -R_i dpsid - R_r domega_r, dV_o = R_o dpsid - R_r domega_r), the pocket
-    # friction's slope on the spin, and the frame term of Eq. 17.
-    s_i = slope_i * N_i
-    s_o = slope_o * N_o
-    v_cp = v_c1 if d_c > 0.0 else v_c2
-    s_c = mu_c * N_c * v_reg * v_reg / ((v_cp * v_cp + v_reg * v_reg)
-                                        * math.sqrt(v_cp * v_cp + v_reg * v_reg))
-    a11 = -(s_i * R_i + s_o * R_o) / (m_r * R_m)
-    a12 = (s_o - s_i) * R_r / (m_r * R_m)
-    a21 = (s_o * R_o - s_i * R_i) * R_r / J_r + frame * a11
-    a22 = -(s_i + s_o + s_c) * R_r * R_r / J_r + frame * a12
-    half_tr = 0.5 * (a11 + a22)
-    det = a11 * a22 - a12 * a21
-    disc = half_tr * half_tr - det
-    lam_trac = abs(half_tr) + math.sqrt(disc) if disc >= 0.0 else math.sqrt(abs(det))
-    lam = max(lam_rad, max(lam_tan, lam_trac))
+    lam = 0.0
+    lam_n = 0.0
+    k_i = 0.0
+    c_i = 0.0
+    k_c = 0.0
+    c_c = 0.0
+    if est:
+        k_i = n * K_i * q_i * q_i
+        k_o = n * K_o * q_o * q_o
+        k_c = n * K_c * q_c * q_c
+        c_i = cd_i * q_i
+        c_c = cd_c * q_c
+        # (squares of the rates: the square roots are left to the one largest, in _rate)
+        c_r = c_i + cd_o * q_o
+        lam_rad = oscillator_rate_sq(m_r, c_r, k_i + k_o)
+        lam_tan = oscillator_rate_sq(m_r, c_c, k_c)
+        # and each over the square of RK4's stability radius in its direction
+        rad_n = lam_rad / rk4_radius_sq(m_r, c_r, k_i + k_o)
+        tan_n = lam_tan / rk4_radius_sq(m_r, c_c, k_c)
+        # Traction mode: the Jacobian of (psi_dot_j, omega_r_j) through the slopes of Eq. 8
+        # (dV_i = -R_i dpsid - R_r domega_r, dV_o = R_o dpsid - R_r domega_r), the pocket
+        # friction's slope on the spin, and the frame term of Eq. 17.
+        s_i = slope_i * N_i
+        s_o = slope_o * N_o
+        v_cp = v_c1 if d_c > 0.0 else v_c2
+        s_c = mu_c * N_c * v_reg * v_reg / ((v_cp * v_cp + v_reg * v_reg)
+                                            * math.sqrt(v_cp * v_cp + v_reg * v_reg))
+        a11 = -(s_i * R_i + s_o * R_o) / (m_r * R_m)
+        a12 = (s_o - s_i) * R_r / (m_r * R_m)
+        a21 = (s_o * R_o - s_i * R_i) * R_r / J_r + frame * a11
+        a22 = -(s_i + s_o + s_c) * R_r * R_r / J_r + frame * a12
+        half_tr = 0.5 * (a11 + a22)
+        det = a11 * a22 - a12 * a21
+        disc = half_tr * half_tr - det
+        r_trac = abs(half_tr) + math.sqrt(disc if disc > 0.0 else 0.0)
+        lam_trac = r_trac * r_trac if disc >= 0.0 else abs(det)
+        r_t = RK4_RADII[3] if disc >= 0.0 else RK4_RADII[4]  # real or complex pair
+        lam = max(lam_rad, max(lam_tan, lam_trac))
+        lam_n = max(rad_n, max(tan_n, lam_trac / (r_t * r_t)))
     return (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-            v_c1, v_c2, cos_t, sin_t, abs(eta), lam, k_i, c_i, k_c, c_c)
+            v_c1, v_c2, cos_t, sin_t, abs(eta), lam, lam_n, k_i, c_i, k_c, c_c)
 
 
 @nb.njit(inline='always', **_JIT)
@@ -499,7 +541,8 @@ def _element_constants(p):
 
 
 @nb.njit(**_JIT)
-def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces, exact, law):
+def _elements(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, want_forces, exact,
+              law, est):
     """
     Run :func:`_element` over all elements, writing the element blocks of ds.
 
@@ -510,6 +553,7 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
     power law ``law``, each with only its own power); with either true
     (evaluate(), or the rare fall-back to sin/cos) it runs element by element.
     """
+    _out_of_line()
     n_b = int(p[P_NB])
     omega_c = s[IWC]
     g = (s[IX], s[IY], s[IXD], s[IYD], s[IPSIC], omega_c, omega_i, psi_ref, cos_ref, sin_ref)
@@ -532,12 +576,12 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
     # of LANES, then the last LANES elements [n_b - LANES, n_b); the elements that the second
     # segment repeats are written again with the same values but not summed again.
     n_vec = n_b - n_b % LANES
+    o_n = np.uint64(rates.shape[0] // 2)
     r_ratio = p[P_RR] / p[P_RM]
     sum_x = 0.0
     sum_y = 0.0
     sum_cage = 0.0
     n_far = 0.0
-    lam_max = 0.0
     sk_i = 0.0
     sc_i = 0.0
     sk_c = 0.0
@@ -552,9 +596,9 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
             rd = s[o_rd + j]
             psid = s[o_psid + j]
             (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-             v_c1, v_c2, cos_t, sin_t, eta_abs, lam, k_i, c_i, k_c, c_c) = _element(
+             v_c1, v_c2, cos_t, sin_t, eta_abs, lam, lam_n, k_i, c_i, k_c, c_c) = _element(
                 s[o_r + j], rd, s[o_eps + j], psid, s[o_wr + j], p[o_cos + j], p[o_sin + j],
-                g, c, law, exact)
+                g, c, law, exact, est)
             P_c = F_c1 * v_c1 + F_c2 * v_c2
             ds[o_r + j] = rd
             ds[o_rd + j] = rdd
@@ -573,7 +617,8 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
             sum_x += N_i * cos_t - F_i * sin_t if new else 0.0
             sum_y += N_i * sin_t + F_i * cos_t if new else 0.0
             n_far += 1.0 if eta_abs >= ETA_SERIES else 0.0
-            lam_max = max(lam_max, lam)
+            rates[j] = lam  # stores, not max(): a max reduction does not vectorise
+            rates[o_n + j] = lam_n
             sk_i += k_i if new else 0.0
             sc_i += c_i if new else 0.0
             sk_c += k_c if new else 0.0
@@ -588,12 +633,27 @@ def _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
                 forces[6, j] = V_i
                 forces[7, j] = V_o
                 forces[8, j] = P_c
-    return sum_x, sum_y, sum_cage, n_far, lam_max, sk_i, sc_i, sk_c, sc_c
+    return sum_x, sum_y, sum_cage, n_far, sk_i, sc_i, sk_c, sc_c
 
 
 WIDE = 8
 """Lanes of the one-iteration element loop of a ball bearing with 5 to 8 balls (AVX-512)."""
-N_WIDE_BUF = N_BLOCKS * WIDE
+N_WIDE_BUF = (N_BLOCKS + 2) * WIDE  # the blocks of ds, then the two rate blocks
+
+
+@intrinsic
+def _out_of_line(typingctx):
+    """
+    Keep the calling function out of line (LLVM noinline).
+
+    The integrator calls each element pass from several places (with and without the rates
+    of the step-size control, and the sin/cos fall-back); inlined into each, the passes made
+    the integrator's compilation several times longer for no speed.
+    """
+    def codegen(context, builder, signature, args):
+        builder.function.attributes.add('noinline')
+        return context.get_dummy_value()
+    return types.none(), codegen
 
 
 @intrinsic(prefer_literal=True)
@@ -629,7 +689,7 @@ def _stack_doubles(typingctx, n):
 
 
 @nb.njit(**_JIT)
-def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
+def _elements_wide(s, omega_i, p, ds, rates, psi_ref, cos_ref, sin_ref, law, est):
     """
     :func:`_elements` (series rotation, no forces) for 5 to 8 balls, as one SIMD iteration.
 
@@ -662,7 +722,6 @@ def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
     sum_y = 0.0
     sum_cage = 0.0
     n_far = 0.0
-    lam_max = 0.0
     sk_i = 0.0
     sc_i = 0.0
     sk_c = 0.0
@@ -685,8 +744,8 @@ def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
         cos_0 = cos_0 if live else 1.0
         sin_0 = sin_0 if live else 0.0
         (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-         v_c1, v_c2, cos_t, sin_t, eta_abs, lam, k_i, c_i, k_c, c_c) = _element(
-            r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, False)
+         v_c1, v_c2, cos_t, sin_t, eta_abs, lam, lam_n, k_i, c_i, k_c, c_c) = _element(
+            r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, False, est)
         buf[k] = rd
         buf[WIDE + k] = rdd
         buf[2 * WIDE + k] = psid - omega_c
@@ -700,7 +759,8 @@ def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
         sum_x += N_i * cos_t - F_i * sin_t if live else 0.0
         sum_y += N_i * sin_t + F_i * cos_t if live else 0.0
         n_far += 1.0 if (live and eta_abs >= ETA_SERIES) else 0.0
-        lam_max = max(lam_max, lam if live else 0.0)
+        buf[N_BLOCKS * WIDE + k] = lam if live else 0.0
+        buf[(N_BLOCKS + 1) * WIDE + k] = lam_n if live else 0.0
         sk_i += k_i if live else 0.0
         sc_i += c_i if live else 0.0
         sk_c += k_c if live else 0.0
@@ -712,7 +772,11 @@ def _elements_wide(s, omega_i, p, ds, psi_ref, cos_ref, sin_ref, law):
         o_buf = np.uint64((N_BLOCKS - 1 - b) * WIDE)
         for k in range(np.uint64(WIDE)):
             ds[o_b + k] = buf[o_buf + k]
-    return sum_x, sum_y, sum_cage, n_far, lam_max, sk_i, sc_i, sk_c, sc_c
+    o_n = np.uint64(rates.shape[0] // 2)
+    for k in range(np.uint64(WIDE)):
+        rates[k] = buf[np.uint64(N_BLOCKS * WIDE) + k]
+        rates[o_n + k] = buf[np.uint64((N_BLOCKS + 1) * WIDE) + k]
+    return sum_x, sum_y, sum_cage, n_far, sk_i, sc_i, sk_c, sc_c
 
 
 @nb.njit(**_JIT)
@@ -734,14 +798,50 @@ def _law(p):
 
 
 @nb.njit(**_JIT)
-def _element_sums(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces, law):
+def _element_sums(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, want_forces,
+                  law):
     """:func:`_elements` for :func:`rhs`: the SIMD pass, with the sin/cos fall-back if needed."""
     if want_forces:
-        return _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, True, True, law)
-    sums = _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, False, False, law)
+        return _elements(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, True,
+                         True, law, False)
+    sums = _elements(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, False, False,
+                     law, True)
     if sums[3] > 0.0:
-        sums = _elements(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, False, True, law)
+        sums = _elements(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, False,
+                         True, law, True)
     return sums
+
+
+@nb.njit(**_JIT)
+def new_rates(n_b):
+    """
+    Rate buffer of the element passes: per element lambda^2 (1/s^2), then (lambda / R)^2
+    (1/s^2, R: RK4's stability radius in the mode's direction); zeros, WIDE long at least.
+    """
+    return np.zeros(2 * max(n_b, WIDE))
+
+
+@nb.njit(**_JIT)
+def _rhs_law(s, omega_i, W, p, ds, forces, rates, want_forces, psi_ref, cos_ref, sin_ref, law):
+    """:func:`rhs` for one power law, with a rate buffer (:func:`new_rates`); element sums."""
+    sums = _element_sums(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref,
+                         want_forces, law)
+    _shared_rates(s, W, p, ds, sums[0], sums[1], sums[2])
+    return sums
+
+
+@nb.njit(**_JIT)
+def _rhs(s, omega_i, W, p, ds, forces, rates, want_forces, psi_ref, cos_ref, sin_ref):
+    """:func:`rhs` with a rate buffer (:func:`new_rates`); returns the element sums."""
+    law = _law(p)
+    if law == LAW_BALL:
+        return _rhs_law(s, omega_i, W, p, ds, forces, rates, want_forces, psi_ref, cos_ref,
+                        sin_ref, LAW_BALL)
+    if law == LAW_ROLLER:
+        return _rhs_law(s, omega_i, W, p, ds, forces, rates, want_forces, psi_ref, cos_ref,
+                        sin_ref, LAW_ROLLER)
+    return _rhs_law(s, omega_i, W, p, ds, forces, rates, want_forces, psi_ref, cos_ref,
+                    sin_ref, LAW_GENERAL)
 
 
 @nb.njit(**_JIT)
@@ -757,17 +857,8 @@ def rhs(s, omega_i, W, p, ds, forces, want_forces, psi_ref, cos_ref, sin_ref):
     N_c2 (N), F_i, F_o (N), V_i, V_o (m/s), and the pocket friction power P_c (W).
     (:func:`rk4_run` does the same as this function, with its calls laid out for speed.)
     """
-    law = _law(p)
-    if law == LAW_BALL:
-        sums = _element_sums(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
-                             LAW_BALL)
-    elif law == LAW_ROLLER:
-        sums = _element_sums(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
-                             LAW_ROLLER)
-    else:
-        sums = _element_sums(s, omega_i, p, ds, forces, psi_ref, cos_ref, sin_ref, want_forces,
-                             LAW_GENERAL)
-    _shared_rates(s, W, p, ds, sums[0], sums[1], sums[2])
+    _rhs(s, omega_i, W, p, ds, forces, new_rates(int(p[P_NB])), want_forces,
+         psi_ref, cos_ref, sin_ref)
 
 
 @nb.njit(**_JIT)
@@ -793,19 +884,16 @@ C_STAGE = (0.0, 0.5, 0.5, 1.0)
 A_NEXT = (0.5, 0.5, 1.0)
 B_STAGE = (1.0, 2.0, 2.0, 1.0)
 
-RK4_RADIUS = 2.6
-"""h |lambda| below which RK4 is stable for every eigenvalue of damping ratio 0 to 1, -.
+RK4_DETECT = 3.0
+"""h rho above which the stiffness detector calls a step unstable (rho: Hairer's ratio), -.
 
-The boundary of RK4's stability region lies at h |lambda| = 2.785 on the negative real axis,
-2.828 on the imaginary axis and 2.62 at damping ratio 0.5, its nearest point in between."""
-
-RK4_DETECT = 2.9
-"""h rho above which the stiffness detector calls a step unstable (rho: Hairer's ratio), -."""
+Beyond the largest radius of RK4's stability region in any direction (2.96)."""
 
 # Layout of the controller array ``ctl`` of the automatic step (persistent, owned by the Twin;
 # see :func:`new_controller`). Slots 0-3 persist, 4-9 are the figures of the last call.
 C_MARGIN = 0
-"""fraction of RK4_RADIUS the step may use (stability_margin, lowered by the guard), -"""
+"""fraction of RK4's stability radius the step may use (stability_margin, lowered by the
+guard), -"""
 C_BASE = 1
 """the margin the guard returns to, -"""
 C_CHATTER = 2
@@ -844,20 +932,32 @@ def new_controller(margin: float) -> np.ndarray:
 
 
 @nb.njit(**_JIT)
-def _rate(sums, p):
+def _rate(sums, rates, p):
     """
-    Estimate of the largest |eigenvalue| of the linearised model, 1/s, from element sums.
+    Return (lambda, lambda / R) of the linearised model from an element pass, 1/s.
 
-    The largest local rate of any element (radial contact mode, pocket mode, traction mode;
-    :func:`_element`) and the two hub modes: the inner race on the sum of its contacts, the
-    cage (effective mass J_c / R_m^2) on the sum of its pockets.
+    lambda is the estimate of its largest |eigenvalue|: the largest local rate of any element
+    (``rates``, :func:`new_rates`: radial contact mode, pocket mode, traction mode;
+    :func:`_element`) and the two hub modes from the element sums, the inner race on the sum
+    of its contacts and the cage (effective mass J_c / R_m^2) on the sum of its pockets.
+    lambda / R, the largest over the modes of the rate over RK4's stability radius in its
+    direction (:func:`rk4_radius_sq`), sets the step: h lambda / R <= margin.
     """
-    hub = oscillator_rate(p[P_MI], sums[6], sums[5])
-    cage = oscillator_rate(p[P_JC] / (p[P_RM] * p[P_RM]), sums[8], sums[7])
-    return max(sums[4], max(hub, cage))
+    half = rates.shape[0] // 2
+    lam_sq = 0.0
+    lam_n_sq = 0.0
+    for j in range(half):
+        lam_sq = max(lam_sq, rates[j])
+        lam_n_sq = max(lam_n_sq, rates[half + j])
+    m_c = p[P_JC] / (p[P_RM] * p[P_RM])
+    hub = oscillator_rate_sq(p[P_MI], sums[5], sums[4])
+    cage = oscillator_rate_sq(m_c, sums[7], sums[6])
+    lam_sq = max(lam_sq, max(hub, cage))
+    lam_n_sq = max(lam_n_sq, max(hub / rk4_radius_sq(p[P_MI], sums[5], sums[4]),
+                                 cage / rk4_radius_sq(m_c, sums[7], sums[6])))
+    return math.sqrt(lam_sq), math.sqrt(lam_n_sq)
 
 
-@nb.njit(**_JIT)
 def rk4_run(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
             out_states, out_inputs, limit_disp, limit_speed, m_max, ctl):
     """
@@ -867,7 +967,8 @@ def rk4_run(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_eve
     every step is one tick (the fixed step of the paper). With ``m_max`` > 1 the step is
     automatic: before each step the largest eigenvalue lambda of the linearised model is
     estimated at the step's start (:func:`_rate`) and the step is the largest whole number of
-    ticks, up to m_max, with h lambda <= ctl[C_MARGIN] RK4_RADIUS; a step never crosses an
+    ticks, up to m_max, with h lambda / R <= ctl[C_MARGIN], R the stability radius of RK4 in
+    the direction of each mode's eigenvalues (:func:`rk4_radius_sq`); a step never crosses an
     output time, and a step that would cross k_end is not taken (the next call takes it), so
     that the steps do not depend on how a run is cut into calls. A stiffness detector
     (Hairer, Norsett, Wanner, Solving ODEs I, sec. IV.2: rho = |k4 - k3| / |g4 - g3|) flags
@@ -881,23 +982,60 @@ def rk4_run(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_eve
 
     Returns (error code, ticks advanced, outputs written).
     """
-    # One compiled integrator per power law (each with only its own power).
+    # One compiled integrator per power law (each with only its own power), and one for
+    # 5 to 8 balls in a single wide iteration. Chosen here, in Python, so that numba compiles
+    # only the ones a run uses (a cold compile of all of them takes minutes).
     law = _law(p)
     if law == LAW_BALL:
-        return _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                    out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, LAW_BALL)
-    if law == LAW_ROLLER:
-        return _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                    out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, LAW_ROLLER)
+        entry = _rk4_ball_wide if 5 <= int(p[P_NB]) <= WIDE else _rk4_ball
+    else:
+        entry = _rk4_roller if law == LAW_ROLLER else _rk4_general
+    return entry(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                 out_states, out_inputs, limit_disp, limit_speed, m_max, ctl)
+
+
+@nb.njit(**_JIT)
+def _rk4_ball_wide(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                   out_states, out_inputs, limit_disp, limit_speed, m_max, ctl):
+    """:func:`_rk4` for 5 to 8 balls (:func:`_elements_wide`)."""
     return _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, LAW_GENERAL)
+                out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, LAW_BALL, True)
+
+
+@nb.njit(**_JIT)
+def _rk4_ball(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+              out_states, out_inputs, limit_disp, limit_speed, m_max, ctl):
+    """:func:`_rk4` for balls."""
+    return _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, LAW_BALL, False)
+
+
+@nb.njit(**_JIT)
+def _rk4_roller(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                out_states, out_inputs, limit_disp, limit_speed, m_max, ctl):
+    """:func:`_rk4` for rollers (n = 10/9)."""
+    return _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, LAW_ROLLER, False)
+
+
+@nb.njit(**_JIT)
+def _rk4_general(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                 out_states, out_inputs, limit_disp, limit_speed, m_max, ctl):
+    """:func:`_rk4` for any other exponent n."""
+    return _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
+                out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, LAW_GENERAL,
+                False)
 
 
 @nb.njit(**_JIT)
 def _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-         out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, law):
+         out_states, out_inputs, limit_disp, limit_speed, m_max, ctl, law, wide):
     """
     Run :func:`rk4_run` for one power law (LAW_ code), stages calling :func:`rhs`'s parts.
+
+    ``law``, ``wide`` (the element pass of :func:`_elements_wide`) and the ``est`` flag of the
+    element passes are literal constants at their call sites, so that numba compiles one
+    version of each with the branches on them removed.
 
     Calls that pass arrays from inside a compiled function cost reference counting
     (atomic operations, some 10 ns each), so the stages call the element pass themselves.
@@ -905,7 +1043,6 @@ def _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
     m = s.shape[0]
     n_b = int(p[P_NB])
     n_dyn = HEAD + B_EI * n_b  # the dynamic states; the energies follow them
-    wide = 5 <= n_b <= WIDE  # balls: _elements_wide
     auto = m_max > 1
     k = np.empty(m)  # derivative of the current stage
     acc = np.empty(m)  # sum of B_STAGE[k] k_k
@@ -913,6 +1050,7 @@ def _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
     k3 = np.empty(n_dyn)  # k and g of the third stage, for the stiffness detector
     g3 = np.empty(n_dyn)
     forces = np.empty((9, 1))
+    rates = new_rates(n_b)  # per-element rates of the step-size control
     n_out = 0
     for q in range(m):
         tmp[q] = s[q]
@@ -944,22 +1082,34 @@ def _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
                 t_stage = t + C_STAGE[stage] * h
             omega_i, i_w = _input_from(t_stage, knots_ts, knots_w, i_w)
             W, i_W = _input_from(t_stage, knots_tl, knots_W, i_W)
-            if law == LAW_BALL and wide:
-                sums = _elements_wide(tmp, omega_i, p, k, psi_ref, cos_ref, sin_ref, law)
+            if stage == 0:  # with the rates of the step-size control
+                if wide:
+                    sums = _elements_wide(tmp, omega_i, p, k, rates, psi_ref, cos_ref, sin_ref,
+                                          law, True)
+                else:
+                    sums = _elements(tmp, omega_i, p, k, forces, rates, psi_ref, cos_ref,
+                                     sin_ref, False, False, law, True)
+                if sums[3] > 0.0:
+                    sums = _elements(tmp, omega_i, p, k, forces, rates, psi_ref, cos_ref,
+                                     sin_ref, False, True, law, True)
             else:
-                sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
-                                 False, law)
-            if sums[3] > 0.0:
-                sums = _elements(tmp, omega_i, p, k, forces, psi_ref, cos_ref, sin_ref, False,
-                                 True, law)
+                if wide:
+                    sums = _elements_wide(tmp, omega_i, p, k, rates, psi_ref, cos_ref, sin_ref,
+                                          law, False)
+                else:
+                    sums = _elements(tmp, omega_i, p, k, forces, rates, psi_ref, cos_ref,
+                                     sin_ref, False, False, law, False)
+                if sums[3] > 0.0:
+                    sums = _elements(tmp, omega_i, p, k, forces, rates, psi_ref, cos_ref,
+                                     sin_ref, False, True, law, True)
             _shared_rates(tmp, W, p, k, sums[0], sums[1], sums[2])
             if stage == 0:
-                lam = _rate(sums, p)
+                lam, lam_n = _rate(sums, rates, p)
                 lam_max = max(lam_max, lam)
                 if auto:
                     # the largest stable step, in whole ticks, on no output time
                     room = (kk // out_every + 1) * out_every - kk
-                    want = ctl[C_MARGIN] * RK4_RADIUS / (lam * tick) if lam > 0.0 else 1e18
+                    want = ctl[C_MARGIN] / (lam_n * tick) if lam_n > 0.0 else 1e18
                     steps = int(min(want, float(m_max))) if want >= 1.0 else 1
                     steps = min(steps, room)
                     if kk + steps > k_end:
@@ -1040,33 +1190,52 @@ def _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
 @nb.njit(**_JIT)
 def stability_rate(s, omega_i, W, p):
     """Estimated largest |eigenvalue| (1/s) of the linearised model at state s, inputs."""
-    ds = np.empty_like(s)
-    forces = np.empty((9, int(p[P_NB])))
+    rates = new_rates(int(p[P_NB]))
     psi = s[IPSIC]
-    law = _law(p)
-    if law == LAW_BALL:
-        sums = _element_sums(s, omega_i, p, ds, forces, psi, math.cos(psi), math.sin(psi),
-                             False, LAW_BALL)
-    elif law == LAW_ROLLER:
-        sums = _element_sums(s, omega_i, p, ds, forces, psi, math.cos(psi), math.sin(psi),
-                             False, LAW_ROLLER)
-    else:
-        sums = _element_sums(s, omega_i, p, ds, forces, psi, math.cos(psi), math.sin(psi),
-                             False, LAW_GENERAL)
-    return _rate(sums, p)
+    sums = _rhs(s, omega_i, W, p, np.empty_like(s), np.empty((9, int(p[P_NB]))), rates, False,
+                psi, math.cos(psi), math.sin(psi))
+    return _rate(sums, rates, p)[0]
 
 
-@nb.njit(**_JIT)
 def evaluate(states, inputs, p, forces_out, derivs_out):
     """
     Contact forces and state derivatives for a batch of recorded states.
 
     ``forces_out[k]`` gets the 9 x N_b table of :func:`rhs`; ``derivs_out[k]`` the derivative.
+    The compiled pass of the bearing's power law only is used (and compiled).
     """
+    law = _law(p)
+    entry = {LAW_BALL: _evaluate_ball, LAW_ROLLER: _evaluate_roller}.get(law, _evaluate_general)
+    entry(states, inputs, p, forces_out, derivs_out)
+
+
+@nb.njit(**_JIT)
+def _evaluate(states, inputs, p, forces_out, derivs_out, law):
+    rates = new_rates(int(p[P_NB]))
     for k in range(states.shape[0]):
         psi_c = states[k, IPSIC]
-        rhs(states[k], inputs[k, 0], inputs[k, 1], p, derivs_out[k], forces_out[k], True,
-            psi_c, math.cos(psi_c), math.sin(psi_c))
+        _rhs_law(states[k], inputs[k, 0], inputs[k, 1], p, derivs_out[k], forces_out[k], rates,
+                 True, psi_c, math.cos(psi_c), math.sin(psi_c), law)
+
+
+@nb.njit(**_JIT)
+def _evaluate_ball(states, inputs, p, forces_out, derivs_out):
+    _evaluate(states, inputs, p, forces_out, derivs_out, LAW_BALL)
+
+
+@nb.njit(**_JIT)
+def _evaluate_roller(states, inputs, p, forces_out, derivs_out):
+    _evaluate(states, inputs, p, forces_out, derivs_out, LAW_ROLLER)
+
+
+@nb.njit(**_JIT)
+def _evaluate_general(states, inputs, p, forces_out, derivs_out):
+    _evaluate(states, inputs, p, forces_out, derivs_out, LAW_GENERAL)
+
+
+ENTRY_POINTS = (_rk4_ball_wide, _rk4_ball, _rk4_roller, _rk4_general, _evaluate_ball,
+                _evaluate_roller, _evaluate_general)
+"""The compiled functions a twin calls (each compiled on first use, then cached)."""
 
 
 def pack(params) -> np.ndarray:
