@@ -186,6 +186,7 @@ def test_simulate_runs_at_3kN_and_refuses_a_step_out_of_range():
     assert run.returncode == 0, run.stderr
     bad = _cli('simulate', '--dt', '1e-12')
     assert bad.returncode == 2
-    assert bad.stderr.strip().count('\n') == 0 and '--dt must be in' in bad.stderr
+    assert bad.stderr.strip().count('\n') == 0
+    assert '--dt = 1e-12 s is below its range' in bad.stderr
     outside = _cli('simulate', '--load', '20000', '--duration', '0.01', '--quiet')
     assert 'outside the envelope' in outside.stderr

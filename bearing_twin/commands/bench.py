@@ -35,7 +35,7 @@ class Case:
     One benchmark case: a preset at a load, with a fixed or the automatic step.
 
     ``dt`` is the fixed step, s (None: automatic); ``ramp`` True runs the paper's run-up,
-    else constant ``rpm`` (None: the bearing's limiting speed); ``reference`` names the
+    else the bearing's limiting speed; ``load`` None is its C0; ``reference`` names the
     fixed-step case it is compared with.
     """
 
@@ -44,7 +44,6 @@ class Case:
     dt: float | None
     load: float | None  # None: the bearing's C0
     ramp: bool = True
-    rpm: float | None = None
     reference: str = ''
 
 
@@ -56,7 +55,7 @@ CASES = (
     Case('NTN 6304, 7 balls, 1 N run-up, automatic step', '6304', None, 1.0,
          reference='NTN 6304, 7 balls, 1 N run-up, dt 1e-5 s'),
     Case('NTN 6304 at C0 (7.88 kN) and 15000 rpm, automatic step', '6304', None, None,
-         ramp=False),
+         ramp=False, reference='NTN 6304, 7 balls, 1 N run-up, dt 1e-5 s'),
     Case('Harris 1966, 36 rollers, 1 kN run-up, dt 5e-6 s', 'harris1966', 5e-6, 1000.0),
     Case('Harris 1966, 36 rollers, 1 kN run-up, automatic step', 'harris1966', None, 1000.0,
          reference='Harris 1966, 36 rollers, 1 kN run-up, dt 5e-6 s'),
@@ -97,7 +96,7 @@ def _inputs(case: Case, params) -> tuple[Profile, Profile, float, float]:
     W = params.limits.C0 if case.load is None else case.load
     if case.ramp:
         return Profile.ramp(0.0, RAMP_RPM * RPM, RAMP_TIME), Profile.constant(W), 0.0, W
-    w = params.limits.speed_limit if case.rpm is None else case.rpm * RPM
+    w = params.limits.speed_limit
     return Profile.constant(w), Profile.constant(W), w, W
 
 
@@ -186,12 +185,6 @@ def run(args: argparse.Namespace) -> int:
             print(f'  against "{case.reference}" in the same run: {ratio:.2f} x as fast '
                   f'(= {ratio * REFERENCE_X[case.reference]:.1f} x real time on the machine '
                   f'where that case gives {REFERENCE_X[case.reference]:g} x)')
-        elif case.dt is None:
-            for ref, x in REFERENCE_X.items():
-                if ref.startswith(case.label.split(',')[0].split(' at ')[0]):
-                    ratio = medians[ref] / statistics.median(alone)
-                    print(f'  {ratio:.2f} x the speed of "{ref}" (= {ratio * x:.2f} x real time '
-                          f'on the machine where that case gives {x:g} x)')
         if case.dt is not None:
             rhs_ns = _rhs_ns(twin, 20000 if args.quick else 200000)
             print(f'  one rhs() call from compiled code {rhs_ns:8.0f} ns')

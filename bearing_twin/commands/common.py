@@ -7,7 +7,7 @@ import math
 
 from ..model import load_yaml, resolve_bearing, TwinConfig
 from ..model.params import BearingParams
-from ..model.twin import DT_LIMIT, DT_MIN
+from ..model.twin import DT_LIMIT, DT_MIN, fixed_step_error
 
 
 class CommandError(Exception):
@@ -36,7 +36,7 @@ def add_bearing_arguments(p: argparse.ArgumentParser) -> None:
     add_step_arguments(p)
 
 
-def add_step_arguments(p: argparse.ArgumentParser, automatic_default: bool = True) -> None:
+def add_step_arguments(p: argparse.ArgumentParser) -> None:
     """--dt (a fixed RK4 step), --dt-max and --stability-margin (the automatic step)."""
     p.add_argument('--dt', type=float, default=None,
                    help=f'fixed RK4 time step, s, in [{DT_MIN:g}, {DT_LIMIT:g}] (default: '
@@ -52,8 +52,9 @@ def step_settings(args: argparse.Namespace) -> dict:
     """Return the TwinConfig fields of the step arguments given, checked (ValueError)."""
     out = {}
     if getattr(args, 'dt', None) is not None:
-        if not (DT_MIN <= args.dt <= DT_LIMIT):  # NaN fails too
-            raise ValueError(f'--dt must be in [{DT_MIN:g}, {DT_LIMIT:g}] s, got {args.dt}')
+        reason = fixed_step_error(args.dt, '--dt')
+        if reason:
+            raise ValueError(reason)
         out['dt'] = float(args.dt)
     if getattr(args, 'dt_max', None) is not None:
         out['dt_max'] = float(args.dt_max)

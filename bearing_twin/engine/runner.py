@@ -407,7 +407,7 @@ class TwinRunner:
         if t - self._last_drop_t < window:
             stat.merge_summary(WARN, 'twin behind the clock: time dropped')
         step = self.twin.step_stats()
-        if step['steps'] and self.twin.t > 0.0:
+        if step['steps']:
             step['dt_mean_s'] = self._step_span / step['steps']
         chatter = step['chatter_events']
         if chatter > self._chatter_seen:

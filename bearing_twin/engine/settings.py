@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 from .alarms import AlarmSettings
 from ..model import BearingParams, ParameterError, resolve_bearing, TwinConfig
-from ..model.twin import DT_LIMIT, DT_MIN
+from ..model.twin import DT_LIMIT, DT_MIN, fixed_step_error
 
 CONFIG = 'config'
 RUNNER = 'runner'
@@ -274,9 +274,9 @@ def check_parameters(values: dict[str, Any], runtime_only: bool = False,
     merged = default_parameters()
     merged.update(base or {})
     merged.update(values)
-    if 0.0 < merged['dt'] < DT_MIN:
-        return (f'dt = {merged["dt"]} s is below its range [{DT_MIN:g}, {DT_LIMIT:g}] '
-                '(0: automatic)')
+    reason = fixed_step_error(merged['dt']) if merged['dt'] != 0.0 else None
+    if reason:
+        return f'{reason} (0: automatic)'
     return alarm_settings(merged, check=False).check()
 
 

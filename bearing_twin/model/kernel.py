@@ -815,8 +815,10 @@ def _element_sums(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, w
 @nb.njit(**_JIT)
 def new_rates(n_b):
     """
-    Rate buffer of the element passes: per element lambda^2 (1/s^2), then (lambda / R)^2
-    (1/s^2, R: RK4's stability radius in the mode's direction); zeros, WIDE long at least.
+    Return the rate buffer of the element passes (zeros).
+
+    Per element lambda^2 (1/s^2), then (lambda / R)^2 (1/s^2, R: RK4's stability radius in
+    the mode's direction); each half WIDE long at least.
     """
     return np.zeros(2 * max(n_b, WIDE))
 

@@ -32,6 +32,20 @@ TICK = 1e-8
 """Base tick of the automatic step, s: model time is a whole number of ticks."""
 
 
+def fixed_step_error(dt: float, name: str = 'dt') -> str | None:
+    """
+    Return why a fixed step dt (s) given by a user is refused, or None if it is allowed.
+
+    The one bound of the CLI, the params YAML and the node: [DT_MIN, DT_LIMIT] s (NaN fails).
+    """
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt):
+        return f'{name} must be a finite number of s, got {dt!r}'
+    if not DT_MIN <= dt <= DT_LIMIT:
+        side = 'below' if dt < DT_MIN else 'above'
+        return f'{name} = {dt:g} s is {side} its range [{DT_MIN:g}, {DT_LIMIT:g}] s'
+    return None
+
+
 @dataclasses.dataclass(frozen=True)
 class TwinConfig:
     """
