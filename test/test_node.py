@@ -509,3 +509,33 @@ def test_chunk_after_shutdown_stops_quietly():
         node.close()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+def test_gearbox_load_of_3kN_runs_live_without_a_model_failure(rig):
+    """Issue 13: 0 -> 5000 rpm at 3 kN reset in every chunk with dt 1e-5; now it runs."""
+    r = rig(diagnostics_period=0.1)
+    r.set_clock(T_START)
+    r.load(3000.0)
+    r.speed(0.0)
+    r.chunk(T_START)
+    omega_end = 5000.0 * math.pi / 30.0
+    for k in range(1, 151):  # 1.5 s of sim time: a 1 s run-up, then 0.5 s at 5000 rpm
+        t = T_START + 0.01 * k
+        # published without waiting for each: the chunk timer takes what has arrived
+        r.speed_pub.publish(Float64(data=omega_end * min(1.0, k / 100)))
+        r.load_pub.publish(Float64(data=3000.0))  # a load cell keeps publishing
+        r.chunk(t)
+    last = r.twin.last_result
+    h = last.health
+    assert h.failures == 0 and h.resets == 0, h.last_failure
+    assert h.model_time_s == pytest.approx(1.5, abs=1e-4)
+    assert last.outputs.omega_i[0] == pytest.approx(omega_end)
+    assert 1e-6 < h.step['dt_mean_s'] < 1e-5 and h.step['chatter_events'] == 0
+    # near kinematic under 3 kN, and the published status says so (a verdict, not STALE)
+    assert abs(last.outputs.S_c[0]) < 1.0
+    r.spin_until(lambda: any(s.name.endswith(': skid') for s in r.got['diag']))
+    skid = [s for s in r.got['diag'] if s.name.endswith(': skid')][-1]
+    assert ord(skid.level) == 0 and 'no skid' in skid.message
+    health = [s for s in r.got['diag'] if s.name.endswith('twin health')][-1]
+    assert ord(health.level) != 2
+    assert 'step_mean_s' in {v.key for v in health.values}
