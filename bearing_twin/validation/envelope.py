@@ -105,6 +105,8 @@ def run(point: Point, config: TwinConfig, params: BearingParams | None = None):
     """Run a point; return (outputs, wall time in s, twin)."""
     params = params or preset(point.bearing)
     speed, load, w0, W0 = inputs(point, params)
+    # a throwaway twin first, so that the time below holds no compilation
+    Twin(params, config, omega_i=w0, W=W0).advance(1e-4, speed, load)
     twin = Twin(params, config, omega_i=w0, W=W0)
     t0 = time.perf_counter()
     out = twin.advance(point.span, speed, load)

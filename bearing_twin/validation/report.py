@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from . import claims as C
+from . import envelope as E
 from . import figures as F
 from . import sensitivity as S
 from . import skidmap as M
@@ -165,13 +166,30 @@ def validate(out_dir: str | Path, quick: bool = False, workers: int | None = Non
         log(M.table_text(smap, dm_mm=dm))
     timings['skid_map'] = time.perf_counter() - t0
 
+    # -- 5. the operating envelope (automatic step against a quarter of it) ---------------------
+    t0 = time.perf_counter()
+    span = 0.01 if quick else 0.02
+    envelope = {b: [E.check_point(pt) for pt in E.grid(b, span=span, full=not quick)]
+                for b in ('6304', 'harris1966')}
+    _csv(out / 'envelope.csv',
+         ['bearing', 'point', 'kind', 'load_N', 'speed_rpm', 'span_s', 'step_mean_s',
+          'step_max_s', 'real_time_x', 'worst_fraction_of_tolerance', 'worst_criterion',
+          'chatter_events', 'error'],
+         [[b, r.point.label, r.point.kind, r.point.W, r.point.rpm, r.point.span, r.dt_mean,
+           r.dt_max, r.realtime, max(r.worst.values()) if r.worst else math.nan, r.worst_name,
+           r.chatter, r.error] for b, rs in envelope.items() for r in rs])
+    timings['envelope'] = time.perf_counter() - t0
+    log(f'[validate] envelope grid ({sum(map(len, envelope.values()))} points): '
+        f'{timings["envelope"]:.1f} s')
+
     timings['total'] = time.perf_counter() - t_all
     text = _report(quick, runs, claims, irw_claims, csv_runs, figs, harris, kin, sens, maps,
                    dm, timings, workers, cluster)
+    text += envelope_section(envelope, span)
     (out / 'README.md').write_text(text)
     log(f'[validate] wrote {out}/README.md in {timings["total"]:.1f} s')
     return {'claims': claims, 'irw_claims': irw_claims, 'harris': harris, 'sensitivity': sens,
-            'maps': maps, 'timings': timings}
+            'maps': maps, 'envelope': envelope, 'timings': timings}
 
 
 # ---- the report text ---------------------------------------------------------------------------
@@ -471,6 +489,28 @@ def _report(quick, runs, claims, irw_claims, csv_runs, figs, harris, kin, sens, 
         'cannot validate the model quantitatively.')
     add('- The traction curve is a Gupta-like assumption; the skid map inherits it.')
     add('')
+    return '\n'.join(L) + '\n'
+
+
+def envelope_section(envelope: dict, span: float) -> str:
+    """Return the report's section on the operating envelope (Markdown)."""
+    L = ['## 7. The operating envelope: the automatic step against a quarter of it', '',
+         'Each point of the grid runs for '
+         f'{span:g} s with the automatic RK4 step (docs/model.md) and again with a quarter of '
+         'it (a quarter of the stability margin and of dt_max); every output is compared: '
+         + '; '.join(f'{k} within {v}' for k, v in E.CRITERIA.items())
+         + '. The worst difference is given as a fraction of its tolerance (<= 1 passes). '
+         'Real-time factors are of the automatic run, on the machine that made the report '
+         '(`bearing-twin bench --envelope` prints the same table). Data: '
+         '[envelope.csv](envelope.csv).', '']
+    for bearing, results in envelope.items():
+        pr = preset(bearing)
+        env = pr.limits
+        n_pass = sum(r.passed for r in results)
+        L += [f'### {pr.name}', '',
+              f'C0 = {env.C0:g} N, limiting speed {env.speed_limit_rpm:.0f} rpm '
+              f'({env.source}). {n_pass} of {len(results)} points pass.', '',
+              E.table(results), '']
     return '\n'.join(L) + '\n'
 
 
