@@ -539,3 +539,24 @@ def test_gearbox_load_of_3kN_runs_live_without_a_model_failure(rig):
     health = [s for s in r.got['diag'] if s.name.endswith('twin health')][-1]
     assert ord(health.level) != 2
     assert 'step_mean_s' in {v.key for v in health.values}
+
+
+def test_chunk_cut_by_shutdown_is_still_recorded(tmp_path):
+    """Issue 10 case 3: the messages of a chunk during which the context shuts down."""
+    from bearing_twin.bag import open_bag
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=random.randint(201, 230))
+    node = TwinNode(namespace='/shutdown_rec', context=ctx,
+                    parameter_overrides=[Parameter('record_dir', value=str(tmp_path / 'r'))])
+    try:
+        node._on_timer()
+        rclpy.shutdown(context=ctx)
+        node._on_timer()  # not published: the context is gone
+        assert node.published == 1 and node.chunk_count == 2
+    finally:
+        node.close()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    bag = open_bag(tmp_path / 'r')
+    topic = '/shutdown_rec/cage_speed'
+    assert len(list(bag.messages([topic]))) == 2  # both chunks, as the event log has them

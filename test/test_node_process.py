@@ -48,14 +48,14 @@ def domain():
     rclpy.shutdown(context=ctx)
 
 
-def run_and_stop(domain, sig, tag):
+def run_and_stop(domain, sig, tag, extra=()):
     domain_id, ctx = domain
     exe = twin_node_executable()
     ns = f'/proc{os.getpid()}_{tag}'
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     proc = subprocess.Popen(
         [str(exe), '--ros-args', '-r', f'__ns:={ns}', '--params-file', str(CONFIG),
-         '-p', 'alarm.min_speed:=20.0'],
+         '-p', 'alarm.min_speed:=20.0', *extra],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     node = rclpy.create_node('probe', namespace=ns, context=ctx)
     try:
@@ -106,3 +106,14 @@ def test_installed_twin_node_stops_on_sigterm(domain):
     code, out = run_and_stop(domain, signal.SIGTERM, 'term')
     assert code == 0, f'exit code {code} on SIGTERM:\n{out}'
     assert 'Traceback' not in out, out
+
+
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT], ids=['term', 'int'])
+def test_recording_is_complete_after_a_signal_and_replays_exactly(domain, tmp_path, sig):
+    """Issue 10 case 3: the chunk running at the signal was recorded only in part."""
+    from bearing_twin.cli import main
+    rec = tmp_path / 'rec'
+    code, out = run_and_stop(domain, sig, f'rec{int(sig)}',
+                             extra=('-p', f'record_dir:={rec}', '-p', 'record_segment_s:=0.5'))
+    assert code == 0, out
+    assert main(['replay', str(rec), '--out', str(tmp_path / 'replayed')]) == 0

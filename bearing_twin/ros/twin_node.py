@@ -314,8 +314,8 @@ class TwinNode(Node):
             except Exception:  # noqa: B902
                 if self.context.ok():
                     raise
-                # SIGINT/SIGTERM shut the context down during this chunk: stop quietly
-                # (what was recorded before is in the bag; this chunk was not published)
+                # SIGINT/SIGTERM shut the context down during this chunk (after its
+                # messages, which are recorded: _send): stop quietly
                 return
             self._compute_s = time.perf_counter() - wall0
             self._lag_s = self._now()[1] - t
@@ -344,13 +344,21 @@ class TwinNode(Node):
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------------------------
-    def _send(self, topic: T.Topic, fields: dict, t_ns: int) -> None:
+    def _send(self, topic: T.Topic, fields: dict, t_ns: int) -> bool:
         # one message object per topic, refilled each time (building a JointState costs more
         # than publishing it)
         msg = fill_message(topic.msgtype, fields, self._messages.get(topic.name))
         self._messages[topic.name] = msg
         pub = self._topic_pubs[topic.name]
-        pub.publish(msg)
+        sent = True
+        try:
+            pub.publish(msg)
+        except Exception:  # noqa: B902
+            if self.context.ok():
+                raise
+            # SIGINT/SIGTERM shut the context down during this chunk: not published, but
+            # recorded all the same, so that the recording holds the whole chunk
+            sent = False
         if self.recorder is not None:
             if topic.msgtype in PADDED_TYPES:
                 from ..bag.codec import encode
@@ -358,12 +366,14 @@ class TwinNode(Node):
             else:
                 data = serialize_message(msg)
             self._record(pub.topic_name, topic.msgtype, t_ns, data)
+        return sent
 
     def publish(self, result: StepResult) -> None:
-        """Publish every topic due with one result (the topic table says which)."""
+        """Publish (and record) every topic due with one result (the topic table says which)."""
         t_ns = ns_of_seconds(result.t)
-        for topic, fields in T.result_messages(result):
-            self._send(topic, fields, t_ns)
+        sent = [self._send(topic, fields, t_ns) for topic, fields in T.result_messages(result)]
+        if not all(sent):
+            return  # shut down during this chunk: recorded, not published
         if result.reset_reason:
             log = self.get_logger().error if result.reset_reason == 'model failure' \
                 else self.get_logger().warning
