@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
-from ..model import load_yaml, resolve_bearing, TwinConfig
+from ..engine.bearings import load_bearing, resolve_bearing
+from ..model import TwinConfig
 from ..model.params import BearingParams
 from ..model.twin import DT_LIMIT, DT_MIN, fixed_step_error
 
@@ -66,7 +67,7 @@ def step_settings(args: argparse.Namespace) -> dict:
 def bearing_from(args: argparse.Namespace) -> BearingParams:
     params = resolve_bearing(args.bearing)
     if args.params:
-        params = load_yaml(args.params, base=params)
+        params = load_bearing(args.params, base=params)
     return params
 
 

@@ -50,12 +50,12 @@ def input_options(args: argparse.Namespace) -> InputOptions:
 
 def bearing_and_overrides(args: argparse.Namespace) -> tuple:
     """(BearingParams or None, node parameter overrides) from the rig options."""
-    from ..model import load_yaml, resolve_bearing
+    from ..engine.bearings import load_bearing, resolve_bearing
     bearing = None
     if args.bearing or args.params:
         bearing = resolve_bearing(args.bearing or '6304')
         if args.params:
-            bearing = load_yaml(args.params, base=bearing)
+            bearing = load_bearing(args.params, base=bearing)
     overrides = {}
     if args.dt is not None:
         overrides['dt'] = float(args.dt)

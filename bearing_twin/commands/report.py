@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 import sys
 
+from .common import CommandError
 from .replay import add_input_arguments, bearing_and_overrides, input_options
 
 NAME = 'report'
@@ -40,6 +41,10 @@ def run(args: argparse.Namespace) -> int:
     from ..interface.topics import CAGE_SPEED
     from ..report import write_report
     bag = Path(args.bag)
+    out = Path(args.out) if args.out else bag.parent / f'report_{bag.name}'
+    if out.exists() and not out.is_dir():
+        raise CommandError(f'--out {out} is an existing file, not a folder: give a folder '
+                           '(new or existing; its PNG files and summary.md are replaced)')
     rec = open_bag(bag, warn=_warn)
     names = topic_map(rec.metadata or {})
     cage = names.outputs[CAGE_SPEED.name][0]
@@ -53,8 +58,10 @@ def run(args: argparse.Namespace) -> int:
                      keep_results=True)
         run_data = run_from_results(res.results, res.metadata.get('bearing', {}).get('name', ''),
                                     source=f'offline replay of {bag}')
-    out = Path(args.out) if args.out else bag.parent / f'report_{bag.name}'
-    path = write_report(run_data, out, title=f'Run {bag.name}')
+    try:
+        path = write_report(run_data, out, title=f'Run {bag.name}')
+    except OSError as exc:  # a file in the path, no permission, a full disk
+        raise CommandError(f'cannot write the report to {out}: {exc.strerror or exc}') from None
     f = summary(run_data)
     print(f'{run_data.bearing or "bearing"}: {f["duration_s"]:.3f} s, peak cage slip '
           f'{f["cage_slip_peak_pct"]:.2f} %, mean {f["cage_slip_mean_pct"]:.2f} %, time in '

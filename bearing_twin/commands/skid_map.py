@@ -64,9 +64,9 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f'--final-rpm must be > 0, got {args.final_rpm}')
     overrides = None
     if args.params:
-        from ..model import load_yaml, resolve_bearing
+        from ..engine.bearings import load_bearing, resolve_bearing
         base = resolve_bearing(args.bearing)
-        changed = load_yaml(args.params, base=base)
+        changed = load_bearing(args.params, base=base)
         overrides = {k: v for k, v in changed.to_dict().items()
                      if k not in ('derived',) and v != base.to_dict()[k]}
         if 'traction' in overrides:
@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
                        workers=args.workers, cluster=args.cluster, overrides=overrides)
     except BackendError as exc:
         raise CommandError(str(exc)) from None
-    from ..model import resolve_bearing
+    from ..engine.bearings import resolve_bearing
     params = resolve_bearing(args.bearing)
     dm = 2.0 * params.R_m * 1e3
     out = Path(args.out)

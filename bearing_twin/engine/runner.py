@@ -13,13 +13,23 @@ Events are plain dicts; times ``t`` are seconds on the node's clock:
 ==========  ==========================================  =======================================
 kind        fields                                      effect
 ==========  ==========================================  =======================================
-``speed``   ``t``, ``value`` (rad/s)                    one shaft-speed sample
-``load``    ``t``, ``value`` (N)                        one radial-load sample
+``speed``   ``t``, ``value`` (rad/s); optional          one shaft-speed sample (or one rejected
+            ``arrival``, ``rejected``                   by the input adapter: ``rejected``)
+``load``    ``t``, ``value`` (N); the same options      one radial-load sample
 ``chunk``   ``t``; optional ``compute_s``, ``lag_s``    advance the twin up to ``t``; returns a
             (wall figures of the previous chunk)        :class:`StepResult` to publish
 ``reset``   ``t``, optional ``reason``                  restart the twin at the current inputs
 ``params``  ``t``, ``values`` (dict)                    run-time parameter change
 ==========  ==========================================  =======================================
+
+A sample event with ``arrival`` (s, node clock: when the message arrived) carries a stamp of
+its own, ``t``; the stamp is plausible within [``arrival`` - :data:`STAMP_BEHIND_S`,
+``arrival`` + :data:`STAMP_AHEAD_S`], else the sample is rejected ('stamp in the future',
+'stamp too old'), so that one wrong stamp can neither lock out the good samples after it nor
+move the twin's epoch. A sample event with ``rejected`` (a reason class) and ``reason`` (one
+line) is a message the input adapter could not use (undecodable, no shaft joint): it is
+counted like any rejected sample. Rejections raise the health WARN from the time they
+arrive, not from their stamps.
 
 Everything here depends only on the event sequence, never on the wall clock: the wall
 figures (compute time, lag) enter only as fields of chunk events measured by the caller.
@@ -43,6 +53,12 @@ EVENT_KINDS = ('speed', 'load', 'chunk', 'reset', 'params')
 
 TIME_TOLERANCE = 1e-9
 """A chunk this far (s) before the model time is a backwards time jump."""
+
+STAMP_AHEAD_S = 0.2
+"""A sample stamp later than its arrival by more than this (s) is rejected (clock skew bound)."""
+
+STAMP_BEHIND_S = 5.0
+"""A sample stamp earlier than its arrival by more than this (s) is rejected."""
 
 
 def runner_from_parameters(values: dict[str, Any],
@@ -147,6 +163,10 @@ class StepResult:
 
 
 def _reason_class(reason: str) -> str:
+    if 'in the future' in reason:
+        return 'stamp in the future'
+    if 'too old' in reason:
+        return 'stamp too old'
     if 'not finite' in reason:
         return 'not finite'
     if 'does not increase' in reason:
@@ -232,8 +252,7 @@ class TwinRunner:
         """
         kind = event.get('kind')
         if kind == 'speed' or kind == 'load':  # first: one event per input sample
-            self._add_sample(self.speed if kind == 'speed' else self.load, kind,
-                             self._event_time(event), float(event['value']))
+            self._sample(self.speed if kind == 'speed' else self.load, kind, event)
             return None
         if kind not in EVENT_KINDS:
             raise ValueError(f'unknown event kind {kind!r} (expected one of '
@@ -267,16 +286,47 @@ class TwinRunner:
     def _rel(self, t: float) -> float:
         return t - (self.epoch or 0.0)
 
-    def _add_sample(self, buffer: SampleBuffer, name: str, t: float, value: float) -> None:
+    def _sample(self, buffer: SampleBuffer, name: str, event: dict) -> None:
+        """Apply one sample event: judge its stamp, then offer it to its buffer."""
+        t = float(event['t'])
+        arrival = event.get('arrival')
+        arrival = float(arrival) if arrival is not None else None
+        if 'rejected' in event:
+            buffer.rejected += 1
+            reason = f'{buffer.name}: {event.get("reason") or event["rejected"]}'
+            self._rejected(name, str(event['rejected']), reason, t, arrival)
+            return
+        if arrival is not None and math.isfinite(t) and math.isfinite(arrival):
+            reason = None
+            if t > arrival + STAMP_AHEAD_S:
+                reason = (f'{buffer.name}: stamp {t - arrival:.6g} s after its arrival, in '
+                          f'the future (plausible up to {STAMP_AHEAD_S:g} s)')
+            elif t < arrival - STAMP_BEHIND_S:
+                reason = (f'{buffer.name}: stamp {arrival - t:.6g} s before its arrival, too '
+                          f'old (plausible up to {STAMP_BEHIND_S:g} s)')
+            if reason is not None:
+                buffer.rejected += 1
+                self._rejected(name, _reason_class(reason), reason, t, arrival)
+                return
+        t = self._event_time(event)
+        value = float(event['value'])
         reason = buffer.add(self._rel(t) if math.isfinite(t) else t, value)
         if reason is not None:
-            key = f'{name}: {_reason_class(reason)}'
-            self.rejected_by_reason[key] = self.rejected_by_reason.get(key, 0) + 1
-            self.last_rejected = reason
-            if math.isfinite(t):
-                self._last_reject_t = t
-            elif self.started:
-                self._last_reject_t = self.twin.t + (self.epoch or 0.0)
+            self._rejected(name, _reason_class(reason), reason, t, arrival)
+
+    def _rejected(self, name: str, reason_class: str, reason: str, t: float,
+                  arrival: float | None) -> None:
+        """Count one rejected sample; the health WARN runs from when it came, not its stamp."""
+        key = f'{name}: {reason_class}'
+        self.rejected_by_reason[key] = self.rejected_by_reason.get(key, 0) + 1
+        self.last_rejected = reason
+        when = arrival if arrival is not None and math.isfinite(arrival) else t
+        if self.started:
+            now = self.twin.t + (self.epoch or 0.0)
+            # no arrival and a stamp far ahead: the model time is the best clock there is
+            when = max(when, now) if when <= now + STAMP_AHEAD_S else now
+        if math.isfinite(when):
+            self._last_reject_t = when
 
     def _apply_params(self, event: dict) -> None:
         values = event.get('values', event.get('value'))

@@ -10,7 +10,7 @@ parameter's type), unit, range, whether it may change at run time, and its desti
 ``CONFIG``      a field of :class:`~bearing_twin.model.TwinConfig`
 ``RUNNER``      a field of :class:`RunnerSettings`
 ``ALARM``       a field of :class:`~bearing_twin.engine.alarms.AlarmSettings`
-``BEARING``     the bearing lookup (:func:`~bearing_twin.model.resolve_bearing`)
+``BEARING``     the bearing lookup (:mod:`~bearing_twin.engine.bearings`)
 ``FRONT_END``   the front end only (input choice, queue, recording)
 ==============  ===============================================================
 
@@ -27,7 +27,8 @@ import math
 from typing import Any, Callable
 
 from .alarms import AlarmSettings
-from ..model import BearingParams, ParameterError, resolve_bearing, TwinConfig
+from .bearings import resolve_bearing
+from ..model import BearingParams, ParameterError, TwinConfig
 from ..model.twin import DT_LIMIT, DT_MIN, fixed_step_error
 
 CONFIG = 'config'
@@ -301,7 +302,10 @@ def split_parameters(values: dict[str, Any], bearing: BearingParams | None = Non
     and an empty ``hardware_id`` (the bearing's name).
     """
     full = complete_parameters(values)
-    params = bearing if bearing is not None else resolve_bearing(str(full['bearing']))
+    if bearing is not None:
+        params = bearing
+    else:
+        params = resolve_bearing(str(full['bearing']))
     config = TwinConfig(**fields_for(full, CONFIG))
     runner = fields_for(full, RUNNER)
     env = params.limits

@@ -28,6 +28,15 @@ from .stamps import header_ns
 SPEED = 'speed'
 LOAD = 'load'
 
+REASON_MAX = 200
+"""Longest reason an adapter gives (characters): a message's own strings are cut to fit."""
+
+NAMES_CACHED = 64
+"""Distinct joint-name lists whose shaft index is remembered (a stream of new ones resets)."""
+
+HUGE = 1e150
+"""Force components beyond this are summed by :func:`math.hypot` (their squares overflow)."""
+
 PARTS = {
     tp.FLOAT64: 'value',
     tp.JOINT_STATE: '(stamp ns, joint names, velocities)',
@@ -62,6 +71,13 @@ class InputAdapter:
     def from_message(self, msg: Any, arrival_ns: int) -> tuple[int, float] | str:
         """Sample (or reason to ignore) of a decoded message."""
         return self.sample(self.parts(msg), arrival_ns)
+
+
+def _cut(text: str, limit: int = REASON_MAX) -> str:
+    """Return ``text`` on one line (control characters escaped), cut to ``limit`` characters."""
+    if not text.isprintable():
+        text = ''.join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    return text if len(text) <= limit else text[:limit - 3] + '...'
 
 
 def _time(stamp_ns: int, arrival_ns: int) -> int:
@@ -101,6 +117,8 @@ class JointStateSpeed(InputAdapter):
         """Index of the shaft joint among ``names`` (None: it is not there)."""
         key = tuple(names)
         if key not in self._index:
+            if len(self._index) >= NAMES_CACHED:
+                self._index.clear()
             if not self.joint:
                 self._index[key] = 0
             else:
@@ -111,8 +129,8 @@ class JointStateSpeed(InputAdapter):
         stamp_ns, names, velocities = parts
         k = self.index(names)
         if k is None:
-            return (f'joint {self.joint!r} is not in {self.where} (joints: '
-                    f'{", ".join(names) or "(none)"})')
+            return _cut(f'joint {self.joint!r} is not in {self.where} (joints: '
+                        f'{", ".join(names[:20]) or "(none)"})')
         if len(velocities) <= k:
             return f'{self.where} message without velocity of the shaft joint'
         return _time(stamp_ns, arrival_ns), float(velocities[k])
@@ -136,8 +154,10 @@ class WrenchLoad(InputAdapter):
     def sample(self, parts: tuple, arrival_ns: int) -> tuple[int, float]:
         stamp_ns, force = parts
         components = [force[k] for k in self._k]
-        if all(math.isfinite(c) for c in components):
+        if all(abs(c) < HUGE for c in components):
             radial = math.sqrt(sum([c ** 2 for c in components]))
+        elif all(math.isfinite(c) for c in components):
+            radial = math.hypot(*components)  # 1e200: no OverflowError (an inf at worst)
         else:
             radial = math.nan
         return _time(stamp_ns, arrival_ns), radial

@@ -92,6 +92,12 @@ class TakenByTheTimer(CallbackGroup):
         return None
 
 
+def _one_line(exc: BaseException, limit: int = 300) -> str:
+    """Return an exception as one line of at most ``limit`` characters."""
+    text = ' '.join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[:limit - 3] + '...'
+
+
 def _never_called(data: bytes) -> None:
     """Do nothing: the callback of the input subscriptions, which the executor never runs."""
 
@@ -148,7 +154,7 @@ class TwinNode(Node):
         self.timer = self.create_timer(values['chunk_period'], self._on_timer)
         # Takes the inputs also while the node's clock stands still (use_sim_time and no
         # /clock): a sample is recorded when it arrives, not lost from a full queue.
-        self._take_timer = self.create_timer(TAKE_PERIOD_S, self._take_inputs,
+        self._take_timer = self.create_timer(TAKE_PERIOD_S, self._on_take_timer,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         recording = f', recording to {values["record_dir"]}' if self.recorder else ''
         self.get_logger().info(
@@ -209,9 +215,10 @@ class TwinNode(Node):
                 try:
                     with sub.handle:
                         taken = sub.handle.take_message(msg_class, True)
-                except Exception:  # noqa: B902 - destroyed or shut down: nothing to take
+                except Exception as exc:  # noqa: B902 - destroyed or shut down: nothing to take
                     if self.context.ok():
-                        raise
+                        self.get_logger().error(f'{sub.topic_name}: take failed: '
+                                                f'{_one_line(exc)}', throttle_duration_sec=5.0)
                     break
                 if taken is None:
                     break
@@ -265,21 +272,30 @@ class TwinNode(Node):
         sub, msg_class, adapter = self._inputs[k]
         if record and self.recorder is not None:
             self._record(sub.topic_name, adapter.msgtype, at_ns, data)
+        at = seconds_of_ns(at_ns)
         try:
-            msg = deserialize_message(data, msg_class)
-        except Exception as exc:  # noqa: B902
-            self.get_logger().warning(f'{adapter.where}: undecodable message ({exc})',
+            sample = adapter.from_message(deserialize_message(data, msg_class), at_ns)
+        except Exception as exc:  # noqa: B902 - any bytes, any values: counted, never raised
+            sample = f'undecodable message ({_one_line(exc)})'
+            event = {'kind': adapter.kind, 't': at, 'rejected': 'undecodable',
+                     'reason': f'{adapter.where}: {sample}'}
+        else:
+            if isinstance(sample, str):
+                event = {'kind': adapter.kind, 't': at, 'rejected': 'not usable',
+                         'reason': sample}
+            else:
+                event = {'kind': adapter.kind, 't': seconds_of_ns(sample[0]),
+                         'value': sample[1]}
+                if adapter.stamped and at_ns > 0:
+                    event['arrival'] = at  # the stamp is judged against it
+        if 'rejected' in event:
+            self.get_logger().warning(f'input ignored: {event["reason"]}',
                                       throttle_duration_sec=5.0)
-            return
-        sample = adapter.from_message(msg, at_ns)
-        if isinstance(sample, str):
-            self.get_logger().warning(f'input ignored: {sample}', throttle_duration_sec=5.0)
-            return
-        t_ns, value = sample
         try:
-            self.apply({'kind': adapter.kind, 't': seconds_of_ns(t_ns), 'value': value})
+            self.apply(event)
         except Exception as exc:  # noqa: B902 - the node stays up
-            self.get_logger().error(f'{adapter.kind} sample: {exc}')
+            self.get_logger().error(f'{adapter.kind} sample: {_one_line(exc)}',
+                                    throttle_duration_sec=5.0)
 
     def apply(self, event: dict) -> StepResult | None:
         """Record one event and apply it to the runner (the only way state changes)."""
@@ -294,7 +310,20 @@ class TwinNode(Node):
         return self.runner.apply(event)
 
     # ------------------------------------------------------------------------------------
+    def _on_take_timer(self) -> None:
+        try:
+            self._take_inputs()
+        except Exception as exc:  # noqa: B902 - no exception leaves a callback
+            self.get_logger().error(f'taking the inputs failed: {_one_line(exc)}',
+                                    throttle_duration_sec=5.0)
+
     def _on_timer(self) -> None:
+        try:
+            self._chunk()
+        except Exception as exc:  # noqa: B902 - no exception leaves a callback
+            self.get_logger().error(f'chunk failed: {_one_line(exc)}', throttle_duration_sec=5.0)
+
+    def _chunk(self) -> None:
         wall0 = time.perf_counter()
         self._take_inputs()
         t_ns, t = self._now()
@@ -305,16 +334,18 @@ class TwinNode(Node):
         try:
             result = self.apply(event)
         except Exception as exc:  # noqa: B902 - the node stays up
-            self.get_logger().error(f'chunk at t = {t:.6f} s failed: {exc}')
+            self.get_logger().error(f'chunk at t = {t:.6f} s failed: {_one_line(exc)}',
+                                    throttle_duration_sec=5.0)
             return
         self.chunk_count += 1
         if result is not None:
             try:
                 self.publish(result)
-            except Exception:  # noqa: B902
+            except Exception as exc:  # noqa: B902
                 if self.context.ok():
-                    raise
-                # SIGINT/SIGTERM shut the context down during this chunk (after its
+                    self.get_logger().error(f'publishing the chunk at t = {t:.6f} s failed: '
+                                            f'{_one_line(exc)}', throttle_duration_sec=5.0)
+                # else SIGINT/SIGTERM shut the context down during this chunk (after its
                 # messages, which are recorded: _send): stop quietly
                 return
             self._compute_s = time.perf_counter() - wall0
@@ -322,8 +353,15 @@ class TwinNode(Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
-        result = self.apply({'kind': 'reset', 't': self._now()[1], 'reason': '~/reset service'})
-        self.publish(result)
+        try:
+            result = self.apply({'kind': 'reset', 't': self._now()[1],
+                                 'reason': '~/reset service'})
+            self.publish(result)
+        except Exception as exc:  # noqa: B902 - no exception leaves a callback
+            response.success = False
+            response.message = f'reset failed: {_one_line(exc)}'
+            self.get_logger().error(response.message)
+            return response
         response.success = True
         response.message = (f'twin reset at t = {result.t:.6f} s, shaft speed '
                             f'{result.outputs.omega_i[0]:.6g} rad/s, load '
@@ -331,6 +369,14 @@ class TwinNode(Node):
         return response
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
+        try:
+            return self._set_parameters(params)
+        except Exception as exc:  # noqa: B902 - no exception leaves a callback
+            reason = f'parameters not changed: {_one_line(exc)}'
+            self.get_logger().error(reason)
+            return SetParametersResult(successful=False, reason=reason)
+
+    def _set_parameters(self, params: list) -> SetParametersResult:
         values = {p.name: p.value for p in params if p.name in S.PARAMETER_SPECS}
         if not values:
             return SetParametersResult(successful=True)
@@ -374,12 +420,11 @@ class TwinNode(Node):
         sent = [self._send(topic, fields, t_ns) for topic, fields in T.result_messages(result)]
         if not all(sent):
             return  # shut down during this chunk: recorded, not published
-        if result.reset_reason:
-            log = self.get_logger().error if result.reset_reason == 'model failure' \
-                else self.get_logger().warning
-            detail = f': {result.health.last_failure}' \
-                if result.reset_reason == 'model failure' else ''
-            log(f'twin reset ({result.reset_reason}){detail}')
+        # one severity per log call site: rclpy refuses a call site used at two (issue 10)
+        if result.reset_reason == 'model failure':
+            self.get_logger().error(f'twin reset (model failure): {result.health.last_failure}')
+        elif result.reset_reason:
+            self.get_logger().warning(f'twin reset ({result.reset_reason})')
         if result.alarm.changed:
             self.get_logger().info(f'skid alarm {result.alarm.name} '
                                    f'({result.alarm.source} slip {result.alarm.slip_pct:.3g} %)')

@@ -1,0 +1,128 @@
+"""
+The one reader of user YAML files, with limits: size, alias expansion, nesting.
+
+Bearing files (``--bearing``, ``--params``, the node's ``bearing`` parameter) are small
+mappings. A YAML file can nevertheless describe a huge document in a few bytes: aliases of
+aliases (the "billion laughs") expand exponentially in whatever walks the result, and deep
+nesting exhausts the parser's recursion. :func:`load_yaml_file` refuses, before anything is
+built from it, a file larger than :data:`MAX_BYTES`, a document of more than
+:data:`MAX_NODES` nodes once its aliases are expanded, nesting deeper than
+:data:`MAX_DEPTH`, and an alias of a node inside itself. Only plain YAML is read (the safe
+loader: no tags that build Python objects). Every error is one line of at most
+:data:`MAX_ERROR` characters, naming the file and, for a syntax error, its line and column.
+
+This module imports nothing of bearing_twin, so that every layer may use it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+MAX_BYTES = 1 << 20
+"""Largest YAML file read, bytes (a bearing file is about 2 kB)."""
+
+MAX_NODES = 10_000
+"""Most nodes (scalars, lists, mappings) of a document with its aliases expanded."""
+
+MAX_DEPTH = 50
+"""Deepest nesting of lists and mappings."""
+
+MAX_ERROR = 300
+"""Longest error message, characters."""
+
+
+class YamlFileError(ValueError):
+    """A YAML file cannot be read, is not valid YAML or is beyond the limits (one line)."""
+
+
+def one_line(text: str, limit: int = MAX_ERROR) -> str:
+    """Return ``text`` on one line (whitespace runs collapsed), cut to ``limit`` characters."""
+    text = ' '.join(str(text).split())
+    return text if len(text) <= limit else text[:limit - 3] + '...'
+
+
+def _where(mark: Any) -> str:
+    return f'line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
+
+
+def _syntax_error(source: str, exc: yaml.YAMLError) -> YamlFileError:
+    problem = getattr(exc, 'problem', None) or getattr(exc, 'context', None) or 'syntax error'
+    mark = getattr(exc, 'problem_mark', None) or getattr(exc, 'context_mark', None)
+    at = _where(mark)
+    return YamlFileError(one_line(f'{source}: not valid YAML: {problem}'
+                                  + (f' at {at}' if at else '')))
+
+
+def _expanded_size(root: yaml.Node, source: str) -> int:
+    """Nodes of the document with every alias expanded (refuses cycles and deep nesting)."""
+    sizes: dict[int, int] = {}
+    open_nodes: set[int] = set()
+
+    def size(node: yaml.Node, depth: int) -> int:
+        key = id(node)
+        if key in sizes:
+            return sizes[key]
+        if key in open_nodes:
+            raise YamlFileError(one_line(f'{source}: an alias refers to a node inside itself '
+                                         f'(at {_where(node.start_mark)})'))
+        if depth > MAX_DEPTH:
+            raise YamlFileError(one_line(f'{source}: nested deeper than {MAX_DEPTH} levels '
+                                         f'(at {_where(node.start_mark)})'))
+        open_nodes.add(key)
+        n = 1
+        if isinstance(node, yaml.SequenceNode):
+            children = node.value
+        elif isinstance(node, yaml.MappingNode):
+            children = [c for pair in node.value for c in pair]
+        else:
+            children = []
+        for child in children:
+            n += size(child, depth + 1)
+            if n > MAX_NODES:
+                raise YamlFileError(one_line(
+                    f'{source}: more than {MAX_NODES} values once its aliases are expanded '
+                    '(an alias bomb?); refused'))
+        open_nodes.discard(key)
+        sizes[key] = n
+        return n
+
+    return size(root, 0)
+
+
+def load_yaml_text(text: str, source: str = '<yaml>') -> Any:
+    """Parse one YAML document within the limits; None for an empty document."""
+    if len(text) > MAX_BYTES:
+        raise YamlFileError(f'{source}: larger than {MAX_BYTES} bytes; refused')
+    loader = yaml.SafeLoader(text)
+    try:
+        root = loader.get_single_node()
+        if root is None:
+            return None
+        _expanded_size(root, source)
+        return loader.construct_document(root)
+    except yaml.YAMLError as exc:
+        raise _syntax_error(source, exc) from None
+    except RecursionError:
+        raise YamlFileError(f'{source}: nested too deeply; refused') from None
+    finally:
+        loader.dispose()
+
+
+def load_yaml_file(path: str | Path) -> Any:
+    """Read and parse a YAML file within the limits (:class:`YamlFileError`, one line)."""
+    path = Path(path)
+    try:
+        with open(path, 'rb') as f:
+            raw = f.read(MAX_BYTES + 1)
+    except OSError as exc:
+        raise YamlFileError(one_line(f'cannot read {path}: {exc.strerror or exc}')) from None
+    if len(raw) > MAX_BYTES:
+        raise YamlFileError(f'{path}: larger than {MAX_BYTES} bytes; refused')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise YamlFileError(f'{path}: not UTF-8 text (byte {exc.start})') from None
+    return load_yaml_text(text, str(path))
