@@ -54,8 +54,14 @@ EVENT_KINDS = ('speed', 'load', 'chunk', 'reset', 'params')
 TIME_TOLERANCE = 1e-9
 """A chunk this far (s) before the model time is a backwards time jump."""
 
-STAMP_AHEAD_S = 0.2
-"""A sample stamp later than its arrival by more than this (s) is rejected (clock skew bound)."""
+STAMP_AHEAD_S = 0.5
+"""
+A sample stamp later than its arrival by more than this (s) is rejected.
+
+It bounds the clock skew between a sensor and the node, and the lag of the node's clock
+behind its ``/clock`` source on a loaded machine. A stamp within it that is wrong locks out
+the samples after it for at most this long: the default ``input_timeout_s``.
+"""
 
 STAMP_BEHIND_S = 5.0
 """A sample stamp earlier than its arrival by more than this (s) is rejected."""
