@@ -131,8 +131,9 @@ def _report(f, tmp: Path) -> int:
     h = f.health
     print(f'faults: {f.resets} resets, {f.jumps} clock jumps back (2 s), {f.load_steps} load '
           'steps')
+    kinds = ', '.join(f'{k} {n}' for k, n in sorted(f.garbage.items()))
     print(f'samples sent: {f.sent["speed"]} speed, {f.sent["load"]} load; garbage sent: '
-          f'{sum(f.garbage.values())} ({", ".join(f"{k} {n}" for k, n in sorted(f.garbage.items()))})')
+          f'{sum(f.garbage.values())} ({kinds})')
     if h:
         print(f'node (since its start, incl. warm-up): speed {h.get("speed_samples_accepted")} '
               f'used, {h.get("speed_samples_rejected")} rejected; load '

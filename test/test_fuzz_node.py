@@ -1,0 +1,175 @@
+"""
+A fuzzing publisher over real topics: the live twin takes any input message and stays up.
+
+The twin node (in-process, simulated /clock, stamped inputs: JointState speed and
+WrenchStamped load) is sent thousands of random messages, valid ones mixed with every kind
+of garbage: any float (NaN, inf, 1e308, 1e200, subnormal), any stamp (zero, an hour ahead,
+1970, nanosec >= 1e9, negative), empty, long and mismatched arrays, wrong joint names,
+truncated and random bytes. Every message must be counted (used, or rejected with a
+reason), and the node must keep publishing and answering; an exception raised in one of its
+callbacks would leave ``spin_once`` here and fail the test.
+"""
+
+import math
+import os
+import random
+import time
+
+from bearing_twin.ros.twin_node import TwinNode
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
+import pytest
+from rcl_interfaces.srv import GetParameters
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+pytestmark = pytest.mark.ros
+
+FLOATS = (math.nan, math.inf, -math.inf, 1e308, -1e308, 1e200, -1e200, 5e-324, 0.0, -0.0,
+          1e-300, 123.0, 1e4)
+
+
+def _float(rng):
+    return rng.choice(FLOATS) if rng.random() < 0.5 else rng.uniform(-2000.0, 9000.0)
+
+
+def _stamp(rng, now_ns):
+    choice = rng.randrange(8)
+    if choice == 0:
+        return Time(sec=0, nanosec=0)
+    if choice == 1:
+        return Time(sec=int(now_ns // 10**9) + 3600, nanosec=0)
+    if choice == 2:
+        return Time(sec=1, nanosec=rng.randrange(2**32))
+    if choice == 3:
+        return Time(sec=int(now_ns // 10**9), nanosec=rng.choice([10**9, 4 * 10**9, 2**32 - 1]))
+    if choice == 4:
+        return Time(sec=rng.randrange(-2**31, 0), nanosec=0)
+    if choice == 5:
+        return Time(sec=rng.randrange(2**31), nanosec=rng.randrange(10**9))
+    ns = now_ns - rng.randrange(0, 20_000_000)  # plausible: just before now
+    return Time(sec=int(ns // 10**9), nanosec=int(ns % 10**9))
+
+
+def _joint_state(rng, now_ns):
+    msg = JointState()
+    n = rng.choice([0, 1, 2, 3, 50])
+    msg.name = rng.choice([['motor', 'shaft', 'out'][:n], [f'j{k}' for k in range(n)],
+                           ['shaft\n\x00' * 20], ['x' * 5000]])
+    msg.velocity = [_float(rng) for _ in range(rng.choice([0, 1, 2, 3, 400]))]
+    msg.position = [_float(rng) for _ in range(rng.choice([0, 5]))]
+    msg.header.stamp = _stamp(rng, now_ns)
+    msg.header.frame_id = rng.choice(['', 'x' * 1000])
+    return msg
+
+
+def _wrench(rng, now_ns):
+    msg = WrenchStamped()
+    msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = (
+        _float(rng), _float(rng), _float(rng))
+    msg.header.stamp = _stamp(rng, now_ns)
+    return msg
+
+
+def _garble(rng, msg):
+    """Return the message, or its bytes truncated, extended or random."""
+    kind = rng.randrange(10)
+    if kind >= 3:
+        return msg
+    data = serialize_message(msg)
+    if kind == 0:
+        return data[:rng.randrange(len(data))]
+    if kind == 1:
+        return data + bytes(rng.randrange(256) for _ in range(rng.randrange(1, 64)))
+    return bytes(rng.randrange(256) for _ in range(rng.randrange(0, 200)))
+
+
+@pytest.fixture(scope='module')
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=random.randint(50, 200))
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+def test_fuzzing_publisher_over_real_topics(context):
+    ns = f'/fuzz{os.getpid()}'
+    twin = TwinNode(namespace=ns, context=context, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('speed_source', value='joint_state'),
+        Parameter('joint_name', value='shaft'), Parameter('load_source', value='wrench')])
+    io = rclpy.create_node('fuzzer', namespace=ns, context=context)
+    clock_pub = io.create_publisher(Clock, '/clock', 10)
+    joint_pub = io.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
+    wrench_pub = io.create_publisher(WrenchStamped, 'radial_load_wrench',
+                                     qos_profile_sensor_data)
+    cage = []
+    io.create_subscription(Float64, 'cage_speed', lambda m: cage.append(m.data), 100)
+    params = io.create_client(GetParameters, f'{twin.get_fully_qualified_name()}/get_parameters')
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(twin)
+    ex.add_node(io)
+    runner = twin.runner
+
+    def spin_until(condition, timeout=20.0):
+        end = time.monotonic() + timeout
+        while not condition():
+            assert time.monotonic() < end, 'timed out waiting for the node'
+            ex.spin_once(timeout_sec=0.01)
+
+    def counted():
+        return (runner.speed.accepted + runner.speed.rejected, runner.load.accepted
+                + runner.load.rejected)
+
+    try:
+        spin_until(lambda: clock_pub.get_subscription_count() > 0
+                   and joint_pub.get_subscription_count() > 0
+                   and wrench_pub.get_subscription_count() > 0)
+        rng = random.Random(20261216)
+        t_ns = 100 * 10**9
+        sent = [0, 0]
+        for batch in range(60):
+            t_ns += 10_000_000
+            clock_pub.publish(Clock(clock=Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9)))
+            spin_until(lambda: twin.get_clock().now().nanoseconds == t_ns)
+            for _ in range(25):
+                joint_pub.publish(_garble(rng, _joint_state(rng, t_ns)))
+                wrench_pub.publish(_garble(rng, _wrench(rng, t_ns)))
+            sent[0] += 25
+            sent[1] += 25
+            # every message is taken and counted: used or rejected with a reason
+            spin_until(lambda: counted() == tuple(sent))
+        assert counted() == tuple(sent)
+        reasons = runner.rejected_by_reason
+        for key in ('speed: undecodable', 'speed: not usable', 'speed: stamp in the future',
+                    'speed: stamp too old', 'load: not finite', 'load: above limit',
+                    'load: undecodable'):
+            assert reasons.get(key, 0) > 0, (key, reasons)
+        assert sum(reasons.values()) == runner.speed.rejected + runner.load.rejected
+        assert runner.speed.accepted > 0 and runner.load.accepted > 0
+        # still up: it publishes and answers
+        n = len(cage)
+        for _ in range(3):
+            t_ns += 10_000_000
+            clock_pub.publish(Clock(clock=Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9)))
+            spin_until(lambda: twin.get_clock().now().nanoseconds == t_ns)
+        spin_until(lambda: len(cage) > n)
+        assert params.wait_for_service(timeout_sec=5.0)
+        future = params.call_async(GetParameters.Request(names=['load_source']))
+        spin_until(future.done)
+        assert future.result().values[0].string_value == 'wrench'
+        health = twin.last_result.health
+        assert math.isfinite(twin.last_result.outputs.omega_c[0])
+        assert len(health.last_rejected) < 400 and '\n' not in health.last_rejected
+        # random valid inputs jump as no shaft does: a model failure is allowed, and handled
+        assert health.resets >= health.failures
+    finally:
+        ex.shutdown()
+        twin.close()
+        twin.destroy_node()
+        io.destroy_node()
