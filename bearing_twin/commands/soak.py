@@ -38,6 +38,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    '(default 20)')
     p.add_argument('--out', metavar='DIR', help='folder for the recording and the node log '
                    '(default: a temporary folder, removed afterwards)')
+    p.add_argument('--rate', type=float, default=1000.0,
+                   help='rate of each input, Hz of simulated time (default 1000)')
     p.add_argument('--seed', type=int, default=1, help='seed of the garbage (default 1)')
 
 
@@ -95,8 +97,9 @@ def _replays(path: Path, tmp: Path) -> tuple[bool, str]:
 
 def run(args: argparse.Namespace) -> int:
     from .common import CommandError
-    if not (args.duration >= 5.0 and args.fault_period > 0.0):
-        raise CommandError('--duration must be >= 5 s and --fault-period > 0 s')
+    if not (args.duration >= 5.0 and args.fault_period > 0.0 and 1.0 <= args.rate <= 1e4):
+        raise CommandError('--duration must be >= 5 s, --fault-period > 0 s and --rate in '
+                           '[1, 10000] Hz')
     try:
         from ..ros.soak import soak
     except ImportError as exc:
@@ -105,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else Path(tmp)
         try:
             f = soak(args.duration, out, args.fault_period, args.seed,
-                     sample_period_s=min(60.0, args.duration / 4))
+                     sample_period_s=min(60.0, args.duration / 4), rate=args.rate)
         except RuntimeError as exc:
             raise CommandError(str(exc)) from None
         return _report(f, Path(tmp))
@@ -132,7 +135,8 @@ def _report(f, tmp: Path) -> int:
     print(f'faults: {f.resets} resets, {f.jumps} clock jumps back (2 s), {f.load_steps} load '
           'steps')
     kinds = ', '.join(f'{k} {n}' for k, n in sorted(f.garbage.items()))
-    print(f'samples sent: {f.sent["speed"]} speed, {f.sent["load"]} load; garbage sent: '
+    print(f'samples sent: {f.sent["speed"]} speed, {f.sent["load"]} load ({f.rate:g} Hz each); '
+          'garbage sent: '
           f'{sum(f.garbage.values())} ({kinds})')
     if h:
         print(f'node (since its start, incl. warm-up): speed {h.get("speed_samples_accepted")} '

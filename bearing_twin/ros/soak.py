@@ -3,7 +3,7 @@ The rclpy part of ``bearing-twin soak``: run ``twin_node`` as a child process an
 
 :func:`soak` starts the node (stamped inputs: JointState speed, WrenchStamped load; a
 simulated ``/clock``; recording on) on a private ROS domain and feeds it for a given wall
-time: inputs at 1 kHz each, published in batches of 10 every 10 ms, that vary within the
+time: inputs at 1 kHz each (``rate``), published in batches every 10 ms, that vary within the
 envelope, with 1 % of them garbage (:data:`GARBAGE`), and now and then a ``~/reset`` call, a
 backwards ``/clock`` jump and a load step. It samples the node's RSS and CPU time once a
 minute (from /proc), keeps its last health status from ``/diagnostics``, counts what it
@@ -42,7 +42,7 @@ BATCH_PERIOD_S = 0.01
 """Wall time between two batches of samples (and two /clock messages), s."""
 
 BATCH = 10
-"""Samples per input and batch: 1 kHz each."""
+"""Samples per input and batch at 1 kHz (the default rate)."""
 
 GARBAGE_SHARE = 0.01
 """Share of the samples replaced by garbage."""
@@ -61,10 +61,11 @@ class SoakFigures:
     """What one soak measured (raw; the command judges and prints)."""
 
     duration_s: float
+    rate: float
     restarts: int
     tracebacks: int
     caught: int
-    """Exceptions the node caught in a callback and logged ('... failed: ...')."""
+    """Exceptions the node caught in a callback and logged ('... failed: ...' at ERROR)."""
     samples: list  # (wall s since start, RSS bytes, CPU s)
     sent: dict
     garbage: collections.Counter
@@ -97,8 +98,9 @@ def _time(ns: int) -> Time:
 class _Feeder:
     """Inputs, clock and faults of a soak (one rclpy node)."""
 
-    def __init__(self, node, ns: str, seed: int) -> None:
+    def __init__(self, node, ns: str, seed: int, rate: float) -> None:
         self.rng = random.Random(seed)
+        self.spacing_ns = int(round(NS_PER_S / rate))
         self.joint_pub = node.create_publisher(JointState, f'{ns}/joint_states',
                                                qos_profile_sensor_data)
         self.wrench_pub = node.create_publisher(WrenchStamped, f'{ns}/radial_load_wrench',
@@ -118,13 +120,14 @@ class _Feeder:
         return self.t_ns
 
     def batch(self, wall_s: float) -> None:
-        """Send the samples due: one per input and ms of simulated time, up to the clock."""
+        """Send the samples due: one per input and sample period (simulated), up to the clock."""
         speed = 550.0 + 450.0 * math.sin(2.0 * math.pi * wall_s / 60.0)  # 100..1000 rad/s
+        step = self.spacing_ns
         if self.last_ns is None or self.last_ns >= self.t_ns:  # start, or a jump back
-            self.last_ns = self.t_ns - BATCH * 1_000_000
-        n = min((self.t_ns - self.last_ns) // 1_000_000, 5 * BATCH)  # at most 50 ms late
+            self.last_ns = self.t_ns - step
+        n = min((self.t_ns - self.last_ns) // step, 5 * BATCH)  # a few batches late at most
         for k in range(n):
-            stamp_ns = self.t_ns - (n - 1 - k) * 1_000_000
+            stamp_ns = self.t_ns - (n - 1 - k) * step
             self._speed(stamp_ns, speed + self.rng.gauss(0.0, 1.0))
             self._load(stamp_ns, self.load + self.rng.gauss(0.0, 5.0))
         if n:
@@ -182,9 +185,9 @@ class _Feeder:
 
 
 def soak(duration_s: float, out_dir: Path, fault_period_s: float = 20.0, seed: int = 1,
-         domain: int | None = None, sample_period_s: float = 60.0,
+         domain: int | None = None, sample_period_s: float = 60.0, rate: float = 1000.0,
          say: Callable[[str], None] = print) -> SoakFigures:
-    """Run the soak for ``duration_s`` s of wall time; recordings under ``out_dir``."""
+    """Run the soak for ``duration_s`` s of wall time, inputs at ``rate`` Hz each."""
     domain = domain if domain is not None else random.randint(50, 200)
     ns = f'/soak{os.getpid()}'
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
@@ -210,7 +213,7 @@ def soak(duration_s: float, out_dir: Path, fault_period_s: float = 20.0, seed: i
     node = rclpy.create_node('soak', namespace=ns, context=context)
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(node)
-    feed = _Feeder(node, ns, seed)
+    feed = _Feeder(node, ns, seed, rate)
     health: dict = {}
     name = f'{ns}/twin_node: twin health'
 
@@ -300,9 +303,9 @@ def soak(duration_s: float, out_dir: Path, fault_period_s: float = 20.0, seed: i
         returncodes.append(proc.returncode)
         logf.close()
     text = log.read_text(errors='replace')
-    caught = sum(1 for line in text.splitlines() if ' failed: ' in line
-                 or 'sample: ' in line and '[ERROR]' in line)
-    return SoakFigures(duration_s=duration_s, restarts=restarts,
+    caught = sum(1 for line in text.splitlines() if '[ERROR]' in line and (
+        ' failed: ' in line or ' sample: ' in line or 'recording stopped' in line))
+    return SoakFigures(duration_s=duration_s, rate=rate, restarts=restarts,
                        tracebacks=text.count('Traceback'), caught=caught, samples=samples,
                        sent=dict(feed.sent), garbage=feed.garbage, resets=resets, jumps=jumps,
                        load_steps=steps, health=last_health, recordings=recordings, log=log,
