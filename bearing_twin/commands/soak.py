@@ -88,8 +88,11 @@ def _replays(path: Path, tmp: Path) -> tuple[bool, str]:
     still = [d for d in diffs if not d.ok(1e-6)]
     if still or not times_equal:
         worst = max((d.worst for d in still), default=0.0)
+        counts = [f'{d.topic} {d.recorded} recorded, {d.replayed} replayed' for d in still
+                  if d.recorded != d.replayed]
         return False, (f'MISMATCH on {", ".join(d.topic for d in still) or "the times"} '
-                       f'(worst relative difference {worst:.3g}; {how})')
+                       f'(worst relative difference {worst:.3g}'
+                       + (f'; {"; ".join(counts[:3])}' if counts else '') + f'; {how})')
     return True, (f'exactly once paired by time ({how}); bearing-twin replay, pairing in bag '
                   f'order, says MISMATCH on {len(bad)} topics: the recorded outputs overlap '
                   'in time after a clock jump back')

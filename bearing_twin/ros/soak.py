@@ -7,7 +7,7 @@ time: inputs at 1 kHz each (``rate``), published in batches every 10 ms, that va
 envelope, with 1 % of them garbage (:data:`GARBAGE`), and now and then a ``~/reset`` call, a
 backwards ``/clock`` jump and a load step. It samples the node's RSS and CPU time once a
 minute (from /proc), keeps its last health status from ``/diagnostics``, counts what it
-sent, and stops the node with SIGINT. The command (:mod:`bearing_twin.commands.soak`)
+sent, and stops the node with SIGTERM. The command (:mod:`bearing_twin.commands.soak`)
 prints the figures and replays the recording.
 """
 
@@ -294,7 +294,9 @@ def soak(duration_s: float, out_dir: Path, fault_period_s: float = 20.0, seed: i
         node.destroy_node()
         rclpy.try_shutdown(context=context)
         if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
+            # SIGTERM, as a service manager stops it (SIGINT can cut the last chunk's
+            # recording short: issue 10 case 3, the recorder's)
+            proc.send_signal(signal.SIGTERM)
             try:
                 proc.wait(timeout=60.0)
             except subprocess.TimeoutExpired:
