@@ -2,12 +2,14 @@
 Accuracy of the kernel's own elementary functions against numpy's libm.
 
 The element loop is vectorised only because exp, log and the roller power delta^(1/18) are
-written as plain arithmetic (see bearing_twin/model/kernel.py). These tests bound their
+written as plain arithmetic (see bearing_twin/model/fastmath.py). These tests bound their
 error in ulp over the ranges the contacts use, so a wrong coefficient cannot hide.
 """
 import math
 
+from bearing_twin.model import fastmath as fm
 from bearing_twin.model import kernel as K
+from bearing_twin.model import laws
 import numpy as np
 import pytest
 
@@ -25,7 +27,7 @@ def test_exp_within_two_ulp():
     rng = np.random.default_rng(1)
     xs = np.concatenate([rng.uniform(-700.0, 700.0, 4000), rng.uniform(-1.0, 1.0, 4000),
                          [0.0, 1.0, -1.0, 1e-300, -1e-300]])
-    err = _ulps(_vec(K._exp, xs), np.exp(xs))
+    err = _ulps(_vec(fm.exp, xs), np.exp(xs))
     assert err.max() <= 2.0, f'exp: {err.max():.2f} ulp at x = {xs[err.argmax()]!r}'
 
 
@@ -34,11 +36,11 @@ def test_log_within_two_ulp():
     xs = np.concatenate([10.0 ** rng.uniform(-300.0, 300.0, 4000),
                          rng.uniform(0.5, 2.0, 4000), [1.0 + 2 ** -30, 1.0 - 2 ** -30]])
     want = np.log(xs)
-    got = _vec(K._log, xs)
+    got = _vec(fm.log, xs)
     # near x = 1 the result is tiny: measure against the ulp of log, but at least 2^-1074
     err = np.abs(got - want) / np.maximum(np.spacing(np.abs(want)), 5e-324)
     assert err.max() <= 2.0, f'log: {err.max():.2f} ulp at x = {xs[err.argmax()]!r}'
-    assert K._log(1.0) == 0.0
+    assert fm.log(1.0) == 0.0
 
 
 @pytest.mark.parametrize('n', [10.0 / 9.0, 1.0 + 2.0 / 18.0])
@@ -48,18 +50,18 @@ def test_root18_is_the_roller_power_within_one_ulp(n):
     rng = np.random.default_rng(3)
     xs = np.concatenate([10.0 ** rng.uniform(-300.0, 300.0, 4000),
                          10.0 ** rng.uniform(-15.0, 0.0, 8000), [1.0, 2.0, 0.5, 1e-6]])
-    da = K._root18_excess(n)
+    da = fm.root18_excess(n)
     assert abs(da) < 1e-15
     want = xs ** (0.5 * (n - 1.0))
-    err = _ulps(_vec(K._root18, xs, da), want)
+    err = _ulps(_vec(fm.root18, xs, da), want)
     assert err.max() <= 1.0, f'root18: {err.max():.2f} ulp at x = {xs[err.argmax()]!r}'
 
 
 def test_power_law_selection():
-    assert K.power_law(1.5, True) == K.LAW_BALL
-    assert K.power_law(10.0 / 9.0, False) == K.LAW_ROLLER
-    assert K.power_law(1.2, False) == K.LAW_GENERAL
-    assert K.power_law(1.0 + 1.0 / 9.0 + 1e-9, False) == K.LAW_GENERAL
+    assert laws.power_law(1.5, True) == laws.LAW_BALL
+    assert laws.power_law(10.0 / 9.0, False) == laws.LAW_ROLLER
+    assert laws.power_law(1.2, False) == laws.LAW_GENERAL
+    assert laws.power_law(1.0 + 1.0 / 9.0 + 1e-9, False) == laws.LAW_GENERAL
 
 
 @pytest.mark.parametrize('n, ball', [(1.5, True), (10.0 / 9.0, False), (1.3, False)])
@@ -70,11 +72,11 @@ def test_hertz_matches_the_power_law_of_every_exponent(n, ball):
         for delta_dot in (0.0, 1e-3, -1e-4):
             want = k * delta ** n + c_fac * delta ** (0.5 * (n - 1.0)) * delta_dot
             want = max(want, 0.0)
-            got = K.hertz(delta, delta_dot, k, c_fac, n, ball)
+            got = laws.hertz(delta, delta_dot, k, c_fac, n, ball)
             assert got == pytest.approx(want, rel=1e-12, abs=1e-300)
-    assert K.hertz(-1e-6, 0.0, k, c_fac, n, ball) == 0.0
-    assert K.hertz(0.0, 1.0, k, c_fac, n, ball) == 0.0
-    assert math.isnan(K.hertz(math.nan, 0.0, k, c_fac, n, ball))
+    assert laws.hertz(-1e-6, 0.0, k, c_fac, n, ball) == 0.0
+    assert laws.hertz(0.0, 1.0, k, c_fac, n, ball) == 0.0
+    assert math.isnan(laws.hertz(math.nan, 0.0, k, c_fac, n, ball))
 
 
 def test_wide_ball_loop_matches_the_four_lane_loop():
@@ -107,9 +109,9 @@ def test_wide_ball_loop_matches_the_four_lane_loop():
         rates_a = K.new_rates(n_b)
         rates_b = K.new_rates(n_b)
         a = K._elements(s, omega_i, p, narrow, forces, rates_a, psi, math.cos(psi),
-                        math.sin(psi), False, False, K.LAW_BALL, True)
+                        math.sin(psi), False, False, laws.LAW_BALL, True)
         b = K._elements_wide(s, omega_i, p, wide, rates_b, psi, math.cos(psi), math.sin(psi),
-                             K.LAW_BALL, True)
+                             laws.LAW_BALL, True)
         assert a[3] == b[3]  # elements beyond the series range
         # the rates of the step-size control agree too (the wide loop's dead lane gives 0)
         np.testing.assert_allclose(K._rate(b, rates_b, p), K._rate(a, rates_a, p), rtol=1e-12)
@@ -117,3 +119,31 @@ def test_wide_ball_loop_matches_the_four_lane_loop():
         diff = np.abs(wide[blocks] - narrow[blocks]).reshape(K.N_BLOCKS, n_b)
         assert (diff.max(axis=1) <= 1e-13 * scale).all(), diff.max(axis=1) / scale
         np.testing.assert_allclose(b[:3], a[:3], rtol=1e-12, atol=1e-12 * max(map(abs, a[:3])))
+
+
+def test_traction_law_is_eq8_and_shared_by_params():
+    # Eq. 8, written here independently: mu(V) = sign(V) [(A + B|V|) exp(-C|V|) + D]
+    from bearing_twin.model.params import Traction
+    tr = Traction(k0=0.01, km=0.09, um=0.7, kinf=0.03)
+    a, b, c, d = tr.coefficients()
+    v = np.linspace(-5.0, 5.0, 2000)  # not 0: the sign's jump (the kernel takes +k0 there)
+    want = np.sign(v) * ((a + b * np.abs(v)) * np.exp(-c * np.abs(v)) + d)
+    got = tr.mu(v)
+    assert np.allclose(got, want, rtol=1e-14, atol=1e-16)
+    assert tr.mu(0.7) == pytest.approx(0.09, rel=1e-9)   # the peak km at um
+    assert tr.mu(-50.0) == pytest.approx(-0.03, rel=1e-6)  # kinf at large slip
+
+
+def test_kernel_constants_are_read_by_name():
+    from bearing_twin.model import preset
+    params = preset('6304')
+    p = K.pack(params)
+    # every law's constants are in the parameter vector, each once
+    for names in (laws.CONTACT_PARAMETERS, laws.TRACTION_PARAMETERS, laws.POCKET_PARAMETERS):
+        assert set(names) <= set(K.P_NAMES)
+    assert len(set(K.P_NAMES)) == len(K.P_NAMES)
+    c = K.params_of(p)
+    assert c.R_i == params.R_i and c.K_o == params.K_o and c.N_b == params.N_b
+    assert c.mu_c == params.mu_c and c.n == params.n
+    assert dict(zip(laws.TRACTION_PARAMETERS, (c.mu_A, c.mu_B, c.mu_C, c.mu_D))) == \
+        params.traction.kernel_parameters()

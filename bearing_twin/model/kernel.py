@@ -36,13 +36,17 @@ rollers. ``bearing-twin bench`` measures it.
 
 from __future__ import annotations
 
+from collections import namedtuple
 import math
 
-from llvmlite import ir as llvm_ir
 import numba as nb
-from numba.core import cgutils, types
-from numba.extending import intrinsic
 import numpy as np
+
+from . import fastmath as fm
+from .fastmath import JIT as _JIT
+from .laws import (CONTACT_PARAMETERS, hertz_q, LAW_BALL, LAW_GENERAL, LAW_ROLLER,
+                   pocket_friction, pocket_friction_slope, POCKET_PARAMETERS, power_law,
+                   TRACTION_PARAMETERS, traction_slope)
 
 # ---- state layout ------------------------------------------------------------------------
 IX, IY, IXD, IYD, IPSIC, IWC = 0, 1, 2, 3, 4, 5
@@ -66,15 +70,65 @@ def block(state: np.ndarray, name: str, n_b: int) -> np.ndarray:
 
 # ---- parameter vector --------------------------------------------------------------------
 P_NAMES = (
-    'N_b', 'R_i', 'R_o', 'R_m', 'R_r', 'm_i', 'm_r', 'J_r', 'J_c', 'K_i', 'K_o', 'K_c', 'n',
-    'G_r', 'mu_A', 'mu_B', 'mu_C', 'mu_D', 'mu_c', 'v_reg', 'cd_i', 'cd_o', 'cd_c',
-    'is_ball', 'W_extra', 'frame_term', 'c_rd', 'c_cd')
-(P_NB, P_RI, P_RO, P_RM, P_RR, P_MI, P_MR, P_JR, P_JC, P_KI, P_KO, P_KC, P_N,
- P_GR, P_MUA, P_MUB, P_MUC, P_MUD, P_MUCP, P_VREG, P_CDI, P_CDO, P_CDC,
- P_BALL, P_WEXTRA, P_FRAME, P_CRD, P_CCD) = range(len(P_NAMES))
+    ('N_b', 'R_i', 'R_o', 'R_m', 'R_r', 'm_i', 'm_r', 'J_r', 'J_c', 'K_i', 'K_o', 'K_c', 'G_r',
+     'cd_i', 'cd_o', 'cd_c', 'is_ball', 'W_extra', 'frame_term', 'c_rd', 'c_cd')
+    + CONTACT_PARAMETERS + TRACTION_PARAMETERS + POCKET_PARAMETERS)
+"""Names of the kernel constants, in the order of the parameter vector (:func:`pack`).
+
+The laws' own constants come from :mod:`.laws`; a compiled function reads them by name from
+:class:`Params` (``c.R_i``), never by position."""
+
+Params = namedtuple('Params', P_NAMES)
+"""The kernel constants by name, as a compiled function sees them (:func:`params_of`)."""
 
 P_TABLE = len(P_NAMES)
 """p[P_TABLE + j] = cos((j-1) 2 pi / N_b), p[P_TABLE + N_b + j] = sin(...) follow the names."""
+
+# The slots the integrator reads outside the element pass.
+P_NB = P_NAMES.index('N_b')
+P_RM = P_NAMES.index('R_m')
+P_RR = P_NAMES.index('R_r')
+P_MI = P_NAMES.index('m_i')
+P_JC = P_NAMES.index('J_c')
+P_N = P_NAMES.index('n')
+P_BALL = P_NAMES.index('is_ball')
+P_WEXTRA = P_NAMES.index('W_extra')
+P_CCD = P_NAMES.index('c_cd')
+
+
+@nb.njit(inline='always', **_JIT)
+def params_of(p):
+    """Return the kernel constants of parameter vector p by name (:class:`Params`)."""
+    return Params(*fm.leading_values(p, P_TABLE))
+
+
+Shared = namedtuple('Shared', ('x', 'y', 'xd', 'yd', 'psi_c', 'omega_c', 'omega_i',
+                               'psi_ref', 'cos_ref', 'sin_ref'))
+"""What every element sees of the others: the inner race (m, m/s), the cage (rad, rad/s),
+the shaft speed omega_i (rad/s) and the reference angle of the rotation (rad; its cos, sin)."""
+
+
+@nb.njit(inline='always', **_JIT)
+def shared_of(s, omega_i, psi_ref, cos_ref, sin_ref):
+    """Return the :class:`Shared` state of state vector s at shaft speed omega_i."""
+    return Shared(x=s[IX], y=s[IY], xd=s[IXD], yd=s[IYD], psi_c=s[IPSIC], omega_c=s[IWC],
+                  omega_i=omega_i, psi_ref=psi_ref, cos_ref=cos_ref, sin_ref=sin_ref)
+
+
+Element = namedtuple('Element', (
+    'rdd', 'psidd', 'omega_r_dot', 'N_i', 'N_o', 'N_c1', 'N_c2', 'F_i', 'F_o', 'V_i', 'V_o',
+    'F_c1', 'F_c2', 'v_c1', 'v_c2', 'cos_t', 'sin_t', 'eta_abs', 'lam', 'lam_n', 'k_i', 'c_i',
+    'k_c', 'c_c'))
+"""What :func:`_element` returns for one element: its accelerations (m/s^2, rad/s^2),
+contact loads N (N), friction forces F (N), slip velocities V and pocket sliding v (m/s),
+cos and sin of its angle theta_j, |eta| (rad), and for the step-size control its rates
+lam, lam_n (squares, 1/s^2) and the inner-race and pocket stiffness k (N/m) and damping c
+(N s/m) it adds to the hub modes."""
+
+Sums = namedtuple('Sums', ('x', 'y', 'cage', 'n_far', 'k_i', 'c_i', 'k_c', 'c_c'))
+"""What an element pass returns: the force sums on the inner race (Eqs. 22-23, N) and the
+cage (Eq. 20, N), the number of elements beyond the series range, and the summed inner-race
+and pocket stiffness (N/m) and damping (N s/m) of the hub modes."""
 
 TWO_PI = 2.0 * math.pi
 
@@ -82,246 +136,6 @@ TWO_PI = 2.0 * math.pi
 OK = 0
 NONFINITE = 1
 RUNAWAY = 2
-
-# fastmath without 'nnan'/'ninf': the divergence check relies on NaN and inf propagating.
-_JIT = {'cache': True, 'error_model': 'numpy',
-        'fastmath': {'nsz', 'arcp', 'contract', 'afn', 'reassoc'}}
-
-
-# ---- elementary functions the compiler can vectorise --------------------------------------
-# rhs() evaluates all elements in one loop that LLVM compiles to SIMD code (several elements
-# per instruction). It can do so only if the loop body holds nothing but arithmetic, selects,
-# sqrt and fabs: the libm exp and log are scalar calls (numba has no SVML here) and a branch
-# around a call stops it too. _exp and _log are plain-arithmetic versions, accurate to about
-# 1 ulp, and every branch of the element loop is written as a select (compute, then choose).
-# They are compiled without 'reassoc', so that their rounding steps are kept as written.
-_JIT_EXACT = {'cache': True, 'error_model': 'numpy', 'fastmath': {'nsz', 'arcp', 'contract'}}
-
-
-@intrinsic
-def _bits(typingctx, x):
-    """Reinterpret the bits of a float64 as an int64 (IEEE 754 pattern; free)."""
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], llvm_ir.IntType(64))
-    return types.int64(types.float64), codegen
-
-
-@intrinsic
-def _float(typingctx, b):
-    """Reinterpret the bits of an int64 as a float64 (IEEE 754 pattern; free)."""
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], llvm_ir.DoubleType())
-    return types.float64(types.int64), codegen
-
-
-_LN2_HI = 6.93147180369123816490e-01  # ln 2 = _LN2_HI + _LN2_LO; k _LN2_HI is exact for |k| < 2^20
-_LN2_LO = 1.90821492927058770002e-10
-_LOG2_E = 1.4426950408889634
-_SHIFT = 6755399441055744.0           # 1.5 2^52: x + _SHIFT rounds x to an integer in the low bits
-_SQRT_HALF_BITS = 0x3FE6A09E667F3BCD  # bits of sqrt(1/2)
-_EXPONENT = -(1 << 52)                 # 0xFFF0000000000000: sign and exponent bits
-# fdlibm e_log.c: log(1 + f) = 2 atanh(s), s = f / (2 + f), minimax in s^2 (error < 2^-58.45).
-_LG1 = 6.666666666666735130e-01
-_LG2 = 3.999999999940941908e-01
-_LG3 = 2.857142874366239149e-01
-_LG4 = 2.222219843214978396e-01
-_LG5 = 1.818357216161805012e-01
-_LG6 = 1.531383769920937332e-01
-_LG7 = 1.479819860511658591e-01
-
-
-@nb.njit(**_JIT_EXACT)
-def _exp(x):
-    """
-    Return e^x within 2 ulp for -708 <= x <= 709 (x clamped to that range; NaN stays NaN).
-
-    x = k ln 2 + r with |r| <= ln 2 / 2; e^r by its Taylor series to r^13 (truncation below
-    4e-18); 2^k put straight into the exponent bits.
-    """
-    x = -708.0 if x < -708.0 else x
-    x = 709.0 if x > 709.0 else x
-    t = x * _LOG2_E + _SHIFT
-    k = t - _SHIFT
-    r = (x - k * _LN2_HI) - k * _LN2_LO
-    # Estrin's scheme: the same polynomial as Horner's, but a chain of about 5 dependent
-    # operations instead of 13, which the processor overlaps better.
-    r2 = r * r
-    r4 = r2 * r2
-    p = ((1.0 + r) + (1.0 / 2 + r * (1.0 / 6)) * r2
-         + ((1.0 / 24 + r * (1.0 / 120)) + (1.0 / 720 + r * (1.0 / 5040)) * r2) * r4
-         + (((1.0 / 40320 + r * (1.0 / 362880)) + (1.0 / 3628800 + r * (1.0 / 39916800)) * r2)
-            + (1.0 / 479001600 + r * (1.0 / 6227020800)) * r4) * (r4 * r4))
-    two_k = _float((_bits(t) - _bits(_SHIFT) + 1023) << 52)
-    return p * two_k
-
-
-@nb.njit(**_JIT_EXACT)
-def _log(x):
-    """
-    Return ln x within 1 ulp for a normal x > 0 (x >= 2.2e-308).
-
-    A subnormal x gives about -709 in place of its own logarithm (-709 to -744); a zero,
-    negative or non-finite x gives a finite value, to be discarded by the caller. For a
-    contact deflection below 1e-308 m either is immaterial (a force below 1e-15 N), and not
-    rescaling subnormals keeps the dependency chain short.
-    """
-    b = _bits(x)
-    # x = z 2^k with sqrt(1/2) <= z < sqrt(2), by integer arithmetic on the bits (as in musl).
-    t = b - _SQRT_HALF_BITS
-    k = float(t >> 52)
-    z = _float(b - (t & _EXPONENT))
-    f = z - 1.0
-    s = f / (2.0 + f)
-    w = s * s
-    w2 = w * w
-    w4 = w2 * w2
-    R = w * ((_LG1 + w * _LG2) + (_LG3 + w * _LG4) * w2 + ((_LG5 + w * _LG6) + w2 * _LG7) * w4)
-    hfsq = 0.5 * f * f
-    return k * _LN2_HI - ((hfsq - (s * (hfsq + R) + k * _LN2_LO)) - f)
-
-
-# x^(1/18), the power of the roller law n = 10/9, without a log, an exp or a division.
-# An estimate u of x^(-1/18) (error below 2e-5) comes from two short polynomials: y = -log2(x)/18
-# from the exponent and a polynomial in the reduced mantissa, u = 2^y from the exponent bits
-# and a polynomial in the fraction. Then q0 = x u^17 and e = q0 u - 1 = x u^18 - 1 (one fused
-# operation, |e| < 4e-4), and x^(1/18) = q0 (1 + e)^(-17/18) exactly, whatever u: the error of u
-# cancels, the rounding of q0 enters divided by 18, and the binomial series in e to e^4 leaves
-# below 1e-18. The coefficients of the estimate need no precision of their own.
-_R18_L1 = -0.08012816966  # -log2(1 + f)/18 ~ f (L1 + L2 f + L3 f^2 + L4 f^3), |f| < 0.42
-_R18_L2 = 0.04026110263
-_R18_L3 = -0.02834351318
-_R18_L4 = 0.01792353282
-_R18_E1 = 0.6931367339    # 2^g ~ 1 + g (E1 + E2 g + E3 g^2 + E4 g^3), |g| <= 1/2
-_R18_E2 = 0.2402253010
-_R18_E3 = 0.05583828295
-_R18_E4 = 0.009656710289
-_R18_C1 = -17.0 / 18.0                # (1 + e)^(-17/18) - 1 = C1 e + C2 e^2 + C3 e^3 + C4 e^4
-_R18_C2 = 595.0 / 648.0
-_R18_C3 = -31535.0 / 34992.0
-_R18_C4 = 2238985.0 / 2519424.0
-_EIGHTEENTH_HI = 1.0 / 18.0           # 1/18 = _EIGHTEENTH_HI + _EIGHTEENTH_LO
-_EIGHTEENTH_LO = 3.0839528461809902e-18
-_SHIFT_OF_ROOT = -18.0 * math.log(2.0)  # x^da = 1 + da ln x, ln x = -18 ln 2 y (y above)
-
-
-@nb.njit(**_JIT_EXACT)
-def _root18(x, da):
-    """
-    Return x^(1/18 + da) within 1 ulp for a normal x > 0 and |da| < 1e-12.
-
-    The power of the roller law: n = 10/9 rounds to a double that makes (n - 1)/2 exceed 1/18
-    by da = 2.5e-17, and x^da = 1 + da ln x is applied to first order (a relative 7e-16 at
-    x = 1e-12), so that the result is x^((n - 1)/2) for the n given. The same limits as
-    :func:`_log`: a subnormal x gives a value below 2^(-1022/18), a zero, negative or
-    non-finite x a finite value or NaN, to be discarded by the caller.
-    """
-    b = _bits(x)
-    # x = z 2^k with sqrt(1/2) <= z < sqrt(2) (as in _log); y = -log2(x)/18 to about 1e-5.
-    t = b - _SQRT_HALF_BITS
-    k = float(t >> 52)
-    f = _float(b - (t & _EXPONENT)) - 1.0
-    f2 = f * f
-    y = k * (-1.0 / 18.0) + f * ((_R18_L1 + _R18_L2 * f) + (_R18_L3 + _R18_L4 * f) * f2)
-    # u = 2^y = 2^j 2^g with j = round(y), as in _exp.
-    s = y + _SHIFT
-    j = s - _SHIFT
-    g = y - j
-    g2 = g * g
-    two_j = _float((_bits(s) - _bits(_SHIFT) + 1023) << 52)
-    u = (1.0 + g * ((_R18_E1 + _R18_E2 * g) + (_R18_E3 + _R18_E4 * g) * g2)) * two_j
-    u2 = u * u
-    u4 = u2 * u2
-    u8 = u4 * u4
-    q0 = (x * u) * (u8 * u8)  # x u^17
-    e = q0 * u - 1.0          # one fused multiply-add: x u^18 - 1 with its rounding of q0
-    e2 = e * e
-    c = e * ((_R18_C1 + _R18_C2 * e) + (_R18_C3 + _R18_C4 * e) * e2) + (_SHIFT_OF_ROOT * da) * y
-    return q0 + q0 * c
-
-
-LAW_GENERAL = 0
-"""Power law of any n: delta^((n-1)/2) = exp((n-1)/2 log delta)."""
-LAW_BALL = 1
-"""n = 3/2: delta^(1/4), two square roots."""
-LAW_ROLLER = 2
-"""n = 10/9: delta^(1/18) by :func:`_root18`."""
-
-
-@nb.njit(**_JIT_EXACT)
-def _root18_excess(n):
-    """Return (n - 1)/2 - 1/18, the da of :func:`_root18` (exact for n near 10/9)."""
-    return (0.5 * (n - 1.0) - _EIGHTEENTH_HI) - _EIGHTEENTH_LO
-
-
-@nb.njit(**_JIT)
-def power_law(n, ball):
-    """Return the LAW_ code of the power delta^((n-1)/2) for exponent n (ball: n = 3/2)."""
-    if ball:
-        return LAW_BALL
-    return LAW_ROLLER if abs(_root18_excess(n)) < 1e-12 else LAW_GENERAL
-
-
-# ---- contact laws --------------------------------------------------------------------------
-@nb.njit(inline='always', **_JIT)
-def _hertz_q(delta, delta_dot, k, c_fac, n, law, da):
-    """
-    Return (force, q) of :func:`hertz` with its power law given.
-
-    law and da come from :func:`_root18_excess`; q = delta^((n-1)/2) in contact, 0 out of it.
-
-    The linearised contact has stiffness n k q^2 (N/m) and damping c_fac q (N s/m):
-    :func:`_element` uses them for the step-size control.
-    """
-    # q = delta^((n-1)/2); then delta^n = delta q^2: one root (ball) or one power (roller).
-    if law == LAW_BALL:
-        q = math.sqrt(math.sqrt(delta))
-    elif law == LAW_ROLLER:
-        q = _root18(delta, da)
-    else:
-        q = _exp(0.5 * (n - 1.0) * _log(delta))
-    f = (k * delta * q + c_fac * delta_dot) * q
-    out = delta <= 0.0 or f < 0.0
-    return (0.0 if out else f), (0.0 if out else q)
-
-
-@nb.njit(inline='always', **_JIT)
-def _hertz(delta, delta_dot, k, c_fac, n, law, da):
-    """:func:`hertz` with its power law given (law, da from :func:`_root18_excess`)."""
-    return _hertz_q(delta, delta_dot, k, c_fac, n, law, da)[0]
-
-
-@nb.njit(inline='always', **_JIT)
-def hertz(delta, delta_dot, k, c_fac, n, ball):
-    """
-    Contact force K delta^n + c(delta) delta_dot, clipped at 0; zero out of contact, N.
-
-    c(delta) = 2 zeta sqrt(n K delta^(n-1) m_eff) = c_fac delta^((n-1)/2): the damping of a
-    linearised contact with damping ratio zeta, so it vanishes at first touch.
-    Branch-free: computed for any delta, then zeroed out of contact (NaN passes through).
-    """
-    return _hertz(delta, delta_dot, k, c_fac, n, power_law(n, ball), _root18_excess(n))
-
-
-@nb.njit(inline='always', **_JIT)
-def traction_slope(v, a, b, c, d):
-    """
-    Return (mu(V), |d mu / dV|) of the race traction curve of Eq. 8; mu is -, the slope s/m.
-
-    mu(V) = sign(V) [(A + B|V|) exp(-C|V|) + D]; d kappa / du = exp(-C u) (B - C (A + B u)).
-    The slope times the normal load sets the traction mode of the step-size control.
-    """
-    u = abs(v)
-    e = _exp(-c * u)
-    kappa = (a + b * u) * e + d
-    slope = e * (b - c * (a + b * u))
-    return (-kappa if v < 0.0 else kappa), abs(slope)
-
-
-@nb.njit(inline='always', **_JIT)
-def traction(v, a, b, c, d):
-    """Race traction coefficient mu(V) = sign(V) [(A + B|V|) exp(-C|V|) + D] (Eq. 8), -."""
-    return traction_slope(v, a, b, c, d)[0]
-
 
 RK4_RADII = (2.82, 2.89, 2.83, 2.78, 2.6)
 """RK4's stability radius h |lambda| taken from below (see :func:`rk4_radius_sq`): damping
@@ -360,12 +174,6 @@ def rk4_radius_sq(m, c, k):
     r = RK4_RADII[0] if c2 <= 0.0016 * q4 else r
     r = RK4_RADII[3] if c2 >= q4 else r
     return r * r
-
-
-@nb.njit(inline='always', **_JIT)
-def smooth_sign(v, v_reg):
-    """sign(v), smoothed over |v| < v_reg so that pocket friction has no jump at rest."""
-    return v / math.sqrt(v * v + v_reg * v_reg)
 
 
 @nb.njit(**_JIT)
@@ -420,20 +228,18 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
     """
     Equations of motion of one rolling element (Eqs. 2-19); see :func:`rhs`.
 
-    ``g`` holds the shared state and inputs, ``c`` the constants, ``law`` the power law of the
-    contacts (LAW_ codes). With ``exact`` false the
-    series rotation by eta is used whatever |eta| (the caller checks the range).
-    Returns (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-    v_c1, v_c2, cos_t, sin_t, |eta|).
+    ``g`` is the :class:`Shared` state and inputs, ``c`` the :class:`Params`, ``law`` the
+    power law of the contacts (LAW_ codes). With ``exact`` false the series rotation by eta
+    is used whatever |eta| (the caller checks the range); with ``est`` the rates of the
+    step-size control are estimated too. Returns an :class:`Element`.
     """
-    x, y, xd, yd, psi_c, omega_c, omega_i, psi_ref, cos_ref, sin_ref = g
-    (R_i, R_o, R_m, R_r, m_r, J_r, K_i, K_o, K_c, n, G_r, mu_A, mu_B, mu_C, mu_D, mu_c, v_reg,
-     cd_i, cd_o, cd_c, frame, c_rd, da) = c
+    R_i, R_o, R_m, R_r = c.R_i, c.R_o, c.R_m, c.R_r
+    m_r, J_r, n, da = c.m_r, c.J_r, c.n, c.da
 
     # Eq. 18: theta_j = (j-1) 2 pi / N_b + psi_j, psi_j = psi_c + eps_j = psi_ref + eta.
-    cos_b = cos_0 * cos_ref - sin_0 * sin_ref
-    sin_b = sin_0 * cos_ref + cos_0 * sin_ref
-    eta = psi_c - psi_ref + eps
+    cos_b = cos_0 * g.cos_ref - sin_0 * g.sin_ref
+    sin_b = sin_0 * g.cos_ref + cos_0 * g.sin_ref
+    eta = g.psi_c - g.psi_ref + eps
     e2 = eta * eta
     e4 = e2 * e2
     cos_e = (1.0 - 0.5 * e2) + (1.0 / 24.0 - e2 / 720.0) * e4
@@ -445,25 +251,25 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
     sin_t = sin_b * cos_e + cos_b * sin_e
 
     # Eqs. 2-5: Hertz contacts with the inner and the outer race (+ viscous damping).
-    delta_i = x * cos_t + y * sin_t - r
-    delta_i_dot = xd * cos_t + yd * sin_t + (-x * sin_t + y * cos_t) * psid - rd
-    N_i, q_i = _hertz_q(delta_i, delta_i_dot, K_i, cd_i, n, law, da)
-    N_o, q_o = _hertz_q(r, rd, K_o, cd_o, n, law, da)
+    delta_i = g.x * cos_t + g.y * sin_t - r
+    delta_i_dot = g.xd * cos_t + g.yd * sin_t + (-g.x * sin_t + g.y * cos_t) * psid - rd
+    N_i, q_i = hertz_q(delta_i, delta_i_dot, c.K_i, c.cd_i, n, law, da)
+    N_o, q_o = hertz_q(r, rd, c.K_o, c.cd_o, n, law, da)
 
     # Eqs. 6-7: front (N_c1, d_c > 0) or rear (N_c2, d_c < 0) pocket contact.
     d_c = eps * R_m
-    d_c_dot = (psid - omega_c) * R_m
-    N_c, q_c = _hertz_q(abs(d_c), d_c_dot if d_c > 0.0 else -d_c_dot, K_c, cd_c, n, law, da)
+    d_c_dot = (psid - g.omega_c) * R_m
+    N_c, q_c = hertz_q(abs(d_c), d_c_dot if d_c > 0.0 else -d_c_dot, c.K_c, c.cd_c, n, law, da)
     N_c1 = N_c if d_c > 0.0 else 0.0
     N_c2 = 0.0 if d_c > 0.0 else N_c
 
     # Eqs. 9-10: slip velocities, with the element's own orbital speed psi_dot_j.
-    V_i = (omega_i - psid) * R_i - omega_r * R_r
+    V_i = (g.omega_i - psid) * R_i - omega_r * R_r
     V_o = psid * R_o - omega_r * R_r
 
     # Eqs. 11-12: race friction, traction curve of Eq. 8 (zero out of contact).
-    mu_i, slope_i = traction_slope(V_i, mu_A, mu_B, mu_C, mu_D)
-    mu_o, slope_o = traction_slope(V_o, mu_A, mu_B, mu_C, mu_D)
+    mu_i, slope_i = traction_slope(V_i, c)
+    mu_o, slope_o = traction_slope(V_o, c)
     F_i = mu_i * N_i if N_i > 0.0 else 0.0
     F_o = mu_o * N_o if N_o > 0.0 else 0.0
 
@@ -471,11 +277,11 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
     # the pocket wall; its direction follows the sign of that sliding. The wall turns with
     # the cage, so the sliding comes from the spin relative to the cage. Only the pocket in
     # contact (front or rear) has friction, so it is computed once.
-    Omega_c = psid - omega_r - omega_c  # spin relative to the cage, counter-clockwise
+    Omega_c = psid - omega_r - g.omega_c  # spin relative to the cage, counter-clockwise
     v_c1 = rd - Omega_c * R_r
     v_c2 = rd + Omega_c * R_r
     v_c = v_c1 if d_c > 0.0 else v_c2
-    F_cp = mu_c * N_c * smooth_sign(v_c, v_reg) if N_c > 0.0 else 0.0
+    F_cp = pocket_friction(N_c, v_c, c) if N_c > 0.0 else 0.0
     F_c1 = F_cp if d_c > 0.0 else 0.0
     F_c2 = 0.0 if d_c > 0.0 else F_cp
 
@@ -483,12 +289,12 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
     F_c = m_r * psid * psid * R_m
 
     # Eq. 15 (radial), Eq. 16 (tangential), Eq. 17 (spin).
-    rdd = (N_i - N_o - F_c1 - F_c2 + F_c + G_r * cos_t) / m_r
-    psidd = (F_i - F_o - N_c1 + N_c2 - G_r * sin_t - c_rd * psid * R_m) / (m_r * R_m)
-    omega_r_dot = ((F_i + F_o) * R_r - (F_c1 - F_c2) * R_r) / J_r + frame * psidd
+    rdd = (N_i - N_o - F_c1 - F_c2 + F_c + c.G_r * cos_t) / m_r
+    psidd = (F_i - F_o - N_c1 + N_c2 - c.G_r * sin_t - c.c_rd * psid * R_m) / (m_r * R_m)
+    omega_r_dot = ((F_i + F_o) * R_r - (F_c1 - F_c2) * R_r) / J_r + c.frame_term * psidd
 
     # Step-size control (docs/model.md, "Automatic step"): the fastest local modes of the
-    # linearised element. Contacts: stiffness n K q^2, damping c_fac q (see _hertz_q).
+    # linearised element. Contacts: stiffness n K q^2, damping c_fac q (see hertz_q).
     lam = 0.0
     lam_n = 0.0
     k_i = 0.0
@@ -496,13 +302,13 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
     k_c = 0.0
     c_c = 0.0
     if est:
-        k_i = n * K_i * q_i * q_i
-        k_o = n * K_o * q_o * q_o
-        k_c = n * K_c * q_c * q_c
-        c_i = cd_i * q_i
-        c_c = cd_c * q_c
+        k_i = n * c.K_i * q_i * q_i
+        k_o = n * c.K_o * q_o * q_o
+        k_c = n * c.K_c * q_c * q_c
+        c_i = c.cd_i * q_i
+        c_c = c.cd_c * q_c
         # (squares of the rates: the square roots are left to the one largest, in _rate)
-        c_r = c_i + cd_o * q_o
+        c_r = c_i + c.cd_o * q_o
         lam_rad = oscillator_rate_sq(m_r, c_r, k_i + k_o)
         lam_tan = oscillator_rate_sq(m_r, c_c, k_c)
         # and each over the square of RK4's stability radius in its direction
@@ -513,9 +319,8 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
         # friction's slope on the spin, and the frame term of Eq. 17.
         s_i = slope_i * N_i
         s_o = slope_o * N_o
-        v_cp = v_c1 if d_c > 0.0 else v_c2
-        s_c = mu_c * N_c * v_reg * v_reg / ((v_cp * v_cp + v_reg * v_reg)
-                                            * math.sqrt(v_cp * v_cp + v_reg * v_reg))
+        s_c = pocket_friction_slope(N_c, v_c, c)
+        frame = c.frame_term
         a11 = -(s_i * R_i + s_o * R_o) / (m_r * R_m)
         a12 = (s_o - s_i) * R_r / (m_r * R_m)
         a21 = (s_o * R_o - s_i * R_i) * R_r / J_r + frame * a11
@@ -528,16 +333,10 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
         r_t = RK4_RADII[3] if disc >= 0.0 else RK4_RADII[4]  # real or complex pair
         lam = max(lam_rad, max(lam_tan, lam_trac))
         lam_n = max(rad_n, max(tan_n, lam_trac / (r_t * r_t)))
-    return (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-            v_c1, v_c2, cos_t, sin_t, abs(eta), lam, lam_n, k_i, c_i, k_c, c_c)
-
-
-@nb.njit(inline='always', **_JIT)
-def _element_constants(p):
-    """Return the constants ``c`` of :func:`_element`, from parameter vector p."""
-    return (p[P_RI], p[P_RO], p[P_RM], p[P_RR], p[P_MR], p[P_JR], p[P_KI], p[P_KO], p[P_KC],
-            p[P_N], p[P_GR], p[P_MUA], p[P_MUB], p[P_MUC], p[P_MUD], p[P_MUCP], p[P_VREG],
-            p[P_CDI], p[P_CDO], p[P_CDC], p[P_FRAME], p[P_CRD], _root18_excess(p[P_N]))
+    return Element(rdd=rdd, psidd=psidd, omega_r_dot=omega_r_dot, N_i=N_i, N_o=N_o, N_c1=N_c1,
+                   N_c2=N_c2, F_i=F_i, F_o=F_o, V_i=V_i, V_o=V_o, F_c1=F_c1, F_c2=F_c2,
+                   v_c1=v_c1, v_c2=v_c2, cos_t=cos_t, sin_t=sin_t, eta_abs=abs(eta), lam=lam,
+                   lam_n=lam_n, k_i=k_i, c_i=c_i, k_c=k_c, c_c=c_c)
 
 
 @nb.njit(**_JIT)
@@ -553,11 +352,11 @@ def _elements(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, want_
     power law ``law``, each with only its own power); with either true
     (evaluate(), or the rare fall-back to sin/cos) it runs element by element.
     """
-    _out_of_line()
+    fm.out_of_line()
     n_b = int(p[P_NB])
     omega_c = s[IWC]
-    g = (s[IX], s[IY], s[IXD], s[IYD], s[IPSIC], omega_c, omega_i, psi_ref, cos_ref, sin_ref)
-    c = _element_constants(p)
+    g = shared_of(s, omega_i, psi_ref, cos_ref, sin_ref)
+    c = params_of(p)
     # Unsigned offsets and index: no negative-index wrap-around, so that the compiler sees
     # plain unit-stride accesses to each block and vectorises the loop.
     u = np.uint64(n_b)
@@ -595,97 +394,49 @@ def _elements(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, want_
         for j in range(np.uint64(lo), np.uint64(hi)):
             rd = s[o_rd + j]
             psid = s[o_psid + j]
-            (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-             v_c1, v_c2, cos_t, sin_t, eta_abs, lam, lam_n, k_i, c_i, k_c, c_c) = _element(
-                s[o_r + j], rd, s[o_eps + j], psid, s[o_wr + j], p[o_cos + j], p[o_sin + j],
-                g, c, law, exact, est)
-            P_c = F_c1 * v_c1 + F_c2 * v_c2
+            e = _element(s[o_r + j], rd, s[o_eps + j], psid, s[o_wr + j], p[o_cos + j],
+                         p[o_sin + j], g, c, law, exact, est)
+            P_c = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
             ds[o_r + j] = rd
-            ds[o_rd + j] = rdd
+            ds[o_rd + j] = e.rdd
             ds[o_eps + j] = psid - omega_c
-            ds[o_psid + j] = psidd
-            ds[o_wr + j] = omega_r_dot
-            ds[o_ei + j] = F_i * V_i
-            ds[o_eo + j] = F_o * V_o
+            ds[o_psid + j] = e.psidd
+            ds[o_wr + j] = e.omega_r_dot
+            ds[o_ei + j] = e.F_i * e.V_i
+            ds[o_eo + j] = e.F_o * e.V_o
             ds[o_ec + j] = P_c
             # Eq. 20 (cage) and Eqs. 22-23 (inner race) sums, each element once. The pocket
             # friction acts on the wall R_r off the element's radial line: it adds
             # -R_r (F_c1 - F_c2) to the cage torque (left out by Eq. 20), which keeps the
             # angular momentum of element spin plus cage balanced.
             new = j >= new_from
-            sum_cage += (N_c1 - N_c2) - r_ratio * (F_c1 - F_c2) if new else 0.0
-            sum_x += N_i * cos_t - F_i * sin_t if new else 0.0
-            sum_y += N_i * sin_t + F_i * cos_t if new else 0.0
-            n_far += 1.0 if eta_abs >= ETA_SERIES else 0.0
-            rates[j] = lam  # stores, not max(): a max reduction does not vectorise
-            rates[o_n + j] = lam_n
-            sk_i += k_i if new else 0.0
-            sc_i += c_i if new else 0.0
-            sk_c += k_c if new else 0.0
-            sc_c += c_c if new else 0.0
+            sum_cage += (e.N_c1 - e.N_c2) - r_ratio * (e.F_c1 - e.F_c2) if new else 0.0
+            sum_x += e.N_i * e.cos_t - e.F_i * e.sin_t if new else 0.0
+            sum_y += e.N_i * e.sin_t + e.F_i * e.cos_t if new else 0.0
+            n_far += 1.0 if e.eta_abs >= ETA_SERIES else 0.0
+            rates[j] = e.lam  # stores, not max(): a max reduction does not vectorise
+            rates[o_n + j] = e.lam_n
+            sk_i += e.k_i if new else 0.0
+            sc_i += e.c_i if new else 0.0
+            sk_c += e.k_c if new else 0.0
+            sc_c += e.c_c if new else 0.0
             if want_forces:
-                forces[0, j] = N_i
-                forces[1, j] = N_o
-                forces[2, j] = N_c1
-                forces[3, j] = N_c2
-                forces[4, j] = F_i
-                forces[5, j] = F_o
-                forces[6, j] = V_i
-                forces[7, j] = V_o
+                forces[0, j] = e.N_i
+                forces[1, j] = e.N_o
+                forces[2, j] = e.N_c1
+                forces[3, j] = e.N_c2
+                forces[4, j] = e.F_i
+                forces[5, j] = e.F_o
+                forces[6, j] = e.V_i
+                forces[7, j] = e.V_o
                 forces[8, j] = P_c
-    return sum_x, sum_y, sum_cage, n_far, sk_i, sc_i, sk_c, sc_c
+    return Sums(x=sum_x, y=sum_y, cage=sum_cage, n_far=n_far, k_i=sk_i, c_i=sc_i, k_c=sk_c,
+                c_c=sc_c)
 
 
 WIDE = 8
 """Lanes of the one-iteration element loop of a ball bearing with 5 to 8 balls (AVX-512)."""
 N_WIDE_BUF = (N_BLOCKS + 2) * WIDE  # the blocks of ds, then the two rate blocks
-
-
-@intrinsic
-def _out_of_line(typingctx):
-    """
-    Keep the calling function out of line (LLVM noinline).
-
-    The integrator calls each element pass from several places (with and without the rates
-    of the step-size control, and the sin/cos fall-back); inlined into each, the passes made
-    the integrator's compilation several times longer for no speed.
-    """
-    def codegen(context, builder, signature, args):
-        builder.function.attributes.add('noinline')
-        return context.get_dummy_value()
-    return types.none(), codegen
-
-
-@intrinsic(prefer_literal=True)
-def _prefer_wide_vectors(typingctx, law):
-    """
-    Let LLVM use 512-bit vectors in the calling function if ``law`` is literally LAW_BALL.
-
-    The target prefers 256 bits (a function attribute overrides it), and the function is
-    kept out of line (noinline) so that its loop keeps the attribute and its caller does not
-    get it (the attributes of the function a loop ends up in decide its width).
-    """
-    wide = isinstance(law, types.IntegerLiteral) and law.literal_value == LAW_BALL
-
-    def codegen(context, builder, signature, args):
-        if wide:
-            # A string attribute, which llvmlite's checked add() does not know.
-            set.add(builder.function.attributes, '"prefer-vector-width"="512"')
-            builder.function.attributes.add('noinline')
-        return context.get_dummy_value()
-    return types.none(law), codegen
-
-
-@intrinsic(prefer_literal=True)
-def _stack_doubles(typingctx, n):
-    """Pointer to ``n`` (a literal int) float64 on the stack of the calling function."""
-    if not isinstance(n, types.IntegerLiteral):
-        return None
-    size = n.literal_value
-
-    def codegen(context, builder, signature, args):
-        return cgutils.alloca_once(builder, llvm_ir.DoubleType(), size=size)
-    return types.CPointer(types.float64)(n), codegen
 
 
 @nb.njit(**_JIT)
@@ -703,11 +454,11 @@ def _elements_wide(s, omega_i, p, ds, rates, psi_ref, cos_ref, sin_ref, law, est
     before, or over ds[:HEAD]; see the last loop. The caller must write ds[:HEAD] after
     (:func:`_shared_rates`). ``law`` is LAW_BALL (other laws compile, but are not used).
     """
-    _prefer_wide_vectors(law)
+    fm.prefer_wide_vectors(law, LAW_BALL)
     n_b = int(p[P_NB])
     omega_c = s[IWC]
-    g = (s[IX], s[IY], s[IXD], s[IYD], s[IPSIC], omega_c, omega_i, psi_ref, cos_ref, sin_ref)
-    c = _element_constants(p)
+    g = shared_of(s, omega_i, psi_ref, cos_ref, sin_ref)
+    c = params_of(p)
     u = np.uint64(n_b)
     first = np.uint64(WIDE - n_b)  # lane of element 0
     o_r = np.uint64(HEAD + B_R * n_b) - first
@@ -726,7 +477,7 @@ def _elements_wide(s, omega_i, p, ds, rates, psi_ref, cos_ref, sin_ref, law, est
     sc_i = 0.0
     sk_c = 0.0
     sc_c = 0.0
-    buf = nb.carray(_stack_doubles(N_WIDE_BUF), N_WIDE_BUF)
+    buf = nb.carray(fm.stack_doubles(N_WIDE_BUF), N_WIDE_BUF)
     for k in range(np.uint64(WIDE)):
         live = k >= first
         r = s[o_r + k]
@@ -743,28 +494,26 @@ def _elements_wide(s, omega_i, p, ds, rates, psi_ref, cos_ref, sin_ref, law, est
         omega_r = omega_r if live else 0.0
         cos_0 = cos_0 if live else 1.0
         sin_0 = sin_0 if live else 0.0
-        (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-         v_c1, v_c2, cos_t, sin_t, eta_abs, lam, lam_n, k_i, c_i, k_c, c_c) = _element(
-            r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, False, est)
+        e = _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, False, est)
         buf[k] = rd
-        buf[WIDE + k] = rdd
+        buf[WIDE + k] = e.rdd
         buf[2 * WIDE + k] = psid - omega_c
-        buf[3 * WIDE + k] = psidd
-        buf[4 * WIDE + k] = omega_r_dot
-        buf[5 * WIDE + k] = F_i * V_i
-        buf[6 * WIDE + k] = F_o * V_o
-        buf[7 * WIDE + k] = F_c1 * v_c1 + F_c2 * v_c2
+        buf[3 * WIDE + k] = e.psidd
+        buf[4 * WIDE + k] = e.omega_r_dot
+        buf[5 * WIDE + k] = e.F_i * e.V_i
+        buf[6 * WIDE + k] = e.F_o * e.V_o
+        buf[7 * WIDE + k] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
         # As in _elements: Eq. 20 (cage) and Eqs. 22-23 (inner race).
-        sum_cage += (N_c1 - N_c2) - r_ratio * (F_c1 - F_c2) if live else 0.0
-        sum_x += N_i * cos_t - F_i * sin_t if live else 0.0
-        sum_y += N_i * sin_t + F_i * cos_t if live else 0.0
-        n_far += 1.0 if (live and eta_abs >= ETA_SERIES) else 0.0
-        buf[N_BLOCKS * WIDE + k] = lam if live else 0.0
-        buf[(N_BLOCKS + 1) * WIDE + k] = lam_n if live else 0.0
-        sk_i += k_i if live else 0.0
-        sc_i += c_i if live else 0.0
-        sk_c += k_c if live else 0.0
-        sc_c += c_c if live else 0.0
+        sum_cage += (e.N_c1 - e.N_c2) - r_ratio * (e.F_c1 - e.F_c2) if live else 0.0
+        sum_x += e.N_i * e.cos_t - e.F_i * e.sin_t if live else 0.0
+        sum_y += e.N_i * e.sin_t + e.F_i * e.cos_t if live else 0.0
+        n_far += 1.0 if (live and e.eta_abs >= ETA_SERIES) else 0.0
+        buf[N_BLOCKS * WIDE + k] = e.lam if live else 0.0
+        buf[(N_BLOCKS + 1) * WIDE + k] = e.lam_n if live else 0.0
+        sk_i += e.k_i if live else 0.0
+        sc_i += e.c_i if live else 0.0
+        sk_c += e.k_c if live else 0.0
+        sc_c += e.c_c if live else 0.0
     # Whole vectors to ds, last block first: the dead lanes of a block land on the end of the
     # block before, which is written after, those of the first block on ds[:HEAD].
     for b in range(N_BLOCKS):
@@ -776,7 +525,8 @@ def _elements_wide(s, omega_i, p, ds, rates, psi_ref, cos_ref, sin_ref, law, est
     for k in range(np.uint64(WIDE)):
         rates[k] = buf[np.uint64(N_BLOCKS * WIDE) + k]
         rates[o_n + k] = buf[np.uint64((N_BLOCKS + 1) * WIDE) + k]
-    return sum_x, sum_y, sum_cage, n_far, sk_i, sc_i, sk_c, sc_c
+    return Sums(x=sum_x, y=sum_y, cage=sum_cage, n_far=n_far, k_i=sk_i, c_i=sc_i, k_c=sk_c,
+                c_c=sc_c)
 
 
 @nb.njit(**_JIT)
@@ -806,7 +556,7 @@ def _element_sums(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, w
                          True, law, False)
     sums = _elements(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, False, False,
                      law, True)
-    if sums[3] > 0.0:
+    if sums.n_far > 0.0:
         sums = _elements(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, False,
                          True, law, True)
     return sums
@@ -828,7 +578,7 @@ def _rhs_law(s, omega_i, W, p, ds, forces, rates, want_forces, psi_ref, cos_ref,
     """:func:`rhs` for one power law, with a rate buffer (:func:`new_rates`); element sums."""
     sums = _element_sums(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref,
                          want_forces, law)
-    _shared_rates(s, W, p, ds, sums[0], sums[1], sums[2])
+    _shared_rates(s, W, p, ds, sums.x, sums.y, sums.cage)
     return sums
 
 
@@ -952,11 +702,11 @@ def _rate(sums, rates, p):
         lam_sq = max(lam_sq, rates[j])
         lam_n_sq = max(lam_n_sq, rates[half + j])
     m_c = p[P_JC] / (p[P_RM] * p[P_RM])
-    hub = oscillator_rate_sq(p[P_MI], sums[5], sums[4])
-    cage = oscillator_rate_sq(m_c, sums[7], sums[6])
+    hub = oscillator_rate_sq(p[P_MI], sums.c_i, sums.k_i)
+    cage = oscillator_rate_sq(m_c, sums.c_c, sums.k_c)
     lam_sq = max(lam_sq, max(hub, cage))
-    lam_n_sq = max(lam_n_sq, max(hub / rk4_radius_sq(p[P_MI], sums[5], sums[4]),
-                                 cage / rk4_radius_sq(m_c, sums[7], sums[6])))
+    lam_n_sq = max(lam_n_sq, max(hub / rk4_radius_sq(p[P_MI], sums.c_i, sums.k_i),
+                                 cage / rk4_radius_sq(m_c, sums.c_c, sums.k_c)))
     return math.sqrt(lam_sq), math.sqrt(lam_n_sq)
 
 
@@ -1091,7 +841,7 @@ def _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
                 else:
                     sums = _elements(tmp, omega_i, p, k, forces, rates, psi_ref, cos_ref,
                                      sin_ref, False, False, law, True)
-                if sums[3] > 0.0:
+                if sums.n_far > 0.0:
                     sums = _elements(tmp, omega_i, p, k, forces, rates, psi_ref, cos_ref,
                                      sin_ref, False, True, law, True)
             else:
@@ -1101,10 +851,10 @@ def _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
                 else:
                     sums = _elements(tmp, omega_i, p, k, forces, rates, psi_ref, cos_ref,
                                      sin_ref, False, False, law, False)
-                if sums[3] > 0.0:
+                if sums.n_far > 0.0:
                     sums = _elements(tmp, omega_i, p, k, forces, rates, psi_ref, cos_ref,
                                      sin_ref, False, True, law, True)
-            _shared_rates(tmp, W, p, k, sums[0], sums[1], sums[2])
+            _shared_rates(tmp, W, p, k, sums.x, sums.y, sums.cage)
             if stage == 0:
                 lam, lam_n = _rate(sums, rates, p)
                 lam_max = max(lam_max, lam)
@@ -1251,15 +1001,15 @@ def pack(params) -> np.ndarray:
     """
     from .params import G
     pr = params
-    a, b, c, d = pr.traction.coefficients()
     m_eff_i = 1.0 / (1.0 / pr.m_r + pr.N_b / pr.m_i)
     m_eff_o = pr.m_r
     m_eff_c = 1.0 / (1.0 / pr.m_r + pr.N_b * pr.R_m ** 2 / pr.J_c)
     values = {
         'N_b': pr.N_b, 'R_i': pr.R_i, 'R_o': pr.R_o, 'R_m': pr.R_m, 'R_r': pr.R_r,
         'm_i': pr.m_i, 'm_r': pr.m_r, 'J_r': pr.J_r, 'J_c': pr.J_c,
-        'K_i': pr.K_i, 'K_o': pr.K_o, 'K_c': pr.K_c, 'n': pr.n, 'G_r': pr.m_r * G,
-        'mu_A': a, 'mu_B': b, 'mu_C': c, 'mu_D': d, 'mu_c': pr.mu_c, 'v_reg': pr.v_reg,
+        'K_i': pr.K_i, 'K_o': pr.K_o, 'K_c': pr.K_c, 'G_r': pr.m_r * G,
+        'n': pr.n, 'da': float(fm.root18_excess(pr.n)),
+        'mu_c': pr.mu_c, 'v_reg': pr.v_reg,
         'cd_i': 2.0 * pr.zeta * math.sqrt(pr.n * pr.K_i * m_eff_i),
         'cd_o': 2.0 * pr.zeta * math.sqrt(pr.n * pr.K_o * m_eff_o),
         'cd_c': 2.0 * pr.zeta * math.sqrt(pr.n * pr.K_c * m_eff_c),
@@ -1268,6 +1018,10 @@ def pack(params) -> np.ndarray:
         'frame_term': 1.0 if pr.frame_spin_term else 0.0,
         'c_rd': pr.c_rd, 'c_cd': pr.c_cd,
     }
+    values.update(pr.traction.kernel_parameters())
+    missing = set(P_NAMES) - set(values)
+    if missing:
+        raise KeyError(f'pack: no value for kernel constant(s) {sorted(missing)}')
     p = np.empty(P_TABLE + 2 * pr.N_b)
     for k, name in enumerate(P_NAMES):
         p[k] = values[name]

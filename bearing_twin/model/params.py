@@ -98,12 +98,15 @@ class Traction:
         c = b / (a + b * self.um)
         return a, b, c, d
 
-    def mu(self, v: Any) -> Any:
-        """Return the traction coefficient for slip velocity V in m/s (numpy-friendly)."""
-        import numpy as np
+    def kernel_parameters(self) -> dict[str, float]:
+        """Return the constants of the kernel's traction law (laws.TRACTION_PARAMETERS)."""
         a, b, c, d = self.coefficients()
-        u = np.abs(v)
-        return np.sign(v) * ((a + b * u) * np.exp(-c * u) + d)
+        return {'mu_A': a, 'mu_B': b, 'mu_C': c, 'mu_D': d}
+
+    def mu(self, v: Any) -> Any:
+        """Return the traction coefficient for slip velocity V in m/s (scalar or array)."""
+        from .laws import traction_curve, TractionConstants
+        return traction_curve(v, TractionConstants(**self.kernel_parameters()))
 
 
 F0_BALL = 12.4
