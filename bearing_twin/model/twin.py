@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import implicit as IM
 from . import kernel as K
 from .equilibrium import initial_state
 from .inputs import Profile
@@ -30,6 +31,33 @@ DT_LIMIT = 1e-3
 """Largest fixed step or dt_max, s."""
 TICK = 1e-8
 """Base tick of the automatic step, s: model time is a whole number of ticks."""
+INTEGRATORS = ('rk4', 'implicit')
+"""The integrators: RK4 (the paper's; fixed or automatic step) and ROS2 (model/implicit.py)."""
+IMPLICIT_DT = 1e-4
+"""Default step of the implicit integrator, s (set by the skid dynamics)."""
+IMPLICIT_DT_MIN = 1e-6
+"""Smallest step of the implicit integrator, s."""
+IMPLICIT_DT_MAX = 5e-4
+"""Largest step of the implicit integrator, s (beyond it the skid dynamics are not resolved)."""
+
+
+def integrator_error(name: object, dt: float | None = None, what: str = 'dt') -> str | None:
+    """
+    Return why an integrator name, with its step dt (s; None: the default), is refused.
+
+    The one check of the CLI, the params YAML and the node: the name is one of
+    :data:`INTEGRATORS`; an implicit step is in [IMPLICIT_DT_MIN, IMPLICIT_DT_MAX] s.
+    """
+    if name not in INTEGRATORS:
+        return f'integrator must be one of {", ".join(INTEGRATORS)}, got {name!r}'
+    if name == 'implicit' and dt is not None:
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt):
+            return f'{what} must be a finite number of s, got {dt!r}'
+        if not IMPLICIT_DT_MIN <= dt <= IMPLICIT_DT_MAX:
+            side = 'below' if dt < IMPLICIT_DT_MIN else 'above'
+            return (f'{what} = {dt:g} s is {side} the range of the implicit integrator '
+                    f'[{IMPLICIT_DT_MIN:g}, {IMPLICIT_DT_MAX:g}] s')
+    return None
 
 
 def fixed_step_error(dt: float, name: str = 'dt') -> str | None:
@@ -68,8 +96,17 @@ class TwinConfig:
     limit_speed: float = 1e5
     dt_max: float = 5e-5
     stability_margin: float = 0.9
+    integrator: str = 'rk4'
+    jacobian_every: int = 1
 
     def __post_init__(self) -> None:
+        reason = integrator_error(self.integrator, self.dt)
+        if reason:
+            raise ValueError(reason)
+        if isinstance(self.jacobian_every, bool) or not (
+                isinstance(self.jacobian_every, int) and 1 <= self.jacobian_every <= 1000):
+            raise ValueError(f'jacobian_every must be an integer in [1, 1000], got '
+                             f'{self.jacobian_every!r}')
         # DT_MIN bounds what users give (CLI, params YAML, node); the library takes smaller
         # steps too (convergence tests).
         if self.dt is not None and not (
@@ -92,14 +129,33 @@ class TwinConfig:
             raise ValueError(f'slip_min_speed must be >= 0 rad/s, got {self.slip_min_speed}')
 
     @property
+    def implicit(self) -> bool:
+        """Say whether the integrator is the implicit one (ROS2, model/implicit.py)."""
+        return self.integrator == 'implicit'
+
+    @property
     def automatic(self) -> bool:
-        """Say whether the step is chosen automatically (dt is None)."""
-        return self.dt is None
+        """Say whether the RK4 step is chosen automatically (dt is None)."""
+        return self.dt is None and not self.implicit
 
     @property
     def tick(self) -> float:
-        """Return the unit of model time, s: the fixed step, or :data:`TICK` (automatic)."""
-        return TICK if self.dt is None else float(self.dt)
+        """
+        Return the unit of model time, s.
+
+        The fixed RK4 step, or :data:`TICK` (automatic RK4 step, and the implicit integrator).
+        """
+        return TICK if self.dt is None or self.implicit else float(self.dt)
+
+    @property
+    def implicit_step(self) -> float:
+        """Return the step of the implicit integrator, s (a whole number of ticks)."""
+        return self.implicit_ticks * TICK
+
+    @property
+    def implicit_ticks(self) -> int:
+        """Return the step of the implicit integrator in ticks."""
+        return max(1, int(round((IMPLICIT_DT if self.dt is None else self.dt) / TICK)))
 
     @property
     def max_ticks(self) -> int:
@@ -113,6 +169,9 @@ class TwinConfig:
 
     def describe_step(self) -> str:
         """Return the step setting in words, for logs and summaries."""
+        if self.implicit:
+            return (f'implicit ROS2 (Rosenbrock-W, L-stable, order 2), fixed step '
+                    f'{self.implicit_step:g} s')
         if self.dt is None:
             return (f'automatic step (RK4, up to {self.dt_max:g} s, stability margin '
                     f'{self.stability_margin:g})')
@@ -271,6 +330,7 @@ class Twin:
         lim = self.config.limit_disp
         self._limit_disp = 0.05 * params.R_r if lim is None else lim
         self.ctl = K.new_controller(self.config.stability_margin)
+        self.workspace = IM.Workspace(params.N_b) if self.config.implicit else None
         self.reset(omega_i, W, t)
 
     # ------------------------------------------------------------------------------------
@@ -284,6 +344,8 @@ class Twin:
         margin = self.ctl[K.C_MARGIN]  # a margin lowered by the guard or by a runaway stays
         self.ctl = K.new_controller(self.config.stability_margin)
         self.ctl[K.C_MARGIN] = margin
+        if self.workspace is not None:
+            self.workspace.invalidate()
         self._omega_i = float(omega_i)
         self._W = float(W)
 
@@ -362,10 +424,17 @@ class Twin:
         tl = load.times - self.t_origin
         before = self.state.copy()
         ctl_before = self.ctl.copy()
-        code, done, written = K.rk4_run(
-            self.state, self.k, self.k + n_steps, cfg.tick, self._p, ts, speed.values, tl,
-            load.values, every if record else 2 ** 62, out_states, out_inputs,
-            self._limit_disp, cfg.limit_speed, cfg.max_ticks, self.ctl)
+        if cfg.implicit:
+            code, done, written = IM.implicit_run(
+                self.state, self.k, self.k + n_steps, cfg.tick, self._p, ts, speed.values, tl,
+                load.values, every if record else 2 ** 62, out_states, out_inputs,
+                self._limit_disp, cfg.limit_speed, cfg.implicit_ticks, cfg.jacobian_every,
+                self.workspace, self.ctl)
+        else:
+            code, done, written = K.rk4_run(
+                self.state, self.k, self.k + n_steps, cfg.tick, self._p, ts, speed.values, tl,
+                load.values, every if record else 2 ** 62, out_states, out_inputs,
+                self._limit_disp, cfg.limit_speed, cfg.max_ticks, self.ctl)
         k_before = self.k
         self.k += done
         if done:
@@ -373,6 +442,8 @@ class Twin:
             self._W = float(load.at(self.t))
         if code != K.OK:
             self.state[:] = before
+            if self.workspace is not None:
+                self.workspace.invalidate()
             stats = self.step_stats()
             self.ctl[:K.C_STEPS] = ctl_before[:K.C_STEPS]
             self._raise(code, k_before + done, speed, load, stats)
@@ -388,7 +459,11 @@ class Twin:
         W = float(load.at(t_fail))
         w = float(speed.at(t_fail))
         what = 'became non-finite' if code == K.NONFINITE else 'left the physical range'
-        if self.config.automatic:
+        if self.config.implicit:
+            cause = (f'with the implicit integrator (step {self.config.implicit_step:.3g} s): '
+                     'the inputs likely jump too hard, or the state left the range the model '
+                     'covers; a smaller step, or RK4, may follow it')
+        elif self.config.automatic:
             cause = (f'with the automatic step (last step {stats["dt_max_s"]:.3g} s, estimated '
                      f'largest eigenvalue {stats["lambda_per_s"]:.3g} 1/s, margin '
                      f'{stats["margin"]:.2g}): the inputs likely jump too hard, or the state '
