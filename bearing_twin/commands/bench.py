@@ -22,6 +22,7 @@ import time
 import numba as nb
 import numpy as np
 
+from ..model import implicit as IM
 from ..model import kernel as K
 from ..model import preset, Profile, RPM, Twin, TwinConfig
 
@@ -45,6 +46,7 @@ class Case:
     load: float | None  # None: the bearing's C0
     ramp: bool = True
     reference: str = ''
+    integrator: str = 'rk4'
 
 
 RAMP_RPM = 5000.0
@@ -61,7 +63,15 @@ CASES = (
          reference='Harris 1966, 36 rollers, 1 kN run-up, dt 5e-6 s'),
     Case('Harris 1966, 36 rollers, 10 kN run-up, automatic step', 'harris1966', None, 1e4,
          reference='Harris 1966, 36 rollers, 1 kN run-up, dt 5e-6 s'),
+    Case('Harris 1966 at C0 (409.6 kN) and 5500 rpm, automatic step', 'harris1966', None, None,
+         ramp=False, reference='Harris 1966, 36 rollers, 1 kN run-up, dt 5e-6 s'),
 )
+IMPLICIT_CASES = tuple(
+    dataclasses.replace(c, label=c.label.replace('automatic step', 'implicit 1e-4 s'), dt=None,
+                        integrator='implicit', reference=c.label)
+    for c in CASES if c.dt is None)
+"""The cases of the automatic step again with the implicit integrator (ROS2, 1e-4 s), each
+compared with its RK4 case in the same run."""
 REFERENCE_X = {'NTN 6304, 7 balls, 1 N run-up, dt 1e-5 s': 12.7,
                'Harris 1966, 36 rollers, 1 kN run-up, dt 5e-6 s': 1.3}
 """Real-time factors of the fixed-step cases on the machine the speed goals are stated for."""
@@ -77,6 +87,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    'real-time factor, largest difference from the quarter-step run)')
     p.add_argument('--span', type=float, default=0.02,
                    help='simulated time per envelope point, s (default 0.02)')
+    p.add_argument('--integrator', default='rk4', choices=('rk4', 'implicit'),
+                   help='with --envelope: rk4 (the automatic step against a quarter of it, '
+                   'default) or implicit (against converged RK4)')
 
 
 def _rhs_loop_impl(s, p, ds, forces, n):
@@ -88,7 +101,7 @@ _rhs_loop = nb.njit(cache=True)(_rhs_loop_impl)
 
 
 def _config(case: Case) -> TwinConfig:
-    return TwinConfig(dt=case.dt, output_rate=OUTPUT_RATE)
+    return TwinConfig(dt=case.dt, output_rate=OUTPUT_RATE, integrator=case.integrator)
 
 
 def _inputs(case: Case, params) -> tuple[Profile, Profile, float, float]:
@@ -104,18 +117,39 @@ def _warm_up() -> tuple[float, str]:
     """Compile or load from numba's cache everything the runs use; wall time, s."""
     misses = _cache_misses()
     t0 = time.perf_counter()
-    for case in CASES:
+    for case in CASES + IMPLICIT_CASES:
         params = preset(case.bearing)
         speed, load, w0, W0 = _inputs(case, params)
         twin = Twin(params, _config(case), w0, W0)
         twin.advance(2e-3, speed, load, record=True)
         _rhs_ns(twin, 1)
+        _jacobian_ns(twin, 1)
     wall = time.perf_counter() - t0
     return wall, 'compiled' if _cache_misses() > misses else "loaded from numba's cache"
 
 
 def _cache_misses() -> int:
-    return sum(sum(f.stats.cache_misses.values()) for f in K.ENTRY_POINTS + (K.rhs,))
+    return sum(sum(f.stats.cache_misses.values())
+               for f in K.ENTRY_POINTS + IM.ENTRY_POINTS + (K.rhs,))
+
+
+def _jacobian_loop_impl(s, p, A, B, C, D, E, n, law):
+    for _ in range(n):
+        IM._jacobian_at(s, 100.0, 1.0, p, A, B, C, D, E, law)
+
+
+_jacobian_loop = nb.njit(cache=True)(_jacobian_loop_impl)
+
+
+def _jacobian_ns(twin: Twin, calls: int) -> float:
+    """Wall time of one structured finite-difference Jacobian (11 element passes), ns."""
+    ws = IM.Workspace(twin.params.N_b)
+    s = twin.state.copy()
+    law = K._law(twin._p)
+    _jacobian_loop(s, twin._p, ws.A, ws.B, ws.C, ws.D, ws.E, 2, law)
+    t0 = time.perf_counter()
+    _jacobian_loop(s, twin._p, ws.A, ws.B, ws.C, ws.D, ws.E, calls, law)
+    return (time.perf_counter() - t0) / calls * 1e9
 
 
 def _timed_run(twin: Twin, speed: Profile, load: Profile, w0: float, W0: float,
@@ -157,11 +191,11 @@ def run(args: argparse.Namespace) -> int:
     load_wall, how = _warm_up()
     print(f'kernel {how} in {load_wall:.2f} s (imports excluded; not in the figures below)')
     setups = []
-    for case in CASES:
+    for case in CASES + IMPLICIT_CASES:
         params = preset(case.bearing)
         speed, load, w0, W0 = _inputs(case, params)
         setups.append((case, Twin(params, _config(case), w0, W0), speed, load, w0, W0))
-    walls = {(case.label, rec): [] for case in CASES for rec in (False, True)}
+    walls = {(case.label, rec): [] for case in CASES + IMPLICIT_CASES for rec in (False, True)}
     steps = {}
     for _ in range(repeats):
         for case, twin, speed, load, w0, W0 in setups:
@@ -170,7 +204,10 @@ def run(args: argparse.Namespace) -> int:
                     _timed_run(twin, speed, load, w0, W0, duration, record))
             steps[case.label] = twin.step_stats()['steps']
     medians = {label: statistics.median(walls[label, False]) for label in REFERENCE_X}
+    jacobians = {}
     for case, twin, *_ in setups:
+        if case.integrator == 'implicit':
+            continue
         alone = walls[case.label, False]
         n = steps[case.label]
         step_ns = statistics.median(alone) / n * 1e9
@@ -188,6 +225,30 @@ def run(args: argparse.Namespace) -> int:
         if case.dt is not None:
             rhs_ns = _rhs_ns(twin, 20000 if args.quick else 200000)
             print(f'  one rhs() call from compiled code {rhs_ns:8.0f} ns')
+    for case, twin, *_ in setups:
+        if case.integrator == 'implicit' and case.bearing not in jacobians:
+            jacobians[case.bearing] = _jacobian_ns(twin, 200 if args.quick else 2000)
+    print('\nSide by side: RK4 with its automatic step against the implicit integrator '
+          '(ROS2, fixed step 1e-4 s, a structured finite-difference Jacobian every step), '
+          'medians of the same interleaved runs, kernel alone')
+    print(f'{"case":<58} {"RK4 [x]":>8} {"ns/step":>8} {"implicit [x]":>12} {"ns/step":>8} '
+          f'{"refused":>7} {"ratio":>6}')
+    by_label = {case.label: (case, twin) for case, twin, *_ in setups}
+    for case in IMPLICIT_CASES:
+        rk4_case, rk4_twin = by_label[case.reference]
+        _, imp_twin = by_label[case.label]
+        w_rk4 = statistics.median(walls[rk4_case.label, False])
+        w_imp = statistics.median(walls[case.label, False])
+        n_rk4 = steps[rk4_case.label]
+        n_imp = steps[case.label]
+        print(f'{case.reference.replace(", automatic step", ""):<58} {duration / w_rk4:8.2f} '
+              f'{w_rk4 / n_rk4 * 1e9:8.0f} {duration / w_imp:12.2f} {w_imp / n_imp * 1e9:8.0f} '
+              f'{imp_twin.workspace.iws[IM.W_SPLITS] / repeats:7.0f} {w_rk4 / w_imp:6.2f}')
+    for bearing, ns in jacobians.items():
+        print(f'  one structured finite-difference Jacobian, {preset(bearing).name}: '
+              f'{ns:8.0f} ns (11 element passes)')
+    print('  refused: steps per run refused by the error estimate and taken as shorter steps; '
+          'ratio: implicit speed / RK4 speed')
     return 0
 
 
@@ -196,6 +257,8 @@ def run_envelope(args: argparse.Namespace) -> int:
     from ..validation import envelope as E
     if not (0.0 < args.span <= 1.0):
         raise ValueError(f'--span must be in (0, 1] s, got {args.span}')
+    if args.integrator == 'implicit':
+        return run_envelope_implicit(args)
     print(f'bearing-twin bench --envelope: each point {args.span:g} s, automatic step against '
           'a quarter of it; a difference is given as the worst fraction of its tolerance '
           f'({"; ".join(f"{k}: {v}" for k, v in E.CRITERIA.items())}); <= 1 passes')
@@ -209,5 +272,26 @@ def run_envelope(args: argparse.Namespace) -> int:
             results.append(E.check_point(point))
             print(E.table(results[-1:]).splitlines()[-1], flush=True)
         failed += sum(not r.passed for r in results)
+    print(f'\n{failed} point(s) beyond a tolerance')
+    return 0
+
+
+def run_envelope_implicit(args: argparse.Namespace) -> int:
+    """Print the envelope grid of each preset, implicit against converged RK4."""
+    from ..validation import envelope as E
+    print(f'bearing-twin bench --envelope --integrator implicit: each point {args.span:g} s, '
+          'the implicit integrator (ROS2, 1e-4 s) against converged RK4 (a quarter of the '
+          'automatic step); a difference is the worst fraction of its tolerance '
+          f'({"; ".join(f"{k}: {v}" for k, v in E.IMPLICIT_CRITERIA.items())}); <= 1 passes')
+    failed = 0
+    for bearing in ('6304', 'harris1966'):
+        env = preset(bearing).limits
+        print(f'\n{preset(bearing).name}: C0 = {env.C0:g} N, limiting speed '
+              f'{env.speed_limit_rpm:.0f} rpm')
+        print(E.integrator_table([]))
+        for point in E.grid(bearing, span=args.span, full=True):
+            r = E.check_integrators(point)
+            failed += not r.passed
+            print(E.integrator_table([r]).splitlines()[-1], flush=True)
     print(f'\n{failed} point(s) beyond a tolerance')
     return 0

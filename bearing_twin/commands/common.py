@@ -7,7 +7,7 @@ import math
 
 from ..model import load_yaml, resolve_bearing, TwinConfig
 from ..model.params import BearingParams
-from ..model.twin import DT_LIMIT, DT_MIN, fixed_step_error
+from ..model.twin import DT_LIMIT, DT_MIN, fixed_step_error, integrator_error
 
 
 class CommandError(Exception):
@@ -46,13 +46,28 @@ def add_step_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--stability-margin', type=float, default=None,
                    help="fraction of RK4's stability limit the automatic step may use, "
                    '(0.05, 1] (default 0.9)')
+    add_integrator_argument(p)
+
+
+def add_integrator_argument(p: argparse.ArgumentParser) -> None:
+    """--integrator rk4|implicit (checked by :func:`step_settings`, one line and exit 2)."""
+    p.add_argument('--integrator', default=None, metavar='NAME',
+                   help="rk4 (default; the paper's) or implicit (ROS2, a stiff Rosenbrock-W "
+                   'method with a fixed step: --dt, default 1e-4 s)')
 
 
 def step_settings(args: argparse.Namespace) -> dict:
     """Return the TwinConfig fields of the step arguments given, checked (ValueError)."""
     out = {}
+    integrator = getattr(args, 'integrator', None)
+    if integrator is not None:
+        reason = integrator_error(integrator, getattr(args, 'dt', None), '--dt')
+        if reason:
+            raise ValueError(reason.replace('integrator must', '--integrator must', 1))
+        out['integrator'] = integrator
     if getattr(args, 'dt', None) is not None:
-        reason = fixed_step_error(args.dt, '--dt')
+        reason = (integrator_error(integrator, args.dt, '--dt') if integrator == 'implicit'
+                  else fixed_step_error(args.dt, '--dt'))
         if reason:
             raise ValueError(reason)
         out['dt'] = float(args.dt)

@@ -40,6 +40,7 @@ def add_input_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument('--bearing', help='bearing preset or YAML file (default: recorded, or 6304)')
     g.add_argument('--params', metavar='FILE.yaml', help='YAML file overriding bearing fields')
     g.add_argument('--dt', type=float, help='RK4 time step, s (default: recorded, or 1e-5)')
+    g.add_argument('--integrator', help='rk4 or implicit (default: recorded, or rk4)')
 
 
 def input_options(args: argparse.Namespace) -> InputOptions:
@@ -59,6 +60,8 @@ def bearing_and_overrides(args: argparse.Namespace) -> tuple:
     overrides = {}
     if args.dt is not None:
         overrides['dt'] = float(args.dt)
+    if args.integrator is not None:
+        overrides['integrator'] = args.integrator
     if args.bearing and not args.params:
         overrides['bearing'] = args.bearing
     return bearing, overrides

@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from .common import add_bearing_arguments, CommandError
+from .common import add_bearing_arguments, CommandError, step_settings
 
 NAME = 'skid-map'
 HELP = ('sweep shaft acceleration and radial load; report the minimum load that keeps the '
@@ -62,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f'--nu must be > 0 mm^2/s, got {args.nu}')
     if not (math.isfinite(args.final_rpm) and args.final_rpm > 0.0):
         raise CommandError(f'--final-rpm must be > 0, got {args.final_rpm}')
+    integrator = step_settings(args).get('integrator', 'rk4')  # ValueError: one line, exit 2
     overrides = None
     if args.params:
         from ..model import load_yaml, resolve_bearing
@@ -74,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         smap = M.sweep(args.bearing, args.threshold, args.accels, args.loads,
                        final_rpm=args.final_rpm, arm_rpm=args.arm_rpm, dt=args.dt,
-                       workers=args.workers, cluster=args.cluster, overrides=overrides)
+                       workers=args.workers, cluster=args.cluster, overrides=overrides,
+                       integrator=integrator)
     except BackendError as exc:
         raise CommandError(str(exc)) from None
     from ..model import resolve_bearing

@@ -18,6 +18,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='reduced sweeps (a few seconds; for CI, not for the committed report)')
     p.add_argument('--workers', type=int, default=None,
                    help='worker processes (default: all cores)')
+    p.add_argument('--integrator', default='rk4',
+                   help="integrator of the paper's run-ups and their claims: rk4 (default) or "
+                   'implicit; the report compares both in its section 8')
     p.add_argument('--cluster', default=None,
                    help='run the sweeps on local-dask, ray, tcp://HOST:PORT (Dask) or '
                         'ray://HOST:PORT instead of a local process pool')
@@ -26,11 +29,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise CommandError(f'--workers must be >= 1, got {args.workers}')
+    if args.integrator not in ('rk4', 'implicit'):
+        raise CommandError(f'--integrator must be one of rk4, implicit, got {args.integrator!r}')
     from ..validation.parallel import BackendError
     from ..validation.report import validate
     try:
         result = validate(args.out, quick=args.quick, workers=args.workers,
-                          cluster=args.cluster)
+                          cluster=args.cluster, integrator=args.integrator)
     except BackendError as exc:
         raise CommandError(str(exc)) from None
     claims = result['claims']

@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 from .alarms import AlarmSettings
 from ..model import BearingParams, ParameterError, resolve_bearing, TwinConfig
-from ..model.twin import DT_LIMIT, DT_MIN, fixed_step_error
+from ..model.twin import DT_LIMIT, DT_MIN, fixed_step_error, integrator_error, INTEGRATORS
 
 CONFIG = 'config'
 RUNNER = 'runner'
@@ -115,6 +115,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
       f'else in [{DT_MIN:g}, {DT_LIMIT:g}]; the paper used 1e-5)', 's', 0.0, DT_LIMIT,
       dest=CONFIG, convert=lambda v: float(v) or None),
     P('dt_max', 5e-5, 'largest automatic step', 's', DT_MIN, DT_LIMIT, dest=CONFIG),
+    P('integrator', 'rk4', "rk4 (the paper's, fixed or automatic step) or implicit (ROS2, a "
+      'stiff Rosenbrock-W method; dt is then its fixed step, 0: 1e-4 s)', choices=INTEGRATORS,
+      dest=CONFIG),
     P('stability_margin', 0.9, "fraction of RK4's stability limit the automatic step may "
       'use (halved after a runaway)', '', 0.05, 1.0, dest=CONFIG),
     P('chunk_period', 0.01, 'timer period: the twin advances and publishes once per period '
@@ -274,7 +277,9 @@ def check_parameters(values: dict[str, Any], runtime_only: bool = False,
     merged = default_parameters()
     merged.update(base or {})
     merged.update(values)
-    reason = fixed_step_error(merged['dt']) if merged['dt'] != 0.0 else None
+    reason = integrator_error(merged['integrator'], merged['dt'] or None)
+    if not reason and merged['integrator'] != 'implicit':
+        reason = fixed_step_error(merged['dt']) if merged['dt'] != 0.0 else None
     if reason:
         return f'{reason} (0: automatic)'
     return alarm_settings(merged, check=False).check()

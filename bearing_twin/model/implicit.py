@@ -6,9 +6,13 @@ linearly implicit, of order 2 for any matrix J in place of the Jacobian (a W-met
 L-stable with gamma = 1 + 1/sqrt(2) when J is the Jacobian. One step of h:
 
     W = I - gamma h J
-    W k1 = f(t, y)
-    W k2 = f(t + h, y + h k1) - 2 k1
+    W k1 = f(t, y) + gamma h f_t
+    W k2 = f(t + h, y + h k1) - 2 k1 - gamma h f_t
     y(t + h) = y + h (3/2 k1 + 1/2 k2)
+
+f_t is the time derivative of f through the inputs (the shaft speed and the load, piecewise
+linear): without it the stiff components lag a ramp of the inputs by an error that grows
+with their stiffness.
 
 Its step is set by the skid dynamics (1e-4 s by default), not by the contact or traction
 stiffness: the contact vibration and the traction mode (up to 3e6 1/s) are damped, not
@@ -108,8 +112,9 @@ class Workspace:
         self.G = np.zeros((n_b, N_LOC, N_HUB))
         self.S = np.zeros((N_HUB, N_HUB))
         self.piv_s = np.zeros(N_HUB, dtype=np.int64)
-        self.vec = np.zeros((7, m))  # f0, k1, stage state, f1, k2, perturbed f, base f
-        self.hub = np.zeros((2, 3, n_b))  # per-element hub contributions: base, perturbed
+        # f0, k1, stage state, f1, k2, perturbed f, base f, d f / d omega_i, f_t
+        self.vec = np.zeros((9, m))
+        self.hub = np.zeros((2, 3 * n_b))  # per-element hub contributions: base, perturbed
         self.iws = np.zeros(N_IWS, dtype=np.int64)
         self.invalidate()
 
@@ -130,10 +135,10 @@ _JIT = K._JIT
 @nb.njit(**_JIT)
 def _pass_law(s, omega_i, W, p, ds, hub, law, exact):
     """
-    Derivative ds of state s (all of it) and each element's hub contributions ``hub[3, N_b]``.
+    Write the derivative ds of state s and each element's hub contributions ``hub[3 N_b]``.
 
-    hub[0, j], hub[1, j]: the element's terms of the inner race's force sums (Eqs. 22-23), N;
-    hub[2, j]: its term of the cage torque sum (Eq. 20, over R_m), N. The rotation of
+    hub[j], hub[N_b + j]: the element's terms of the inner race's force sums (Eqs. 22-23), N;
+    hub[2 N_b + j]: its term of the cage torque sum (Eq. 20, over R_m), N. The rotation of
     theta_j is referred to the cage angle of s itself. Returns the number of elements beyond
     the series range of the rotation (only with ``exact`` false).
     """
@@ -145,22 +150,27 @@ def _pass_law(s, omega_i, W, p, ds, hub, law, exact):
     g = (s[K.IX], s[K.IY], s[K.IXD], s[K.IYD], psi_c, omega_c, omega_i, psi_c, cos_ref,
          sin_ref)
     c = K._element_constants(p)
-    o_r = K.HEAD + K.B_R * n_b
-    o_rd = o_r + n_b
-    o_eps = o_rd + n_b
-    o_psid = o_eps + n_b
-    o_wr = o_psid + n_b
-    o_ei = o_wr + n_b
-    o_eo = o_ei + n_b
-    o_ec = o_eo + n_b
-    o_cos = K.P_TABLE
-    o_sin = o_cos + n_b
+    # Unsigned offsets and index, as in the kernel's element pass, so that the loop is
+    # compiled to SIMD code.
+    u = np.uint64(n_b)
+    o_r = np.uint64(K.HEAD + K.B_R * n_b)
+    o_rd = o_r + u
+    o_eps = o_rd + u
+    o_psid = o_eps + u
+    o_wr = o_psid + u
+    o_ei = o_wr + u
+    o_eo = o_ei + u
+    o_ec = o_eo + u
+    o_cos = np.uint64(K.P_TABLE)
+    o_sin = o_cos + u
+    o_hy = u
+    o_hc = u + u
     r_ratio = p[K.P_RR] / p[K.P_RM]
     sum_x = 0.0
     sum_y = 0.0
     sum_cage = 0.0
     n_far = 0.0
-    for j in range(n_b):
+    for j in range(u):
         rd = s[o_rd + j]
         psid = s[o_psid + j]
         (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
@@ -178,9 +188,9 @@ def _pass_law(s, omega_i, W, p, ds, hub, law, exact):
         hx = N_i * cos_t - F_i * sin_t
         hy = N_i * sin_t + F_i * cos_t
         hc = (N_c1 - N_c2) - r_ratio * (F_c1 - F_c2)
-        hub[0, j] = hx
-        hub[1, j] = hy
-        hub[2, j] = hc
+        hub[j] = hx
+        hub[o_hy + j] = hy
+        hub[o_hc + j] = hc
         sum_x += hx
         sum_y += hy
         sum_cage += hc
@@ -199,7 +209,7 @@ def _pass(s, omega_i, W, p, ds, hub, law):
 @nb.njit(**_JIT)
 def _stage(s, omega_i, W, p, ds, forces, rates, law, wide):
     """
-    Derivative ds of state s by the kernel's SIMD element pass (the stages of a step).
+    Write the derivative ds of state s by the kernel's SIMD element pass (the step's stages).
 
     The same right-hand side as :func:`_pass`, laid out for speed: theta_j is referred to
     the cage angle of s, with the sin/cos fall-back of the kernel.
@@ -219,13 +229,14 @@ def _stage(s, omega_i, W, p, ds, forces, rates, law, wide):
 
 
 @nb.njit(**_JIT)
-def _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, law):
+def _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, law):
     """
     Structured finite-difference Jacobian at s (f0, hub0: its pass) into A, B, C, D.
 
     A[j] (5 x 5) and C[j] (3 x 5, the hub contributions of element j) from 5 passes with one
     state of every element perturbed at once; B[j] (5 x 6) and D (6 x 6) from 6 passes with
-    one hub state perturbed. 11 passes in all.
+    one hub state perturbed; E[j] (the energy rows) from the same passes; Jw (d f / d omega_i,
+    all rows) from one pass with the shaft speed perturbed. 12 passes in all.
     """
     n_b = int(p[K.P_NB])
     m = s.shape[0]
@@ -242,7 +253,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, law):
                 o_a = K.HEAD + LOC_BLOCKS[a] * n_b + j
                 A[j, a, b] = (fp[o_a] - f0[o_a]) * inv
             for a in range(3):
-                C[j, a, b] = (hubp[a, j] - hub0[a, j]) * inv
+                C[j, a, b] = (hubp[a * n_b + j] - hub0[a * n_b + j]) * inv
                 o_e = K.HEAD + (K.B_EI + a) * n_b + j
                 E[j, a, b] = (fp[o_e] - f0[o_e]) * inv
             tmp[o_b + j] = s[o_b + j]
@@ -260,6 +271,12 @@ def _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, law):
         for a in range(N_HUB):
             D[a, hcol] = (fp[a] - f0[a]) * inv
         tmp[hcol] = s[hcol]
+    # the column of the shaft speed, for the time derivative of f along the inputs
+    d_w = _REL * abs(omega_i) + _ABS_HUB[K.IWC]
+    inv = 1.0 / ((omega_i + d_w) - omega_i)
+    _pass(s, omega_i + d_w, W, p, fp, hubp, law)
+    for q in range(m):
+        Jw[q] = (fp[q] - f0[q]) * inv
 
 
 @nb.njit(**_JIT)
@@ -499,6 +516,8 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
     k2 = vec[4]
     fp = vec[5]
     fb = vec[6]
+    Jw = vec[7]
+    ft = vec[8]
     hub0 = hub[0]
     hubp = hub[1]
     kh = np.empty(N_HUB)
@@ -536,21 +555,30 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             gh = GAMMA * h
             if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
                 _pass(s, omega_0, W_0, p, fb, hub0, law)
-                _jacobian(s, omega_0, W_0, p, fb, hub0, tmp, fp, hubp, A, B, C, D, E, law)
+                _jacobian(s, omega_0, W_0, p, fb, hub0, tmp, fp, hubp, A, B, C, D, E, Jw,
+                          law)
                 iws[W_AGE] = 0
                 iws[W_STEPS] = 0
                 iws[W_JACS] += 1
             if iws[W_STEPS] != sub:
                 _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, y)
                 iws[W_STEPS] = sub
+            # The inputs' time derivative over the step (their secant; exact for the
+            # piecewise linear inputs inside a segment): ROS2's gamma h f_t terms.
+            omega_1, i_w = K._input_from(t1, knots_ts, knots_w, i_w)
+            W_1, i_W = K._input_from(t1, knots_tl, knots_W, i_W)
+            w_dot = (omega_1 - omega_0) / h
+            for q in range(m):
+                ft[q] = gh * Jw[q] * w_dot
+            ft[K.IXD] += gh * (W_1 - W_0) / (h * p[K.P_MI])
+            for q in range(m):
+                f0[q] += ft[q]
             _solve(p, gh, f0, k1, lu, piv, C, G, S, piv_s, E, kh, y)
             for q in range(m):
                 tmp[q] = s[q] + h * k1[q]
-            omega_1, i_w = K._input_from(t1, knots_ts, knots_w, i_w)
-            W_1, i_W = K._input_from(t1, knots_tl, knots_W, i_W)
             _stage(tmp, omega_1, W_1, p, f1, forces, rates, law, wide)
             for q in range(m):
-                f1[q] -= 2.0 * k1[q]
+                f1[q] -= 2.0 * k1[q] + ft[q]
             _solve(p, gh, f1, k2, lu, piv, C, G, S, piv_s, E, kh, y)
             # Error estimate: the difference from the first-order solution y + h k1.
             err, at = _error(s, k1, k2, h, n_b, n_dyn)
@@ -638,14 +666,15 @@ def _implicit_general(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_
 
 @nb.njit(**_JIT)
 def _jacobian_at(s, omega_i, W, p, A, B, C, D, E, law):
+    """Take the structured Jacobian at s (scratch of its own; for tests and the bench)."""
     m = s.shape[0]
     f0 = np.empty(m)
     fp = np.empty(m)
     tmp = np.empty(m)
-    hub0 = np.empty((3, int(p[K.P_NB])))
-    hubp = np.empty((3, int(p[K.P_NB])))
+    hub0 = np.empty(3 * int(p[K.P_NB]))
+    hubp = np.empty(3 * int(p[K.P_NB]))
     _pass(s, omega_i, W, p, f0, hub0, law)
-    _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, law)
+    _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, np.empty(m), law)
 
 
 def structured_jacobian(s, omega_i, W, p):

@@ -207,3 +207,107 @@ def table(results: list[Result]) -> str:
         lines.append(f'| {r.point.label} | {r.dt_mean:.3g}, {r.dt_max:.3g} | {r.realtime:.2f} | '
                      f'{max(r.worst.values()):.3f} ({r.worst_name}) | {r.chatter:.0f} |')
     return '\n'.join(lines)
+
+
+# ---- the implicit integrator against converged RK4 (issue 14) ------------------------------
+IMPLICIT_CRITERIA = {
+    'cage speed': '1 % of its value',
+    'cage slip ratio': '1 point',
+    'element slip ratios': '2 points, every element and sample',
+    'sliding energy': '5 % at the end of the span',
+}
+"""What "matches" means for the implicit integrator against converged RK4."""
+
+REFERENCE = TwinConfig(stability_margin=0.225, dt_max=1.25e-5)
+"""Converged RK4: the automatic step at a quarter of its margin and of its dt_max (the
+reference of the envelope grid above, where halving changes no output beyond its
+tolerances)."""
+
+
+def compare_integrators(a, b) -> dict[str, float]:
+    """
+    Return the worst difference of outputs ``a`` (implicit) from ``b`` (RK4) per criterion.
+
+    Each as a fraction of its tolerance in :data:`IMPLICIT_CRITERIA` (<= 1 passes).
+    """
+    n = min(len(a), len(b))
+    if not np.allclose(a.t[:n], b.t[:n], rtol=0, atol=1e-9):
+        raise ValueError('the two runs have different output times')
+
+    def worst(x, y, rel, abs_=0.0):
+        x = np.asarray(x[:n], float)
+        y = np.asarray(y[:n], float)
+        tol = np.maximum(rel * np.abs(y), abs_)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            r = np.abs(x - y) / tol
+        same_gaps = np.where(np.isnan(x) == np.isnan(y), 0.0, np.inf)
+        r = np.where(np.isfinite(x) & np.isfinite(y), r, same_gaps)
+        return float(np.max(r)) if r.size else 0.0
+
+    return {
+        'cage speed': worst(a.omega_c, b.omega_c, 0.01, 1e-9),
+        'cage slip ratio': worst(a.S_c, b.S_c, 0.0, 1.0),
+        'element slip ratios': worst(a.S_r, b.S_r, 0.0, 2.0),
+        'sliding energy': worst(a.energy_total[n - 1:n], b.energy_total[n - 1:n], 0.05,
+                                1e-12),
+    }
+
+
+@dataclasses.dataclass
+class IntegratorResult:
+    """
+    One point run with both integrators.
+
+    Real-time factors (x) of the implicit run, of RK4 with its automatic step and of the
+    converged RK4 reference; the implicit step (s) and its refused steps; the worst
+    difference per criterion as a fraction of its tolerance; the two runs' outputs.
+    """
+
+    point: Point
+    realtime_implicit: float
+    realtime_rk4: float
+    dt: float
+    refused: int
+    worst: dict[str, float]
+    implicit: object = None
+    rk4: object = None
+    error: str = ''
+
+    @property
+    def passed(self) -> bool:
+        return not self.error and max(self.worst.values()) <= 1.0
+
+    @property
+    def worst_name(self) -> str:
+        return max(self.worst, key=self.worst.get) if self.worst else ''
+
+
+def check_integrators(point: Point, config: TwinConfig | None = None,
+                      reference: TwinConfig = REFERENCE) -> IntegratorResult:
+    """Run a point with the implicit integrator and with converged RK4, and compare."""
+    config = config or TwinConfig(integrator='implicit')
+    fast = dataclasses.replace(reference, stability_margin=0.9, dt_max=5e-5)
+    try:
+        out, wall, twin = run(point, config)
+        ref, _, _ = run(point, reference)
+        _, wall_rk4, _ = run(point, fast)
+    except ModelDivergedError as exc:
+        return IntegratorResult(point, math.nan, math.nan, config.implicit_step, 0, {},
+                                error=str(exc))
+    return IntegratorResult(point, point.span / wall, point.span / wall_rk4,
+                            config.implicit_step, int(twin.workspace.iws[3]),
+                            compare_integrators(out, ref), out, ref)
+
+
+def integrator_table(results: list[IntegratorResult]) -> str:
+    """Markdown table: point -> real-time factors of both, worst difference."""
+    lines = ['| point | implicit step [s] (refused) | real time, implicit [x] | real time, '
+             'RK4 automatic [x] | worst difference (fraction of its tolerance) |',
+             '|---|---|---|---|---|']
+    for r in results:
+        if r.error:
+            lines.append(f'| {r.point.label} | - | - | - | FAILED: {r.error[:80]} |')
+            continue
+        lines.append(f'| {r.point.label} | {r.dt:.3g} ({r.refused}) | {r.realtime_implicit:.2f} '
+                     f'| {r.realtime_rk4:.2f} | {max(r.worst.values()):.3f} ({r.worst_name}) |')
+    return '\n'.join(lines)

@@ -92,8 +92,13 @@ def _md_table(header: list[str], rows: list[list[Any]]) -> str:
 
 
 def validate(out_dir: str | Path, quick: bool = False, workers: int | None = None,
-             cluster: str | None = None, log=print) -> dict[str, Any]:
-    """Run everything, write the report into out_dir; return the claims and the timings."""
+             cluster: str | None = None, log=print, integrator: str = 'rk4') -> dict[str, Any]:
+    """
+    Run everything, write the report into out_dir; return the claims and the timings.
+
+    ``integrator`` 'implicit' runs the paper's run-ups of section 1 (and their claims) with
+    the implicit integrator; section 8 compares both integrators whichever is chosen.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
@@ -101,7 +106,9 @@ def validate(out_dir: str | Path, quick: bool = False, workers: int | None = Non
 
     # -- 1. the paper's run-ups ---------------------------------------------------------------
     t0 = time.perf_counter()
-    runs = paper_runs(dt=PAPER_DT)
+    rk4_runs = paper_runs(dt=PAPER_DT)
+    imp_runs = paper_runs(dt=None, integrator='implicit')
+    runs = imp_runs if integrator == 'implicit' else rk4_runs
     claims = C.check_all(runs)
     figs = {name: fn(runs, out) for name, fn in F.PAPER_FIGURES.items()}
     irw = paper_runs(preset('6304').replace(inner_race_weight=True))
@@ -182,10 +189,32 @@ def validate(out_dir: str | Path, quick: bool = False, workers: int | None = Non
     log(f'[validate] envelope grid ({sum(map(len, envelope.values()))} points): '
         f'{timings["envelope"]:.1f} s')
 
+    # -- 6. the implicit integrator against converged RK4 --------------------------------------
+    t0 = time.perf_counter()
+    rk4_claims = C.check_all(rk4_runs)
+    imp_claims = C.check_all(imp_runs)
+    figs['implicit'] = F.cage_compare({f'RK4, dt = {PAPER_DT:g} s': rk4_runs,
+                                       'implicit (ROS2), 1e-4 s': imp_runs}, out,
+                                      'cage_slip_implicit_vs_rk4.png')
+    imp_grid = {b: [E.check_integrators(pt) for pt in E.grid(b, span=span, full=not quick)]
+                for b in ('6304', 'harris1966')}
+    _csv(out / 'implicit.csv',
+         ['bearing', 'point', 'kind', 'load_N', 'speed_rpm', 'span_s', 'implicit_step_s',
+          'refused_steps', 'real_time_implicit_x', 'real_time_rk4_automatic_x',
+          'worst_fraction_of_tolerance', 'worst_criterion', 'error'],
+         [[b, r.point.label, r.point.kind, r.point.W, r.point.rpm, r.point.span, r.dt,
+           r.refused, r.realtime_implicit, r.realtime_rk4,
+           max(r.worst.values()) if r.worst else math.nan, r.worst_name, r.error]
+          for b, rs in imp_grid.items() for r in rs])
+    timings['implicit'] = time.perf_counter() - t0
+    log(f'[validate] implicit against RK4: {timings["implicit"]:.1f} s')
+
     timings['total'] = time.perf_counter() - t_all
     text = _report(quick, runs, claims, irw_claims, csv_runs, figs, harris, kin, sens, maps,
                    dm, timings, workers, cluster)
     text += envelope_section(envelope, span)
+    text += implicit_section(rk4_runs, imp_runs, rk4_claims, imp_claims, imp_grid, span,
+                             figs['implicit'])
     (out / 'README.md').write_text(text)
     log(f'[validate] wrote {out}/README.md in {timings["total"]:.1f} s')
     return {'claims': claims, 'irw_claims': irw_claims, 'harris': harris, 'sensitivity': sens,
@@ -511,6 +540,43 @@ def envelope_section(envelope: dict, span: float) -> str:
               f'C0 = {env.C0:g} N, limiting speed {env.speed_limit_rpm:.0f} rpm '
               f'({env.source}). {n_pass} of {len(results)} points pass.', '',
               E.table(results), '']
+    return '\n'.join(L) + '\n'
+
+
+def implicit_section(rk4_runs, imp_runs, rk4_claims, imp_claims, grid: dict, span: float,
+                     fig: str) -> str:
+    """Return the report's section on the implicit integrator against RK4 (Markdown)."""
+    L = ['## 8. The implicit integrator against RK4', '',
+         'The implicit integrator (ROS2, a two-stage Rosenbrock-W method, L-stable, order 2, '
+         'fixed step 1e-4 s; docs/model.md) against converged RK4: '
+         + '; '.join(f'{k} within {v}' for k, v in E.IMPLICIT_CRITERIA.items()) + '.', '',
+         f"### The paper's three run-ups (1 s, RK4 at dt = {PAPER_DT:g} s, converged here)", '',
+         '| load [N] | worst difference (fraction of its tolerance) | cage speed at 1 s, RK4 / '
+         'implicit [rad/s] | sliding energy at 1 s, RK4 / implicit [J] |', '|---|---|---|---|']
+    for W, a in imp_runs.items():
+        b = rk4_runs[W]
+        worst = E.compare_integrators(a, b)
+        name = max(worst, key=worst.get)
+        L.append(f'| {W:g} | {worst[name]:.3f} ({name}) | {b.omega_c[-1]:.4f} / '
+                 f'{a.omega_c[-1]:.4f} | {b.energy_total[-1]:.5g} / {a.energy_total[-1]:.5g} |')
+    same = sum(x.verdict == y.verdict for x, y in zip(rk4_claims, imp_claims))
+    L += ['', f'The paper claims of section 1 with the implicit runs: {same} of '
+          f'{len(rk4_claims)} have the same verdict as with RK4.']
+    for x, y in zip(rk4_claims, imp_claims):
+        if x.verdict != y.verdict:
+            L.append(f'- {x.key}: RK4 {x.verdict} ({x.measured}), implicit {y.verdict} '
+                     f'({y.measured})')
+    L += ['', f'![cage slip of both integrators]({fig})', '',
+          f'### The envelope grid ({span:g} s per point)', '',
+          'Converged RK4 is the automatic step at a quarter of its margin and of dt_max. '
+          'Refused: steps the error estimate refused and took as shorter steps. Real-time '
+          'factors on the machine that made the report. Data: [implicit.csv](implicit.csv).',
+          '']
+    for bearing, results in grid.items():
+        pr = preset(bearing)
+        n_pass = sum(r.passed for r in results)
+        L += [f'#### {pr.name}', '', f'{n_pass} of {len(results)} points pass.', '',
+              E.integrator_table(results), '']
     return '\n'.join(L) + '\n'
 
 

@@ -44,20 +44,25 @@ def bearing(spec: str | BearingParams, overrides: dict | None = None) -> Bearing
     return params.replace(**overrides) if overrides else params
 
 
-def paper_runup(W: float, params: BearingParams | None = None, dt: float = PAPER_DT,
+def paper_runup(W: float, params: BearingParams | None = None, dt: float | None = PAPER_DT,
                 output_rate: float = 1000.0, rpm: float = PAPER_RPM,
-                ramp_s: float = PAPER_RAMP_S) -> Outputs:
-    """Simulate the run-up of Section 4 under radial load W (N)."""
+                ramp_s: float = PAPER_RAMP_S, integrator: str = 'rk4') -> Outputs:
+    """
+    Simulate the run-up of Section 4 under radial load W (N).
+
+    With ``integrator`` 'implicit', dt is the implicit step (None: its default, 1e-4 s).
+    """
     params = params or preset('6304')
     speed = Profile.ramp(0.0, rpm * RPM, ramp_s)
     return simulate(params, speed, Profile.constant(W), ramp_s,
-                    TwinConfig(dt=dt, output_rate=output_rate))
+                    TwinConfig(dt=dt, output_rate=output_rate, integrator=integrator))
 
 
-def paper_runs(params: BearingParams | None = None, dt: float = PAPER_DT,
-               loads: tuple[float, ...] = PAPER_LOADS) -> dict[float, Outputs]:
+def paper_runs(params: BearingParams | None = None, dt: float | None = PAPER_DT,
+               loads: tuple[float, ...] = PAPER_LOADS,
+               integrator: str = 'rk4') -> dict[float, Outputs]:
     """Run-ups of Figs. 8-13, keyed by load (N)."""
-    return {W: paper_runup(W, params, dt) for W in loads}
+    return {W: paper_runup(W, params, dt, integrator=integrator) for W in loads}
 
 
 def runup_metrics(out: Outputs) -> dict[str, float]:

@@ -55,7 +55,8 @@ def skid_point(point: dict[str, Any]) -> dict[str, Any]:
     One run-up of the map.
 
     Point keys: bearing (preset name or YAML path), accel (rad/s^2), W (N), final_rpm,
-    arm_rpm, threshold (%), dt (s), overrides (dict of parameter changes, optional).
+    arm_rpm, threshold (%), dt (s), overrides (dict of parameter changes, optional),
+    integrator (optional, default rk4).
     Returns the point plus max_S_c_pct (the largest armed cage slip ratio), t_max_s (its
     time), S_c_end_pct, duration_s and ok (max_S_c_pct < threshold).
     """
@@ -70,7 +71,8 @@ def skid_point(point: dict[str, Any]) -> dict[str, Any]:
     rate = min(1000.0, 1.0 / step)
     rate = max(rate, min(1.0 / step, 200.0 / duration))
     cfg = TwinConfig(dt=None if dt is None else float(dt), output_rate=rate,
-                     slip_min_speed=float(point['arm_rpm']) * RPM)
+                     slip_min_speed=float(point['arm_rpm']) * RPM,
+                     integrator=point.get('integrator', 'rk4'))
     out = simulate(params, Profile.ramp(0.0, w_end, duration), Profile.constant(point['W']),
                    duration, cfg)
     armed = np.isfinite(out.S_c)
@@ -134,7 +136,7 @@ def sweep(bearing: str = '6304', threshold: float = 5.0,
           accels: tuple[float, ...] = DEFAULT_ACCELS, loads: tuple[float, ...] = DEFAULT_LOADS,
           final_rpm: float = 5000.0, arm_rpm: float = 500.0, dt: float = 1e-5,
           workers: int | None = None, cluster: str | None = None,
-          overrides: dict | None = None) -> SkidMap:
+          overrides: dict | None = None, integrator: str = 'rk4') -> SkidMap:
     """Sweep every (acceleration, load) pair; see the module docstring."""
     import time
     from .parallel import backend_name
@@ -151,7 +153,7 @@ def sweep(bearing: str = '6304', threshold: float = 5.0,
     resolve_bearing(bearing)  # fail early on a bad bearing
     base = {'bearing': bearing, 'final_rpm': float(final_rpm), 'arm_rpm': float(arm_rpm),
             'threshold': float(threshold),
-            'dt': None if dt is None else float(dt)}
+            'dt': None if dt is None else float(dt), 'integrator': integrator}
     if overrides:
         base['overrides'] = dict(overrides)
     # Longest runs first keeps the pool busy to the end.

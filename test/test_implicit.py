@@ -1,0 +1,209 @@
+"""
+The implicit integrator (ROS2, model/implicit.py) against converged RK4, on short spans.
+
+Independent expectations: a plain central-difference Jacobian of the kernel's whole
+right-hand side (numpy), RK4 at a quarter of its automatic step (the envelope's converged
+reference), the order of the method (error ratio 4 per halving of the step) and the
+tolerances of the issue (cage speed 1 %, cage slip 1 point, element slip 2 points, sliding
+energy 5 %).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+from bearing_twin.bag.recording import recording_metadata, runner_from_metadata
+from bearing_twin.engine.runner import runner_from_parameters
+from bearing_twin.engine.settings import check_parameters, default_parameters
+from bearing_twin.model import implicit as IM
+from bearing_twin.model import kernel as K
+from bearing_twin.model import preset, Profile, RPM, simulate, Twin, TwinConfig
+from bearing_twin.validation import envelope as E
+import numpy as np
+import pytest
+
+IMPLICIT = TwinConfig(integrator='implicit')
+
+
+def test_structured_jacobian_matches_a_plain_finite_difference_jacobian():
+    """The arrow-structured Jacobian equals a dense central-difference one of rhs()."""
+    params = preset('6304')
+    twin = Twin(params, TwinConfig(dt=1e-6), omega_i=5000 * RPM, W=1000.0)
+    twin.advance(2e-3, Profile.constant(5000 * RPM), Profile.constant(1000.0), record=False)
+    s0 = twin.state.copy()
+    n_b = params.N_b
+    n = K.HEAD + IM.N_LOC * n_b
+    forces = np.empty((9, n_b))
+
+    def f(s):
+        ds = np.zeros_like(s)
+        psi = s[K.IPSIC]
+        K.rhs(s, 5000 * RPM, 1000.0, twin._p, ds, forces, False, psi, math.cos(psi),
+              math.sin(psi))
+        return ds[:n]
+
+    dense = np.empty((n, n))
+    for i in range(n):
+        h = 1e-7 * max(abs(s0[i]), 1e-6 if i >= K.HEAD + n_b else 1e-9)
+        sp, sm = s0.copy(), s0.copy()
+        sp[i] += h
+        sm[i] -= h
+        dense[:, i] = (f(sp) - f(sm)) / (2 * h)
+    ours = IM.structured_jacobian(s0, 5000 * RPM, 1000.0, twin._p)
+    # column by column against the column's own size (entries span 15 decades)
+    scale = np.maximum(np.max(np.abs(dense), axis=0), 1e-30)
+    assert np.max(np.abs(ours - dense) / scale) < 1e-3
+    # elements do not couple to each other: the element-element blocks off the diagonal are 0
+    r_rows = [K.HEAD + j for j in range(n_b)]
+    assert dense[r_rows[0] + n_b, r_rows[1]] == 0.0  # rdd of element 1 on r of element 2
+
+
+def test_second_order_at_light_load():
+    """
+    Halving the step divides the error (against a tiny step) by about 4.
+
+    At 1 N, 0 -> 5000 rpm in 0.1 s, where the skid is not stiff; under heavy load the stiff
+    components reduce the order, as for any Rosenbrock method of stage order 1.
+    """
+    speed = Profile.ramp(0.0, 5000 * RPM, 0.1)
+    load = Profile.constant(1.0)
+    out = {dt: simulate(preset('6304'), speed, load, 0.05,
+                        TwinConfig(integrator='implicit', dt=dt))
+           for dt in (5e-5, 2.5e-5, 2e-6)}
+    err = {dt: abs(out[dt].omega_c[-1] - out[2e-6].omega_c[-1]) for dt in (5e-5, 2.5e-5)}
+    assert 2.8 < err[5e-5] / err[2.5e-5] < 5.5, err
+
+
+def _check(point: E.Point) -> E.IntegratorResult:
+    result = E.check_integrators(point)
+    assert not result.error, result.error
+    assert result.passed, (point.label, result.worst)
+    return result
+
+
+@pytest.mark.parametrize('bearing', ['6304', 'harris1966'])
+def test_heavy_load_matches_converged_rk4_without_chatter(bearing):
+    """At C0 and half the limiting speed: the traction mode is damped, not chattering."""
+    env = preset(bearing).limits
+    result = _check(E.Point(bearing, 'constant', env.C0, 0.5 * env.speed_limit_rpm, 0.01))
+    # the element slip velocities stay those of converged RK4 (no traction chatter)
+    assert (np.max(np.abs(result.implicit.V_i))
+            == pytest.approx(np.max(np.abs(result.rk4.V_i)), rel=0.05, abs=2e-4))
+
+
+@pytest.mark.parametrize('bearing', ['6304', 'harris1966'])
+def test_load_step_and_run_up_match_converged_rk4(bearing):
+    env = preset(bearing).limits
+    _check(E.Point(bearing, 'step', env.C0, 0.5 * env.speed_limit_rpm, 0.02))
+    _check(E.Point(bearing, 'runup', 0.5 * env.C0, 0.0, 0.01))
+
+
+def test_paper_run_up_matches_rk4():
+    """The 6304's 1 N run-up (paper, Section 4) over its first 0.25 s: the skid builds up."""
+    speed = Profile.ramp(0.0, 5000 * RPM, 1.0)
+    load = Profile.constant(1.0)
+    a = simulate(preset('6304'), speed, load, 0.25, IMPLICIT)
+    b = simulate(preset('6304'), speed, load, 0.25, E.REFERENCE)
+    worst = E.compare_integrators(a, b)
+    assert max(worst.values()) <= 1.0, worst
+    assert np.nanmax(b.S_c) > 10.0  # a real skid to follow, not a rolling bearing
+
+
+def test_chunking_invariance_and_refused_steps():
+    """One call and 41 uneven calls give the same state to the bit, refused steps included."""
+    env = preset('6304').limits
+    speed = Profile.constant(env.speed_limit)
+    load = Profile.constant(env.C0)
+    one = Twin(preset('6304'), IMPLICIT, omega_i=env.speed_limit, W=env.C0)
+    out_one = one.advance(0.02, speed, load)
+    many = Twin(preset('6304'), IMPLICIT, omega_i=env.speed_limit, W=env.C0)
+    parts = []
+    for t in np.cumsum(np.r_[np.full(40, 0.02 / 47), 0.02 - 40 * 0.02 / 47]):
+        parts.append(many.advance(float(t), speed, load))
+    assert many.k == one.k
+    assert np.array_equal(many.state, one.state)
+    assert one.workspace.iws[IM.W_SPLITS] > 0  # the case exercises refused steps
+    joined = type(out_one).concat(parts)
+    np.testing.assert_array_equal(joined.omega_c, out_one.omega_c)
+    np.testing.assert_array_equal(joined.E_i, out_one.E_i)
+
+
+def test_static_equilibrium_start_stays_at_rest():
+    params = preset('harris1966')
+    twin = Twin(params, IMPLICIT, omega_i=0.0, W=1e4)
+    start = twin.state.copy()
+    out = twin.advance(0.02, Profile.constant(0.0), Profile.constant(1e4))
+    assert np.max(np.abs(out.omega_c)) < 1e-6
+    assert np.max(np.abs(twin.state[K.IX] - start[K.IX])) < 1e-3 * abs(start[K.IX])
+
+
+def test_sliding_energy_is_the_integral_of_the_friction_power():
+    speed = Profile.ramp(0.0, 5000 * RPM, 1.0)
+    out = simulate(preset('6304'), speed, Profile.constant(1.0), 0.1,
+                   TwinConfig(integrator='implicit', output_rate=10000.0))
+    power = np.sum(out.power, axis=1)
+    integral = np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(out.t))
+    assert out.energy_total[-1] > 0.0
+    assert integral == pytest.approx(out.energy_total[-1], rel=0.02)
+
+
+def test_replay_of_a_recording_with_the_implicit_integrator_is_exact():
+    """The integrator is recorded with the parameters, and the same events give equal bits."""
+    values = dict(default_parameters(), node_name='/bench/twin_node', integrator='implicit')
+    events = [{'kind': 'load', 't': 100.0, 'value': 2000.0}]
+    for k in range(81):
+        t = 100.0 + k * 0.005
+        events.append({'kind': 'speed', 't': t, 'value': 400.0 * min(1.0, k / 40)})
+        if k % 2 == 0:
+            events.append({'kind': 'chunk', 't': t + 0.0013 * (k % 3)})
+    events = json.loads(json.dumps(events))
+    live = runner_from_parameters(values)
+    assert live.twin.config.implicit
+    first = [r for r in (live.apply(e) for e in events) if r is not None]
+    metadata = json.loads(json.dumps(recording_metadata(values, live.params)))
+    again = runner_from_metadata(metadata)
+    assert again.twin.config.integrator == 'implicit'
+    second = [r for r in (again.apply(e) for e in events) if r is not None]
+    assert len(first) == len(second) > 30
+    for a, b in zip(first, second):
+        np.testing.assert_array_equal(a.outputs.omega_c, b.outputs.omega_c)
+        np.testing.assert_array_equal(a.outputs.S_r, b.outputs.S_r)
+        np.testing.assert_array_equal(a.outputs.energy_total, b.outputs.energy_total)
+    assert first[-1].outputs.omega_c[-1] > 100.0
+
+
+def test_bad_integrator_or_step_is_refused_with_a_reason():
+    with pytest.raises(ValueError, match='integrator must be one of rk4, implicit'):
+        TwinConfig(integrator='euler')
+    with pytest.raises(ValueError, match='range of the implicit integrator'):
+        TwinConfig(integrator='implicit', dt=1e-3)
+    assert 'not one of rk4, implicit' in check_parameters({'integrator': 'euler'})
+    assert 'range of the implicit integrator' in check_parameters(
+        {'integrator': 'implicit', 'dt': 1e-3})
+    assert check_parameters({'integrator': 'implicit', 'dt': 2e-4}) is None
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, '-m', 'bearing_twin', *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+@pytest.mark.parametrize('args,message', [
+    (('--integrator', 'euler'), '--integrator must be one of rk4, implicit'),
+    (('--integrator', 'implicit', '--dt', '1e-2'), 'range of the implicit integrator'),
+    (('--integrator', 'implicit', '--dt', '1e-8'), 'range of the implicit integrator')])
+def test_cli_refuses_bad_integrator_in_one_line(args, message):
+    for command in ('simulate', 'skid-map'):
+        run = _cli(command, *args)
+        assert run.returncode == 2, (command, run.stderr)
+        assert run.stderr.strip().count('\n') == 0
+        assert message in run.stderr
+
+
+def test_cli_simulate_runs_the_implicit_integrator():
+    run = _cli('simulate', '--integrator', 'implicit', '--load', '3000', '--duration', '0.02')
+    assert run.returncode == 0, run.stderr
+    assert 'implicit ROS2' in run.stdout
