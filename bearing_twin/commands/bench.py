@@ -142,7 +142,7 @@ _jacobian_loop = nb.njit(cache=True)(_jacobian_loop_impl)
 
 
 def _jacobian_ns(twin: Twin, calls: int) -> float:
-    """Wall time of one structured finite-difference Jacobian (11 element passes), ns."""
+    """Wall time of one structured finite-difference Jacobian (12 element passes), ns."""
     ws = IM.Workspace(twin.params.N_b)
     s = twin.state.copy()
     law = K._law(twin._p)
@@ -246,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
               f'{imp_twin.workspace.iws[IM.W_SPLITS] / repeats:7.0f} {w_rk4 / w_imp:6.2f}')
     for bearing, ns in jacobians.items():
         print(f'  one structured finite-difference Jacobian, {preset(bearing).name}: '
-              f'{ns:8.0f} ns (11 element passes)')
+              f'{ns:8.0f} ns (12 element passes)')
     print('  refused: steps per run refused by the error estimate and taken as shorter steps; '
           'ratio: implicit speed / RK4 speed')
     return 0
