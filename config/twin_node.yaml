@@ -10,6 +10,7 @@
     dt: 0.0                    # fixed RK4 step, s; 0.0: automatic (the largest stable step)
     dt_max: 5.0e-05            # largest automatic step, s
     stability_margin: 0.9      # fraction of RK4's stability limit the automatic step uses
+    integrator: rk4            # rk4, or implicit (ROS2; dt is then its step, 0.0: 1e-4 s)
     chunk_period: 0.01         # timer period, s (node clock; follows /clock with use_sim_time)
     max_catchup_s: 0.1         # longest span integrated per chunk, s; the rest is dropped
     slip_min_speed: 10.0       # slip ratios are NaN below this shaft speed, rad/s
