@@ -26,9 +26,16 @@ C_j (3 x 5: the inner race's two force sums and the cage torque) and the hub blo
 (6 x 6). It is taken by structured finite differences: one pass over all elements with the
 same state of every element perturbed at once (elements do not couple to each other, and
 each element's hub contributions are kept apart), 5 passes, then one pass per hub state, 6
-passes: 11 evaluations of the right-hand side per Jacobian. The sliding energies do not
-act back on anything; their rows of J are left zero, which ROS2 allows (a W-method) and
-which integrates them by the trapezoidal rule over the two stages.
+passes, and one with the shaft speed perturbed (for f_t): 12 evaluations of the
+right-hand side per Jacobian. The sliding energies do not act back on anything, but their
+rows of J (on the element and hub states) are kept: left zero, which a W-method allows, the
+energies were integrated at the first stage's point, which for the stiff components is not
+on the slow manifold (the 1 N run-up's sliding energy was 4.5 % off; with the rows 0.01 %).
+
+**Refused steps.** A step whose error estimate (ROS2 less the first-order y + h k1) is
+beyond its tolerance is taken again as 2, 4, ... shorter steps, each with a new Jacobian: a
+contact that closes inside a step has no stiffness in J, and the linear prediction can
+overshoot it by orders of magnitude.
 
 **Linear solve, O(N_b).** W k = f is solved by a Schur complement on the hub states:
 k_j = M_j^-1 f_j + G_j k_H with M_j = I - gamma h A_j (5 x 5, LU with partial pivoting) and
@@ -39,8 +46,8 @@ S = I - gamma h D - gamma h sum_j C_j G_j.
 whole number of ticks, shortened to land on each output time, and a step that would cross
 the end of a call is left to the next call: the steps do not depend on how a run is cut
 into calls. The Jacobian and its factors live in a :class:`Workspace` that the twin keeps
-between calls, refreshed every ``jac_every`` steps counted from the last reset, so they do
-not depend on the cut either.
+between calls, refreshed every ``jac_every`` steps counted from the last reset (and at every
+shorter step of a refused one), so they do not depend on the cut either.
 """
 
 from __future__ import annotations
