@@ -203,6 +203,15 @@ def test_cli_refuses_bad_integrator_in_one_line(args, message):
         assert message in run.stderr
 
 
+@pytest.mark.parametrize('command', ['validate', 'bench'])
+def test_other_commands_refuse_an_unknown_integrator_in_one_line(command, tmp_path):
+    run = _cli(command, '--integrator', 'euler', *(('--out', str(tmp_path)) if command ==
+                                                   'validate' else ()))
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.strip().count('\n') == 0
+    assert '--integrator must be one of rk4, implicit' in run.stderr
+
+
 def test_cli_simulate_runs_the_implicit_integrator():
     run = _cli('simulate', '--integrator', 'implicit', '--load', '3000', '--duration', '0.02')
     assert run.returncode == 0, run.stderr

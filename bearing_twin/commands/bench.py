@@ -87,7 +87,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    'real-time factor, largest difference from the quarter-step run)')
     p.add_argument('--span', type=float, default=0.02,
                    help='simulated time per envelope point, s (default 0.02)')
-    p.add_argument('--integrator', default='rk4', choices=('rk4', 'implicit'),
+    p.add_argument('--integrator', default='rk4',
                    help='with --envelope: rk4 (the automatic step against a quarter of it, '
                    'default) or implicit (against converged RK4)')
 
@@ -178,6 +178,8 @@ def _stats(walls: list[float], duration: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.integrator not in ('rk4', 'implicit'):
+        raise ValueError(f'--integrator must be one of rk4, implicit, got {args.integrator!r}')
     if args.envelope:
         return run_envelope(args)
     if args.repeats < 1 and not args.quick:
