@@ -1,5 +1,5 @@
 """
-``bearing-twin bench``: speed of the physics kernel, fixed and automatic RK4 step.
+``bearing-twin bench``: speed of the physics kernel: RK4 (fixed, automatic) and implicit.
 
 Cases (docs/performance.md): the paper's 1 s run-up 0 -> 5000 rpm of the NTN 6304 at 1 N with
 the paper's fixed dt = 1e-5 s and with the automatic step; the 6304 at C0 and its limiting
@@ -8,8 +8,12 @@ automatic, and at 10 kN automatic. It prints the real-time factor (simulated sec
 second; median, min and max over the repeats) with the kernel alone and with outputs at
 1000 Hz, the wall time per RK4 step, and each automatic case as a ratio to its fixed-step
 case measured in the same run (the runs of all cases are interleaved, so a change of machine
-load hits all), also scaled to the machine the speed goals are stated for. ``--envelope``
-prints the envelope grid of each preset instead (:mod:`bearing_twin.validation.envelope`).
+load hits all), also scaled to the machine the speed goals are stated for. Every automatic
+case runs again with the implicit integrator (ROS2, 1e-4 s; Harris at C0 and 5500 rpm is
+added), and a table puts both side by side, with the cost of one structured
+finite-difference Jacobian. ``--envelope`` prints the envelope grid of each preset instead
+(:mod:`bearing_twin.validation.envelope`; with ``--integrator implicit``: the implicit
+integrator against converged RK4).
 """
 
 from __future__ import annotations
