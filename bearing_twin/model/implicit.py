@@ -154,9 +154,8 @@ def _pass_law(s, omega_i, W, p, ds, hub, law, exact):
     omega_c = s[K.IWC]
     cos_ref = math.cos(psi_c)
     sin_ref = math.sin(psi_c)
-    g = (s[K.IX], s[K.IY], s[K.IXD], s[K.IYD], psi_c, omega_c, omega_i, psi_c, cos_ref,
-         sin_ref)
-    c = K._element_constants(p)
+    g = K.shared_of(s, omega_i, psi_c, cos_ref, sin_ref)
+    c = K.params_of(p)
     # Unsigned offsets and index, as in the kernel's element pass, so that the loop is
     # compiled to SIMD code.
     u = np.uint64(n_b)
@@ -180,28 +179,26 @@ def _pass_law(s, omega_i, W, p, ds, hub, law, exact):
     for j in range(u):
         rd = s[o_rd + j]
         psid = s[o_psid + j]
-        (rdd, psidd, omega_r_dot, N_i, N_o, N_c1, N_c2, F_i, F_o, V_i, V_o, F_c1, F_c2,
-         v_c1, v_c2, cos_t, sin_t, eta_abs, lam, lam_n, k_i, c_i, k_c, c_c) = K._element(
-            s[o_r + j], rd, s[o_eps + j], psid, s[o_wr + j], p[o_cos + j], p[o_sin + j],
-            g, c, law, exact, False)
+        e = K._element(s[o_r + j], rd, s[o_eps + j], psid, s[o_wr + j], p[o_cos + j],
+                       p[o_sin + j], g, c, law, exact, False)
         ds[o_r + j] = rd
-        ds[o_rd + j] = rdd
+        ds[o_rd + j] = e.rdd
         ds[o_eps + j] = psid - omega_c
-        ds[o_psid + j] = psidd
-        ds[o_wr + j] = omega_r_dot
-        ds[o_ei + j] = F_i * V_i
-        ds[o_eo + j] = F_o * V_o
-        ds[o_ec + j] = F_c1 * v_c1 + F_c2 * v_c2
-        hx = N_i * cos_t - F_i * sin_t
-        hy = N_i * sin_t + F_i * cos_t
-        hc = (N_c1 - N_c2) - r_ratio * (F_c1 - F_c2)
+        ds[o_psid + j] = e.psidd
+        ds[o_wr + j] = e.omega_r_dot
+        ds[o_ei + j] = e.F_i * e.V_i
+        ds[o_eo + j] = e.F_o * e.V_o
+        ds[o_ec + j] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
+        hx = e.N_i * e.cos_t - e.F_i * e.sin_t
+        hy = e.N_i * e.sin_t + e.F_i * e.cos_t
+        hc = (e.N_c1 - e.N_c2) - r_ratio * (e.F_c1 - e.F_c2)
         hub[j] = hx
         hub[o_hy + j] = hy
         hub[o_hc + j] = hc
         sum_x += hx
         sum_y += hy
         sum_cage += hc
-        n_far += 1.0 if eta_abs >= K.ETA_SERIES else 0.0
+        n_far += 1.0 if e.eta_abs >= K.ETA_SERIES else 0.0
     K._shared_rates(s, W, p, ds, sum_x, sum_y, sum_cage)
     return n_far
 
@@ -229,10 +226,10 @@ def _stage(s, omega_i, W, p, ds, forces, rates, law, wide):
     else:
         sums = K._elements(s, omega_i, p, ds, forces, rates, psi, c, sn, False, False, law,
                            False)
-    if sums[3] > 0.0:
+    if sums.n_far > 0.0:
         sums = K._elements(s, omega_i, p, ds, forces, rates, psi, c, sn, False, True, law,
                            False)
-    K._shared_rates(s, W, p, ds, sums[0], sums[1], sums[2])
+    K._shared_rates(s, W, p, ds, sums.x, sums.y, sums.cage)
 
 
 @nb.njit(**_JIT)
