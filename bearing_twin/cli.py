@@ -23,6 +23,7 @@ COMMANDS = (
     'bearing_twin.commands.replay',
     'bearing_twin.commands.report',
     'bearing_twin.commands.play',
+    'bearing_twin.commands.reindex',
     'bearing_twin.commands.validate',
     'bearing_twin.commands.skid_map',
 )

@@ -1,4 +1,4 @@
-"""SegmentedRecorder: segments, metadata, durability under SIGKILL."""
+"""SegmentedRecorder: one bag of split files, metadata, durability under SIGKILL."""
 
 import os
 from pathlib import Path
@@ -50,7 +50,10 @@ def test_segments_rotate_and_read_back(tmp_path, storage):
     assert bag.topics == {'/shaft_speed': F64}
     values = [decode(d) for _, _, _, d in bag.messages()]
     assert values == [float(k) for k in range(50)]
-    # each segment is a self-describing bag on its own
+    # one rosbag2 bag: the split files at the root, listed in its metadata.yaml
+    assert [p.parent for p in rec.segments] == [tmp_path / 'rec'] * 5
+    assert (tmp_path / 'rec' / 'metadata.yaml').is_file()
+    # each split file can be read on its own
     one = open_bag(rec.segments[2])
     assert one.metadata == meta
     assert one.message_count == 10
@@ -88,7 +91,7 @@ def test_sigkill_keeps_closed_segments(tmp_path, storage):
     try:
         deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline:
-            closed = list(out.glob('seg_*/metadata.yaml')) if out.exists() else []
+            closed = list(out.glob('rec_*.*')) if out.exists() else []
             if len(closed) >= 3:
                 break
             time.sleep(0.05)
@@ -100,16 +103,16 @@ def test_sigkill_keeps_closed_segments(tmp_path, storage):
     assert child.returncode == -signal.SIGKILL
     warnings = []
     bag = open_bag(out, warn=warnings.append)
-    closed = sorted(p.parent for p in out.glob('seg_*/metadata.yaml'))
-    assert bag.segments == closed
+    closed = sorted(out.glob('rec_*.*'), key=lambda p: int(p.stem.rsplit('_', 1)[1]))
+    # every complete file is listed, but the one moved in as the kill came may not be yet
+    assert bag.segments == closed[:len(bag.segments)] and len(bag.segments) >= len(closed) - 1
     assert bag.metadata == {'who': 'child'}
     values = [decode(d) for _, _, _, d in bag.messages()]
     # everything up to the last closed segment is there, in order, without gaps
     assert len(values) >= 3
     assert values == [float(k) for k in range(len(values))]
-    segs = sorted(out.glob('seg_*'))
-    if len(segs) > len(closed):
-        assert warnings and 'never closed' in warnings[0]
+    if list((out / '.splits').iterdir()):
+        assert any('never closed' in w for w in warnings)
 
 
 def test_fast_encoders_equal_the_rosbags_serialiser():

@@ -1,16 +1,23 @@
 """
-Read one bag or a segmented recording, with one-line errors for bad input.
+Read a bag from any rosbag2 writer, with one-line errors for bad input.
 
 :func:`open_bag` accepts
 
-- a rosbag2 bag directory (``metadata.yaml`` + storage files, MCAP or sqlite3),
-- a single ``.mcap`` or ``.db3`` storage file,
-- a directory of segments written by :class:`~bearing_twin.bag.recorder.SegmentedRecorder`
-  (or any directory whose sub-directories are bags), read in name order. A last segment
-  that was never closed (no ``metadata.yaml``, as a SIGKILL leaves it) or cannot be read is
-  skipped with a warning; any other unreadable segment is an error.
+- a rosbag2 bag directory (``metadata.yaml`` + one or several split storage files, MCAP or
+  sqlite3), as ``ros2 bag record``, rosbags, the mcap tools or the twin's recorder write it.
+  Each listed file is read on its own and its topics are matched by name and type only, so
+  MCAP channels with or without QoS metadata (mcap-ros2-support writes none) are read alike;
+- a bag directory without ``metadata.yaml`` (a recording killed before its first file was
+  complete, or storage files copied alone): its split files are read in rosbag2's order with a
+  warning that ``bearing-twin reindex DIR`` writes the metadata; an unreadable last file is
+  skipped with a warning;
+- a single ``.mcap`` or ``.db3`` storage file;
+- a directory of bag segments ``seg_00000/``, ... (recordings of bearing_twin before it wrote
+  one bag), read in name order; a last segment that was never closed is skipped.
 
-Every problem raises :class:`~bearing_twin.bag.errors.BagError` with a one-line message.
+A latched message that a split file repeats at its start (same topic, stamp and bytes as the
+last one before) is read once. Every problem raises
+:class:`~bearing_twin.bag.errors.BagError` with a one-line message.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ from typing import Callable, Iterable, Iterator
 
 from rosbags.rosbag2 import Reader
 
+from . import rosbag2 as rb
 from .errors import BagError, one_line, ReaderError
 from .format import META_KEY, SIDECAR
 from .typestore import decode
@@ -99,8 +107,11 @@ class Recording:
     """
 
     def __init__(self, path: Path, segments: list[tuple[_Segment, Reader]],
-                 warnings: list[str], metadata: dict | None) -> None:
+                 warnings: list[str], metadata: dict | None,
+                 listed: dict[str, dict] | None = None) -> None:
         self.path = path
+        self.listed = listed or {}
+        """Topics of ``metadata.yaml``: name -> its ``topic_metadata`` and ``message_count``."""
         self._readers = {seg.path: reader for seg, reader in segments}
         segments = [seg for seg, _ in segments]
         self._segments = segments
@@ -139,6 +150,12 @@ class Recording:
     def require(self, topic: str, types: Iterable[str] | None = None) -> str:
         """Return the type of ``topic``; BagError if missing or not one of ``types``."""
         if topic not in self.topics:
+            listed = self.listed.get(topic)
+            if listed is not None:
+                raise ReaderError(
+                    f'topic {topic} is listed in {self.path}/metadata.yaml with '
+                    f'{listed.get("message_count", 0)} messages but none of its storage files '
+                    f'has it (files read: {", ".join(p.name for p in self.segments)})')
             raise ReaderError(f'topic {topic} is not in {self.path} (available: '
                               f'{self.topic_list()})')
         msgtype = self.topics[topic]
@@ -149,10 +166,25 @@ class Recording:
             raise ReaderError(f'topic {topic} in {self.path} has no messages')
         return msgtype
 
+    def qos(self, topic: str) -> list[dict]:
+        """Return the QoS profiles offered on ``topic`` as the bag records them (v9 dicts)."""
+        listed = self.listed.get(topic, {}).get('topic_metadata', {})
+        profiles = listed.get('offered_qos_profiles')
+        if isinstance(profiles, list) and all(isinstance(p, dict) for p in profiles):
+            return profiles
+        for seg in self._segments:
+            reader = self._readers.get(seg.path)
+            for conn in getattr(reader, 'connections', ()) if reader is not None else ():
+                if conn.topic == topic and conn.ext.offered_qos_profiles:
+                    return [rb.qos_dict(q) for q in conn.ext.offered_qos_profiles]
+        return []
+
     def messages(self, topics: Iterable[str] | None = None
                  ) -> Iterator[tuple[str, str, int, bytes]]:
         """Yield (topic, type, t_ns, CDR bytes) in time order, segment after segment."""
         wanted = None if topics is None else set(topics)
+        latched = {t for t in self.topics if rb.is_latched(self.qos(t))}
+        last: dict[str, tuple[int, bytes]] = {}
         for seg in self._segments:
             if wanted is not None and not wanted.intersection(seg.topics):
                 continue
@@ -163,10 +195,18 @@ class Recording:
                      if wanted is None or c.topic in wanted]
             if not conns:
                 continue
+            first = set(last)
             try:
                 # an exception of the caller's loop body does not come through the yield
                 for conn, t_ns, data in reader.messages(connections=conns):
-                    yield conn.topic, conn.msgtype, t_ns, data
+                    topic = conn.topic
+                    if topic in latched:
+                        if topic in first:
+                            first.discard(topic)
+                            if last[topic] == (t_ns, bytes(data)):
+                                continue  # the latched message repeated at a file's start
+                        last[topic] = (t_ns, bytes(data))
+                    yield topic, conn.msgtype, t_ns, data
             except Exception as exc:
                 raise ReaderError(f'{seg.path}: truncated or corrupt bag while reading '
                                   f'({one_line(exc)})') from None
@@ -207,14 +247,16 @@ def _load_sidecar(path: Path) -> dict | None:
         return None
 
 
-def _metadata_of(segments: list[tuple[_Segment, Reader]], root: Path | None) -> dict | None:
-    for seg, _ in segments:
-        text = seg.custom.get(META_KEY)
+def _metadata_of(segments: list[tuple[_Segment, Reader]], root: Path | None,
+                 custom: dict | None = None) -> dict | None:
+    texts = [(root, (custom or {}).get(META_KEY))] + [
+        (seg.path, seg.custom.get(META_KEY)) for seg, _ in segments]
+    for where, text in texts:
         if text:
             try:
                 value = json.loads(text)
             except ValueError:
-                raise ReaderError(f'{seg.path}: corrupt recording metadata (not JSON)') from None
+                raise ReaderError(f'{where}: corrupt recording metadata (not JSON)') from None
             if isinstance(value, dict):
                 return value
     return _load_sidecar(root) if root is not None else None
@@ -238,6 +280,63 @@ def _open_all(cands: list[Path], segments: list, warnings: list[str]) -> None:
             warnings.append(f'skipped unreadable last segment {cand.name}: {exc}')
 
 
+def _open_files(files: list[Path], segments: list, warnings: list[str]) -> None:
+    """Open storage files in order; an unreadable last one is skipped with a warning."""
+    for k, f in enumerate(files):
+        try:
+            segments.append(_open_segment(f))
+        except BagError as exc:
+            if k < len(files) - 1:
+                raise
+            warnings.append(f'skipped {f.name}: not a complete storage file ({exc}); '
+                            'its messages are lost')
+
+
+def _unfinished(path: Path) -> list[str]:
+    """Warnings for split files a recorder left open (killed) in ``DIR/.splits``."""
+    splits = path / '.splits'
+    if not splits.is_dir():
+        return []
+    left = sorted(p.name for p in splits.iterdir() if p.is_dir())
+    return [f'{path}: split file {name} was never closed (recording killed?); its messages '
+            'are lost' for name in left]
+
+
+def _open_bag_dir(path: Path, segments: list, warnings: list[str]) -> tuple[dict, dict]:
+    """Open a bag directory by its metadata.yaml; return (custom_data, listed topics)."""
+    try:
+        info = rb.read_metadata(path)
+    except (OSError, ValueError) as exc:
+        raise ReaderError(f'{path}: unreadable metadata.yaml ({one_line(exc)})') from None
+    try:
+        names = [str(x) for x in info.get('relative_file_paths') or []]
+        listed = {str(t['topic_metadata']['name']): t
+                  for t in info.get('topics_with_message_count') or []}
+        custom = dict(info.get('custom_data') or {})
+        compressed = bool(info.get('compression_mode'))
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ReaderError(f'{path}: invalid metadata.yaml (missing or bad key '
+                          f'{one_line(exc)})') from None
+    if compressed:  # whole-file or per-message compression: rosbags reads the directory
+        segments.append(_open_segment(path))
+        return custom, listed
+    files = [path / Path(name).name for name in names]
+    missing = [f.name for f in files if not f.is_file()]
+    if missing:
+        raise ReaderError(f'{path}: metadata.yaml lists files that are missing: '
+                          f'{", ".join(missing)}')
+    if not files:
+        raise ReaderError(f'{path}: metadata.yaml lists no storage file')
+    for f in files:
+        segments.append(_open_segment(f))
+    extra = [f.name for f in rb.split_files(path) if f.name not in {g.name for g in files}]
+    if extra:
+        warnings.append(f'{path}: {", ".join(extra)} not listed in metadata.yaml, not read '
+                        f'(bearing-twin reindex {path} lists every complete file)')
+    warnings.extend(_unfinished(path))
+    return custom, listed
+
+
 def open_bag(path: str | Path, warn: Callable[[str], None] | None = None,
              allow_empty: bool = False) -> Recording:
     """
@@ -245,51 +344,63 @@ def open_bag(path: str | Path, warn: Callable[[str], None] | None = None,
 
     Options:
         path: what to open.
-        warn: called with one line per skipped segment (default: ignore; they are also in
-            ``Recording.warnings``).
+        warn: called with one line per remark (skipped or unlisted files, no metadata.yaml;
+            they are also in ``Recording.warnings``).
         allow_empty: accept a bag without messages (default: BagError 'empty bag').
 
     """
     path = Path(path)
     warnings: list[str] = []
+    custom: dict = {}
+    listed: dict = {}
     if not path.exists():
         raise ReaderError(f'no such bag: {path} does not exist')
     root: Path | None = None
-    if path.is_file():
-        if path.suffix not in STORAGE_SUFFIXES:
-            raise ReaderError(f'{path} is not a bag (expected a bag directory, a directory of '
-                              'segments, or a .mcap/.db3 file)')
-        segments = [_open_segment(path)]
-    elif _is_bag_dir(path):
-        segments = [_open_segment(path)]
-        root = path.parent if (path.parent / SIDECAR).is_file() else None
-    else:
-        cands = _candidates(path)
-        if not cands:
-            files = _storage_files(path)
-            if files:
-                # An unfinished bag on its own (no metadata.yaml): try the storage file.
-                segments = [_open_segment(files[0])]
-                warnings.append(f'{path}: no metadata.yaml (recording not closed); '
-                                f'read {files[0].name} directly')
-            else:
+    segments: list = []
+    try:
+        if path.is_file():
+            if path.suffix not in STORAGE_SUFFIXES:
+                raise ReaderError(f'{path} is not a bag (expected a bag directory, a directory '
+                                  'of segments, or a .mcap/.db3 file)')
+            segments.append(_open_segment(path))
+            root = path.parent if (path.parent / SIDECAR).is_file() else None
+        elif _is_bag_dir(path):
+            custom, listed = _open_bag_dir(path, segments, warnings)
+            root = path if (path / SIDECAR).is_file() else (
+                path.parent if (path.parent / SIDECAR).is_file() else None)
+        elif _storage_files(path):
+            files = rb.split_files(path) or _storage_files(path)
+            files += [f for f in _storage_files(path) if f not in files]
+            _open_files(files, segments, warnings)
+            warnings.insert(0, f'{path} has no metadata.yaml: read its {len(files)} storage '
+                            f'file(s) directly (bearing-twin reindex {path} writes it)')
+            warnings.extend(_unfinished(path))
+            root = path
+            if not segments:
+                raise ReaderError(f'{path}: no readable storage file')
+        else:
+            cands = _candidates(path)
+            if not cands:
+                unfinished = _unfinished(path)
+                if unfinished:
+                    raise ReaderError(f'{path}: no complete split file, only one that was '
+                                      'never closed (recording killed before its first '
+                                      'file was complete?)')
                 raise ReaderError(f'{path} is not a bag: no metadata.yaml, no .mcap/.db3 file '
                                   'and no bag segments inside')
-        else:
             root = path
-            segments = []
-            try:
-                _open_all(cands, segments, warnings)
-            except BagError:
-                for _, reader in segments:
-                    _close(reader)
-                raise
+            _open_all(cands, segments, warnings)
             if not segments:
-                raise ReaderError(f'{path}: no readable segment ({len(cands)} found, none closed)')
+                raise ReaderError(f'{path}: no readable segment ({len(cands)} found, none '
+                                  'closed)')
+    except BagError:
+        for _, reader in segments:
+            _close(reader)
+        raise
     if warn is not None:
         for line in warnings:
             warn(line)
-    rec = Recording(path, segments, warnings, _metadata_of(segments, root))
+    rec = Recording(path, segments, warnings, _metadata_of(segments, root, custom), listed)
     if not allow_empty and rec.message_count == 0:
         rec.close()
         raise ReaderError(f'{path}: empty bag (no messages)')

@@ -1,18 +1,28 @@
 """
-Bag writers: one rosbag2 bag (:class:`BagWriter`) and a segmented recording.
+Bag writers: one rosbag2 bag (:class:`BagWriter`) and a recording of split files.
 
-A rosbags Writer killed with SIGKILL leaves nothing readable (the MCAP index and the bag's
-``metadata.yaml`` are written on close). :class:`SegmentedRecorder` therefore writes a
-recording as a directory of complete bags, ``seg_00000/``, ``seg_00001/``, ..., and closes
-the open one every ``segment_s`` seconds of wall time, so a crash loses at most the open
-segment. Each segment carries the recording's metadata (JSON) in its own ``custom_data``,
-and the directory holds the same metadata in ``recording.json``.
+A rosbags Writer killed with SIGKILL leaves nothing readable (the MCAP index is written on
+close). :class:`SegmentedRecorder` therefore writes a recording as ONE rosbag2 bag of split
+files, as ``ros2 bag record --max-bag-duration`` does: ``DIR/<name>_0.mcap``,
+``DIR/<name>_1.mcap``, ..., closed every ``segment_s`` seconds of wall time, and one
+``DIR/metadata.yaml`` (rosbag2 v9) that lists every complete file. The open file is written
+in ``DIR/.splits/`` and moved into the bag when it is complete; ``metadata.yaml`` is rewritten
+atomically after each one, so a crash loses at most the open file and the bag stays
+readable (``bearing-twin reindex DIR`` rebuilds ``metadata.yaml`` from the complete files if it
+is lost). Each topic keeps the QoS profiles its publisher offered (transient local for a
+latched topic); a latched topic's last message is written again at the start of each file.
+The recording's metadata (JSON) is in ``custom_data``; ``recording.json`` holds it too.
+
+A write error (disk full, ...) stops the recording cleanly: the open file is dropped, the
+complete files and ``metadata.yaml`` stay as they were, :attr:`SegmentedRecorder.error` says
+why and :meth:`SegmentedRecorder.write` raises :class:`~bearing_twin.bag.errors.WriterError`.
 """
 
 from __future__ import annotations
 
 import atexit
 import functools
+from io import BytesIO
 import json
 import math
 import os
@@ -24,13 +34,17 @@ import time
 from typing import Any, Callable
 import weakref
 
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import storage_mcap, StoragePlugin, Writer
+from rosbags.rosbag2.metadata import parse_qos
 
+from . import rosbag2 as rb
 from .errors import WriterError
 from .format import FORMAT, META_KEY, SEGMENT_KEY, SIDECAR
 from .typestore import typestore
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+SPLITS = '.splits'
+"""Sub-directory of a recording where the open split file is written."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -50,6 +64,37 @@ def storage_plugin(storage: str) -> StoragePlugin:
         raise WriterError(f'unknown storage {storage!r} (use mcap or sqlite3)') from None
 
 
+class McapStorage(storage_mcap.McapWriter):
+    """
+    rosbags' MCAP storage writer, with the channel metadata rosbag2_storage_mcap writes.
+
+    Each channel carries ``offered_qos_profiles`` (v9 YAML) and ``topic_type_hash``
+    (RIHS01), and the embedded bag metadata says ``ros_distro: jazzy``.
+    """
+
+    def add_connection(self, connection: Any, offered_qos_profiles: str) -> None:
+        metadata = BytesIO()
+        for key, value in (('offered_qos_profiles', offered_qos_profiles),
+                           ('topic_type_hash', connection.digest or '')):
+            storage_mcap.write_string(metadata, key)
+            storage_mcap.write_string(metadata, value)
+        self.channels.append(storage_mcap.Channel(
+            connection.id, connection.msgtype, connection.topic,
+            connection.ext.serialization_format, metadata.getvalue()))
+        self.channel_stats[connection.id] = 0
+        storage_mcap.write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+    def close(self, version: int, metadata: str) -> None:
+        super().close(version, metadata.replace('ros_distro: rosbags',
+                                                f'ros_distro: {rb.ROS_DISTRO}'))
+
+
+class TwinWriter(Writer):
+    """rosbags' Writer with :class:`McapStorage` for MCAP."""
+
+    STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: McapStorage}
+
+
 class BagWriter:
     """
     One rosbag2 bag (version 9) written with rosbags; connections are added on first use.
@@ -58,22 +103,38 @@ class BagWriter:
         path: bag directory to create (must not exist).
         storage: 'mcap' (default, as in Jazzy) or 'sqlite3'.
         custom_data: string key/values stored in the bag's ``metadata.yaml``.
+        qos: topic -> offered QoS profiles (:func:`~bearing_twin.bag.rosbag2.qos_profile`
+            dicts) of a topic, asked once per topic; default none.
+
+    Fields: ``count`` messages written, ``topics`` name -> :class:`~bearing_twin.bag.rosbag2.
+    TopicInfo` (with counts), ``start_ns`` and ``end_ns`` the first and last stamps.
 
     """
 
     def __init__(self, path: str | Path, storage: str = 'mcap',
-                 custom_data: dict[str, str] | None = None) -> None:
+                 custom_data: dict[str, str] | None = None,
+                 qos: Callable[[str], list] | None = None) -> None:
         self.path = Path(path)
+        self.storage = storage
         plugin = storage_plugin(storage)
+        self._qos = qos
         try:
-            self._writer = Writer(self.path, version=9, storage_plugin=plugin)
+            self._writer = TwinWriter(self.path, version=9, storage_plugin=plugin)
             for key, value in (custom_data or {}).items():
                 self._writer.set_custom_data(key, value)
             self._writer.open()
         except Exception as exc:  # rosbags raises WriterError, OSError, ...
-            raise WriterError(f'cannot create bag {self.path}: {exc}') from None
+            raise WriterError(f'cannot create bag {self.path}: {_why(exc)}') from None
         self._connections: dict[tuple[str, str], Any] = {}
+        self.topics: dict[str, rb.TopicInfo] = {}
         self.count = 0
+        self.start_ns = 0
+        self.end_ns = 0
+
+    @property
+    def storage_file(self) -> Path:
+        """Return the bag's storage file (inside :attr:`path`)."""
+        return self.path / (self.path.name + rb.SUFFIX[self.storage])
 
     def set_custom_data(self, key: str, value: str) -> None:
         """Set a string in the bag's ``custom_data`` (written when the bag is closed)."""
@@ -85,14 +146,24 @@ class BagWriter:
         conn = self._connections.get(key)
         if conn is None:
             msgdef, rihs01 = _msgdef(msgtype)
-            conn = self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=rihs01)
+            profiles = list(self._qos(topic) or []) if self._qos is not None else []
+            conn = self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=rihs01,
+                                               offered_qos_profiles=parse_qos(profiles))
             self._connections[key] = conn
+            self.topics.setdefault(topic, rb.TopicInfo(topic, msgtype, rihs01, profiles))
         return conn
 
     def write(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
         """Write one message: CDR bytes ``data`` stamped ``t_ns`` (ns)."""
         conn = self._connections.get((topic, msgtype)) or self.connection(topic, msgtype)
-        self._writer.write(conn, int(t_ns), data)
+        t_ns = int(t_ns)
+        self._writer.write(conn, t_ns, data)
+        self.topics[topic].count += 1
+        if not self.count:
+            self.start_ns = self.end_ns = t_ns
+        else:
+            self.start_ns = min(self.start_ns, t_ns)
+            self.end_ns = max(self.end_ns, t_ns)
         self.count += 1
 
     def abort(self) -> None:
@@ -112,8 +183,20 @@ class BagWriter:
         writer, self._writer = self._writer, None
         try:
             writer.close()
+            meta = self.path / rb.METADATA
+            text = meta.read_text(encoding='utf8')
+            meta.write_text(text.replace('ros_distro: rosbags', f'ros_distro: {rb.ROS_DISTRO}'),
+                            encoding='utf8')
         except Exception as exc:
-            raise WriterError(f'cannot close bag {self.path}: {exc}') from None
+            raise WriterError(f'cannot close bag {self.path}: {_why(exc)}') from None
+
+
+def _why(exc: BaseException) -> str:
+    """One line for a write failure: the OS's reason if there is one."""
+    if isinstance(exc, OSError) and exc.strerror:
+        name = f' ({exc.filename})' if exc.filename else ''
+        return f'{exc.strerror}{name}'
+    return ' '.join(str(exc).split()) or type(exc).__name__
 
 
 def _write_json_atomic(path: Path, data: dict) -> None:
@@ -124,45 +207,58 @@ def _write_json_atomic(path: Path, data: dict) -> None:
 
 class SegmentedRecorder:
     """
-    A recording as a directory of complete bags, each closed after ``segment_s`` seconds.
+    A recording as one rosbag2 bag of split files, each closed after ``segment_s`` seconds.
 
     Options:
-        directory: recording directory; created, or an existing empty directory.
+        directory: the bag directory; created, or an existing empty directory. Its name
+            names the split files (``<name>_0.mcap``, ...).
         storage: 'mcap' (default) or 'sqlite3'.
-        segment_s: wall-clock life of a segment, s (> 0; default 5 s). A segment is closed
+        segment_s: wall-clock life of a split file, s (> 0; default 5 s). A file is closed
             on the first write after that time, or by a background thread if no write comes.
-        metadata: JSON-serialisable dict stored with every segment (e.g. node parameters
-            and the bearing definition).
+        metadata: JSON-serialisable dict stored in the bag's ``custom_data`` (e.g. node
+            parameters and the bearing definition).
+        qos: topic -> the QoS profiles its publisher offered (list of
+            :func:`~bearing_twin.bag.rosbag2.qos_profile` dicts); asked once per topic, the
+            answer is kept for the whole recording. Default: none.
         clock: wall clock in s (for tests); default ``time.monotonic``.
-        background: finish segments in a background thread (default True): ``write``
-            then never waits for a segment's index and ``metadata.yaml`` to be written
-            (tens of ms), and an expired segment is closed even when no message arrives.
-            Without it, segments are closed synchronously by ``write`` and ``close``.
-            sqlite3 connections cannot change threads, so with sqlite3 storage segments
-            are always closed synchronously (by the first write after ``segment_s``).
+        background: finish files in a background thread (default True): ``write`` then
+            never waits for a file's index to be written (tens of ms), and an expired file is
+            closed even when no message arrives. sqlite3 connections cannot change threads,
+            so with sqlite3 files are always closed synchronously (by the first write after
+            ``segment_s``).
 
-    ``write`` and ``close`` may be called from any thread (one lock guards the writer).
+    Fields: ``segments`` the complete split files, ``count`` messages written, ``error``
+    why the recording stopped ('' while it runs), ``dropped`` messages not recorded after it
+    stopped. ``write`` and ``close`` may be called from any thread.
 
     """
 
     def __init__(self, directory: str | Path, storage: str = 'mcap', segment_s: float = 5.0,
                  metadata: dict | None = None, clock: Callable[[], float] = time.monotonic,
-                 background: bool = True) -> None:
+                 background: bool = True, qos: Callable[[str], list] | None = None) -> None:
         if not (isinstance(segment_s, (int, float)) and math.isfinite(segment_s)
                 and segment_s > 0.0):
             raise WriterError(f'segment_s must be a finite time > 0 s, got {segment_s!r}')
         storage_plugin(storage)
         self.directory = Path(directory)
+        self.name = self.directory.resolve().name or 'bag'
         self.storage = storage
         self.segment_s = float(segment_s)
         self._clock = clock
+        self._qos_of = qos
         self._lock = threading.Lock()
+        self._files_lock = threading.Lock()
         self._bag: BagWriter | None = None
         self._opened = 0.0
         self._index = 0
         self._closed = False
+        self._qos: dict[str, list] = {}
+        self._latched: dict[str, tuple[str, int, bytes]] = {}
+        self._topics: dict[str, rb.TopicInfo] = {}
+        self._files: list[rb.FileInfo] = []
         self.segments: list[Path] = []
         self.count = 0
+        self.dropped = 0
         self.error = ''
         if self.directory.exists():
             if not self.directory.is_dir():
@@ -172,6 +268,7 @@ class SegmentedRecorder:
                                   'choose a new one (recordings are never overwritten)')
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
+            (self.directory / SPLITS).mkdir()
         except OSError as exc:
             raise WriterError(f'cannot create record directory {self.directory}: '
                               f'{exc.strerror}') from None
@@ -181,7 +278,7 @@ class SegmentedRecorder:
         self._background = background and storage != 'sqlite3'
         self._thread = None
         if self._background:
-            self._thread = threading.Thread(target=self._watch, name='bag-segments',
+            self._thread = threading.Thread(target=self._watch, name='bag-splits',
                                             daemon=True)
             self._thread.start()
         ref = weakref.ref(self)
@@ -190,7 +287,7 @@ class SegmentedRecorder:
 
     # ------------------------------------------------------------------------------------
     def set_metadata(self, metadata: dict) -> None:
-        """Replace the metadata; it applies to the segments opened from now on."""
+        """Replace the metadata; it applies to the files opened from now on."""
         try:
             text = json.dumps(metadata, sort_keys=True)
         except (TypeError, ValueError) as exc:
@@ -198,44 +295,76 @@ class SegmentedRecorder:
         with self._lock:
             self.metadata = json.loads(text)
             self._meta_text = text
-            _write_json_atomic(self.directory / SIDECAR, {
-                'format': FORMAT, 'storage': self.storage, 'segment_s': self.segment_s,
-                'metadata': self.metadata})
+            try:
+                _write_json_atomic(self.directory / SIDECAR, {
+                    'format': FORMAT, 'storage': self.storage, 'segment_s': self.segment_s,
+                    'metadata': self.metadata})
+            except OSError as exc:
+                raise WriterError(f'cannot write {self.directory / SIDECAR}: '
+                                  f'{_why(exc)}') from None
+
+    @property
+    def custom_data(self) -> dict[str, str]:
+        """Return the bag's ``custom_data``: the recording's metadata (JSON) and format."""
+        return {META_KEY: self._meta_text, 'format': FORMAT}
+
+    @property
+    def failed(self) -> bool:
+        """Tell whether a write error stopped the recording (see :attr:`error`)."""
+        return bool(self.error)
 
     def write(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
         """Record one message: CDR bytes as on the wire, stamped t_ns (ns)."""
         with self._lock:
+            if self.error:
+                self._fail(OSError())
+                self.dropped += 1
+                raise WriterError(self.error)
             if self._closed:
                 raise WriterError(f'recorder of {self.directory} is closed')
-            now = self._clock()
-            if self._bag is not None and now - self._opened >= self.segment_s:
-                self._close_segment()
-            if self._bag is None:
-                self._open_segment(now)
-            self._bag.write(topic, msgtype, t_ns, data)
+            try:
+                now = self._clock()
+                if self._bag is not None and now - self._opened >= self.segment_s:
+                    self._close_split()
+                if self._bag is None:
+                    self._open_split(now)
+                self._bag.write(topic, msgtype, t_ns, data)
+            except Exception as exc:  # noqa: B902 - disk full, I/O error, ...
+                self._fail(exc)
+                self.dropped += 1
+                raise WriterError(self.error) from None
+            if topic in self._latched or rb.is_latched(self._qos.get(topic, ())):
+                self._latched[topic] = (msgtype, int(t_ns), bytes(data))
             self.count += 1
 
     def rotate(self) -> None:
-        """Close the open segment now if it has expired (the background thread calls this)."""
+        """Close the open file now if it has expired (the background thread calls this)."""
         with self._lock:
             if self._bag is not None and self._clock() - self._opened >= self.segment_s:
-                self._close_segment()
+                self._close_split()
 
     def close(self) -> None:
-        """Close the open segment and wait until every segment is complete. Idempotent."""
+        """
+        Close the open file and wait until every file is complete. Idempotent.
+
+        Raises WriterError only if closing itself fails; a recording already stopped by a
+        write error closes quietly (:attr:`error` says why it stopped).
+        """
         with self._lock:
             if self._closed:
                 return
             self._closed = True
             bag, self._bag = self._bag, None
+            before = self.error
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join()
         self._finish_pending()
         if bag is not None:
             self._finish(bag)
+        shutil.rmtree(self.directory / SPLITS, ignore_errors=True)
         atexit.unregister(self._atexit)
-        if self.error:
+        if self.error and not before:
             raise WriterError(self.error)
 
     def __enter__(self) -> 'SegmentedRecorder':
@@ -245,15 +374,33 @@ class SegmentedRecorder:
         self.close()
 
     # ------------------------------------------------------------------------------------
-    def _open_segment(self, now: float) -> None:
-        path = self.directory / f'seg_{self._index:05d}'
-        self._bag = BagWriter(path, self.storage, {
-            META_KEY: self._meta_text, SEGMENT_KEY: str(self._index), 'format': FORMAT})
+    def _topic_qos(self, topic: str) -> list:
+        """Return the QoS of a topic: asked once, the same in every file (readers match on it)."""
+        profiles = self._qos.get(topic)
+        if profiles is None:
+            profiles = []
+            if self._qos_of is not None:
+                try:
+                    profiles = list(self._qos_of(topic) or [])
+                except Exception:  # noqa: B902 - no QoS is better than no recording
+                    profiles = []
+            self._qos[topic] = profiles
+        return profiles
+
+    def _open_split(self, now: float) -> None:
+        name = rb.split_name(self.name, self._index, self.storage)
+        tmp = self.directory / SPLITS / name.rsplit('.', 1)[0]
+        bag = BagWriter(tmp, self.storage, {**self.custom_data, SEGMENT_KEY: str(self._index)},
+                        qos=self._topic_qos)
+        self._bag = bag
         self._opened = now
         self._index += 1
+        # a latched topic's last message again at the start of the file, with its stamp
+        for topic, (msgtype, t_ns, data) in self._latched.items():
+            bag.write(topic, msgtype, t_ns, data)
 
-    def _close_segment(self) -> None:
-        """Detach the open segment (lock held); finish it now or in the background."""
+    def _close_split(self) -> None:
+        """Detach the open file (lock held); finish it now or in the background."""
         if self._bag is None:
             return
         bag, self._bag = self._bag, None
@@ -262,13 +409,44 @@ class SegmentedRecorder:
         else:
             self._finish(bag)
 
+    def _set_error(self, exc: BaseException) -> None:
+        """Keep the first write error: the recording stops there."""
+        with self._files_lock:
+            if not self.error:
+                self.error = (f'recording to {self.directory} stopped: {_why(exc)}; the '
+                              f'{len(self._files)} complete file(s) before it are kept')
+
+    def _fail(self, exc: BaseException) -> None:
+        """Stop recording after a write error (lock held): drop the open file."""
+        self._set_error(exc)
+        bag, self._bag = self._bag, None
+        if bag is not None:
+            bag.abort()
+
     def _finish(self, bag: BagWriter) -> None:
+        """Close one file, move it into the bag and rewrite ``metadata.yaml``."""
+        if self.error:
+            bag.abort()
+            return
         try:
             bag.close()
-        except WriterError as exc:  # kept for the owner: close() raises it
-            self.error = self.error or str(exc)
-            return
-        self.segments.append(bag.path)
+            final = self.directory / rb.split_name(self.name, int(
+                bag.path.name.rsplit('_', 1)[1]), self.storage)
+            os.replace(bag.storage_file, final)
+            shutil.rmtree(bag.path, ignore_errors=True)
+            with self._files_lock:
+                self._files.append(rb.FileInfo(final.name, bag.start_ns,
+                                               bag.end_ns - bag.start_ns, bag.count))
+                for name, info in bag.topics.items():
+                    total = self._topics.setdefault(
+                        name, rb.TopicInfo(name, info.msgtype, info.type_hash, info.qos))
+                    total.count += info.count
+                self.segments.append(final)
+                rb.write_metadata(self.directory, rb.bag_metadata(
+                    self.storage, self._topics.values(), self._files, self.custom_data))
+        except Exception as exc:  # noqa: B902 - kept: write() raises it
+            self._set_error(exc)
+            bag.abort()
 
     def _finish_pending(self) -> None:
         while True:
