@@ -7,12 +7,18 @@ The publishing itself, with rclpy, is :func:`bearing_twin.ros.player.play`; no r
 from __future__ import annotations
 
 import dataclasses
+import re
+import struct
 
 from .errors import BagError, ReaderError
 from .reader import Recording
 from .recording import is_twin_metadata, topic_map
 from .rig import find_input
+from .typestore import typestore
 from ..interface.inputs import LOAD, SPEED
+
+TYPE_NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*/msg/[A-Z][A-Za-z0-9_]*$')
+HEADER = 'std_msgs/msg/Header'
 
 CLOCK = '/clock'
 
@@ -85,3 +91,49 @@ def input_topics(rec: Recording, opts: PlayOptions) -> list[str]:
     except BagError:
         return [speed]
     return [speed] if load == speed else [speed, load]
+
+
+def known_type(msgtype: str) -> str:
+    """
+    Return ``msgtype`` if the ROS 2 Jazzy type store knows it, else ReaderError.
+
+    A bag names its types as text; they are resolved against the type store only, so that
+    no Python module named in a bag is ever imported before it is known to be a message
+    package of ROS 2 Jazzy.
+    """
+    if not TYPE_NAME.match(msgtype) or msgtype not in typestore().types:
+        raise ReaderError(f'unsupported type {msgtype!r}: not a message type of the ROS 2 '
+                          'Jazzy type store')
+    return msgtype
+
+
+def has_header(msgtype: str) -> bool:
+    """Tell whether a message type starts with a std_msgs/Header (a stamp)."""
+    fields = typestore().fielddefs[msgtype][1]
+    return bool(fields) and fields[0][1][1] == HEADER
+
+
+def check_stamps(rec: Recording, topics: list[str]) -> int:
+    """
+    Refuse a bag whose header stamps go backwards on a topic to play (ReaderError).
+
+    Receive times come in order from the readers; a header stamp (non-zero) older than the
+    one before on the same topic would make a twin reject the sample, as the offline replay
+    refuses it. Returns the number of messages checked.
+    """
+    stamped = {t for t in topics if has_header(rec.topics[t])}
+    prev: dict[str, int] = {}
+    n = 0
+    for topic, _, _, data in rec.messages(sorted(stamped)):
+        n += 1
+        if len(data) < 12:
+            continue  # too short for a header: the twin rejects it as undecodable
+        sec, nanosec = struct.unpack_from('<iI' if data[1] else '>iI', data, 4)
+        t_ns = sec * 1_000_000_000 + nanosec
+        if t_ns == 0:
+            continue  # no stamp: the twin uses the time of arrival
+        if t_ns < prev.get(topic, t_ns):
+            raise ReaderError(f'stamps go backwards on {topic}: {t_ns * 1e-9:.9f} s after '
+                              f'{prev[topic] * 1e-9:.9f} s (message {n}); not played')
+        prev[topic] = t_ns
+    return n

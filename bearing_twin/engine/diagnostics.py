@@ -201,3 +201,20 @@ def status_level(statuses: Iterable[Any], name: str = SKID) -> int | None:
             level = status['level'] if isinstance(status, dict) else status.level
             return level[0] if isinstance(level, (bytes, bytearray)) else int(level)
     return None
+
+
+RECORDING = 'recording'
+
+
+def recording_status(result: Any, error: str) -> dict:
+    """
+    Field dict of the recording status: ERROR with the reason the recording stopped.
+
+    The live node adds it to /diagnostics after a write error (disk full, ...) stopped its
+    recording; it is never recorded (the recording has stopped), so a replay is unaffected.
+    """
+    settings = result.settings
+    stat = StatusWrapper(f'{settings.name}: {RECORDING}', settings.hardware_id or result.bearing)
+    stat.summary(ERROR, error)
+    stat.add('recording', False)
+    return stat.fields()

@@ -16,12 +16,12 @@ from typing import Callable
 
 from builtin_interfaces.msg import Time
 import rclpy
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from .messages import message_class
 from ..bag.errors import ReaderError
-from ..bag.play import CLOCK, input_topics, PlayOptions, PlayStats
+from ..bag.play import check_stamps, CLOCK, input_topics, known_type, PlayOptions, PlayStats
 from ..bag.reader import open_bag, Recording
 from ..interface.stamps import stamp_of_ns
 
@@ -29,6 +29,7 @@ __all__ = ['PlayOptions', 'PlayStats', 'play']
 
 
 def _message_class(msgtype: str) -> type:
+    known_type(msgtype)  # never import a module a bag names unless it is a Jazzy package
     try:
         return message_class(msgtype)
     except (ImportError, AttributeError, ValueError):
@@ -36,20 +37,43 @@ def _message_class(msgtype: str) -> type:
             from None
 
 
+def playback_qos(profiles: list[dict]) -> QoSProfile:
+    """
+    Return the QoS to publish a topic with, from the profiles its publishers offered when recorded.
+
+    Reliable unless every publisher was best effort, transient local (latched) if every one
+    was, as ``ros2 bag play`` adapts it; without recorded QoS: reliable, volatile, depth 100.
+    """
+    if not profiles:
+        return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST)
+    best_effort = all(str(p.get('reliability')) == 'best_effort' for p in profiles)
+    latched = all(str(p.get('durability')) == 'transient_local' for p in profiles)
+    return QoSProfile(
+        depth=max(1, max(int(p.get('depth') or 0) for p in profiles)) if latched else 100,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        history=HistoryPolicy.KEEP_LAST)
+
+
 def play(path: str, opts: PlayOptions, warn: Callable[[str], None] | None = None,
          say: Callable[[str], None] | None = None) -> PlayStats:
     """Publish the bag at ``path``; return what was published (see the module docstring)."""
     rec = open_bag(path, warn=warn)
-    topics = input_topics(rec, opts)
+    try:
+        topics = input_topics(rec, opts)
+        classes = {t: _message_class(rec.topics[t]) for t in topics}
+        check_stamps(rec, topics)
+    except BaseException:
+        rec.close()
+        raise
     context = rclpy.Context()
     rclpy.init(context=context)
     stats = PlayStats()
     try:
         node = rclpy.create_node(opts.node_name, context=context)
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST)
-        pubs = {t: node.create_publisher(_message_class(rec.topics[t]), opts.remap.get(t, t),
-                                         qos) for t in topics}
+        pubs = {t: node.create_publisher(classes[t], opts.remap.get(t, t),
+                                         playback_qos(rec.qos(t))) for t in topics}
         clock_pub = None
         if opts.clock:
             clock_pub = node.create_publisher(Clock, CLOCK, QoSProfile(

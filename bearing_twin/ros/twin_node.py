@@ -36,6 +36,7 @@ from std_srvs.srv import Trigger
 from .messages import (descriptor, fill_message, input_qos, LATCHED_QOS, message_class,
                        NUMERIC_LOOKING, QOS)
 from ..engine import settings as S
+from ..engine.diagnostics import recording_status
 from ..engine.runner import runner_from_parameters, StepResult
 from ..interface import topics as T
 from ..interface.inputs import adapters_for, InputAdapter
@@ -119,6 +120,8 @@ class TwinNode(Node):
         self._lag_s: float | None = None
         self._ignored_logged = 0.0
         self.recorder = None
+        self.recording_error = ''
+        """Why the recording stopped (a write error: disk full, ...); '' while it runs."""
         self._seq = 0
         self._events_topic = self.get_fully_qualified_name().rstrip('/') + '/events'
         if values['record_dir']:
@@ -167,7 +170,14 @@ class TwinNode(Node):
                                       events_topic=self._events_topic)
         self.recorder = SegmentedRecorder(values['record_dir'], storage=values['record_storage'],
                                           segment_s=values['record_segment_s'],
-                                          metadata=metadata)
+                                          metadata=metadata, qos=self._offered_qos)
+
+    def _offered_qos(self, topic: str) -> list:
+        """Return the QoS offered on a recorded topic (own publisher's, or the inputs')."""
+        from .qos import offered_qos, qos_dict
+        if topic == self._events_topic:
+            return [qos_dict(QOS['reliable'])]
+        return offered_qos(self, topic, {p.topic_name: p for p in self._topic_pubs.values()})
 
     def _now(self) -> tuple[int, float]:
         ns = self.get_clock().now().nanoseconds
@@ -176,9 +186,15 @@ class TwinNode(Node):
     def _record(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
         try:
             self.recorder.write(topic, msgtype, t_ns, data)
-        except Exception as exc:  # a full disk must not stop the twin
-            self.get_logger().error(f'recording stopped: {exc}', once=True)
-            self.recorder = None
+        except Exception as exc:  # noqa: B902 - a full disk must not stop the twin
+            # one log line; /diagnostics carries the reason as an ERROR status from now on
+            recorder, self.recorder = self.recorder, None
+            self.recording_error = str(exc)
+            self.get_logger().error(self.recording_error)
+            try:
+                recorder.close()  # the complete files and metadata.yaml stay as they were
+            except Exception:  # noqa: B902, S110 - already reported
+                pass
 
     def _subscribe(self, adapter: InputAdapter) -> None:
         msg_class = message_class(adapter.msgtype)
@@ -368,10 +384,18 @@ class TwinNode(Node):
             self._record(pub.topic_name, topic.msgtype, t_ns, data)
         return sent
 
+    def _with_recording_status(self, topic: T.Topic, fields: dict, result: StepResult) -> dict:
+        """/diagnostics gets an ERROR status once a write error has stopped the recording."""
+        if not self.recording_error or topic is not T.DIAGNOSTICS:
+            return fields
+        return {**fields, 'status': [*fields['status'],
+                                     recording_status(result, self.recording_error)]}
+
     def publish(self, result: StepResult) -> None:
         """Publish (and record) every topic due with one result (the topic table says which)."""
         t_ns = ns_of_seconds(result.t)
-        sent = [self._send(topic, fields, t_ns) for topic, fields in T.result_messages(result)]
+        sent = [self._send(topic, self._with_recording_status(topic, fields, result), t_ns)
+                for topic, fields in T.result_messages(result)]
         if not all(sent):
             return  # shut down during this chunk: recorded, not published
         if result.reset_reason:
