@@ -152,12 +152,20 @@ def write_metadata(directory: Path, document: dict) -> Path:
     return path
 
 
-class _NoAliasLoader(yaml.SafeLoader):
-    """The safe loader without aliases: a bag's metadata has none, an alias bomb has many."""
+MAX_ALIASES = 64
+"""Most YAML aliases a bag's metadata may hold (rosbag2 writes none; an alias bomb has many)."""
+
+
+class _FewAliasesLoader(yaml.SafeLoader):
+    """The safe loader, refusing more than :data:`MAX_ALIASES` aliases."""
+
+    aliases = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
-            raise yaml.YAMLError('aliases are not allowed in bag metadata')
+            self.aliases += 1
+            if self.aliases > MAX_ALIASES:
+                raise yaml.YAMLError(f'more than {MAX_ALIASES} aliases')
         return super().compose_node(parent, index)
 
 
@@ -172,7 +180,7 @@ def read_metadata(directory: Path, limit: int = 16 << 20) -> dict:
     if size > limit:
         raise ValueError(f'{path} is {size} bytes, more than a bag metadata file can be')
     try:
-        doc = yaml.load(path.read_text(encoding='utf8'), Loader=_NoAliasLoader)  # noqa: S506
+        doc = yaml.load(path.read_text(encoding='utf8'), Loader=_FewAliasesLoader)  # noqa: S506
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         where = getattr(exc, 'problem_mark', None)
         at = f' at line {where.line + 1}' if where is not None else ''
