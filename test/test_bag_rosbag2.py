@@ -296,7 +296,7 @@ TYPE_BAG = textwrap.dedent("""
 
 def run_cli(*args):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, '-m', 'bearing_twin', *args], env=env,
+    return subprocess.run([sys.executable, '-m', 'bearing_twin', *args], env=env, cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
 
 

@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import collections
 import json
+import signal
 import sys
+import threading
 import time
 from typing import Any, Callable
 
@@ -27,9 +29,10 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
@@ -425,13 +428,33 @@ class TwinNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run bearing_twin twin_node``; SIGINT and SIGTERM exit 0."""
-    rclpy.init(args=args)
+    """
+    Entry point of ``ros2 run bearing_twin twin_node``; SIGINT and SIGTERM exit 0.
+
+    The signals only set a flag that the spin loop checks between callbacks, so a chunk is
+    never cut in the middle: rclpy's own handler raised KeyboardInterrupt wherever the
+    callback was, e.g. inside the runner after the chunk event was recorded but before its
+    outputs were (a recording one chunk short, which the replay reported as a MISMATCH).
+    A second signal interrupts at once.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def on_signal(*_: Any) -> None:
+        if stop.is_set():  # a second signal: the node hangs in a callback, stop now
+            raise KeyboardInterrupt
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
     node = None
     code = 0
     try:
         node = TwinNode()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterError, ParameterException, ValueError) as exc:
