@@ -254,6 +254,7 @@ class SegmentedRecorder:
         self._closed = False
         self._qos: dict[str, list] = {}
         self._latched: dict[str, tuple[str, int, bytes]] = {}
+        self._latched_topics: set[str] = set()
         self._topics: dict[str, rb.TopicInfo] = {}
         self._files: list[rb.FileInfo] = []
         self.segments: list[Path] = []
@@ -333,7 +334,7 @@ class SegmentedRecorder:
                 self._fail(exc)
                 self.dropped += 1
                 raise WriterError(self.error) from None
-            if topic in self._latched or rb.is_latched(self._qos.get(topic, ())):
+            if topic in self._latched_topics:
                 self._latched[topic] = (msgtype, int(t_ns), bytes(data))
             self.count += 1
 
@@ -385,6 +386,8 @@ class SegmentedRecorder:
                 except Exception:  # noqa: B902 - no QoS is better than no recording
                     profiles = []
             self._qos[topic] = profiles
+            if rb.is_latched(profiles):
+                self._latched_topics.add(topic)
         return profiles
 
     def _open_split(self, now: float) -> None:
@@ -393,7 +396,9 @@ class SegmentedRecorder:
         bag = BagWriter(tmp, self.storage, {**self.custom_data, SEGMENT_KEY: str(self._index)},
                         qos=self._topic_qos)
         self._bag = bag
-        self._opened = now
+        # the file's life starts when it is ready: creating one (sqlite3: a database, fsync)
+        # can take longer than segment_s on a loaded machine, which gave files of 1 message
+        self._opened = max(now, self._clock())
         self._index += 1
         # a latched topic's last message again at the start of the file, with its stamp
         for topic, (msgtype, t_ns, data) in self._latched.items():
