@@ -34,6 +34,8 @@ import time
 from typing import Any, Callable
 import weakref
 
+from rosbags.interfaces import (Connection, ConnectionExtRosbag2, MessageDefinition,
+                                MessageDefinitionFormat)
 from rosbags.rosbag2 import storage_mcap, StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 
@@ -69,7 +71,7 @@ class McapStorage(storage_mcap.McapWriter):
     rosbags' MCAP storage writer, with the channel metadata rosbag2_storage_mcap writes.
 
     Each channel carries ``offered_qos_profiles`` (v9 YAML) and ``topic_type_hash``
-    (RIHS01), and the embedded bag metadata says ``ros_distro: jazzy``.
+    (RIHS01); the embedded bag metadata is :class:`TwinWriter`'s (``ros_distro: jazzy``).
     """
 
     def add_connection(self, connection: Any, offered_qos_profiles: str) -> None:
@@ -84,15 +86,74 @@ class McapStorage(storage_mcap.McapWriter):
         self.channel_stats[connection.id] = 0
         storage_mcap.write_channel(self.chunk.bio, self.channels[-1], self.schemas)
 
-    def close(self, version: int, metadata: str) -> None:
-        super().close(version, metadata.replace('ros_distro: rosbags',
-                                                f'ros_distro: {rb.ROS_DISTRO}'))
-
 
 class TwinWriter(Writer):
-    """rosbags' Writer with :class:`McapStorage` for MCAP."""
+    """
+    rosbags' Writer with :class:`McapStorage` for MCAP, and cheaper connections and close.
+
+    rosbags dumps each connection's QoS with ruamel.yaml, about 30 ms a connection on a
+    loaded machine: some 0.7 s for the 24 topics of each split file of a recording, on the
+    node's executor thread. Here the QoS text is dumped once per distinct profile list (with
+    libyaml) and the bag's metadata with libyaml at close. No compression.
+    """
 
     STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: McapStorage}
+
+    def add_qos_connection(self, topic: str, msgtype: str, msgdef: str, rihs01: str,
+                           profiles: list) -> Any:
+        """Add a connection with its offered QoS profiles (v9 dicts); return it."""
+        if not self.storage:
+            raise WriterError('Bag was not opened.')
+        text, qos = _qos_of(profiles)
+        fmt = (MessageDefinitionFormat.IDL if msgdef.startswith('=' * 80 + '\nIDL: ')
+               else MessageDefinitionFormat.MSG)
+        connection = Connection(
+            id=len(self.connections) + 1, topic=topic, msgtype=msgtype,
+            msgdef=MessageDefinition(fmt, msgdef), digest=rihs01, msgcount=0,
+            ext=ConnectionExtRosbag2(serialization_format='cdr', offered_qos_profiles=qos),
+            owner=self)
+        if msgtype not in self.added_types:
+            self.storage.add_msgtype(connection)
+            self.added_types.add(msgtype)
+        self.storage.add_connection(connection, text)
+        self.connections.append(connection)
+        self.counts[connection.id] = 0
+        self.qos_profiles[connection.id] = profiles
+        return connection
+
+    def open(self) -> None:
+        """Open for writing (see rosbags' ``Writer.open``)."""
+        self.qos_profiles: dict[int, list] = {}
+        super().open()
+
+    def close(self) -> None:
+        """Close the storage with the bag's metadata and write ``metadata.yaml``."""
+        assert self.storage
+        path = self.storage.path
+        count = sum(self.counts.values())
+        start = self.min_timestamp if count else 0
+        duration = max(0, self.max_timestamp - self.min_timestamp) if count else 0
+        doc = rb.bag_metadata(
+            self.storage_plugin.name.lower(),
+            [rb.TopicInfo(c.topic, c.msgtype, c.digest, self.qos_profiles.get(c.id, []),
+                          self.counts[c.id]) for c in self.connections],
+            [rb.FileInfo(path.name, start, duration, count)], self.custom_data)
+        info = doc['rosbag2_bagfile_information']
+        self.storage.close(self.version, rb.dump_yaml(info).strip())
+        self.storage = None
+        rb.write_metadata(self.path, doc, sync=False)
+
+
+@functools.lru_cache(maxsize=64)
+def _qos_cached(key: str) -> tuple[str, list]:
+    profiles = json.loads(key)
+    return rb.qos_text(profiles), parse_qos(profiles)
+
+
+def _qos_of(profiles: list) -> tuple[str, list]:
+    """Return (MCAP channel text, rosbags Qos list) of a list of v9 profile dicts."""
+    text, qos = _qos_cached(json.dumps(profiles, sort_keys=True))
+    return text, list(qos)
 
 
 class BagWriter:
@@ -147,8 +208,7 @@ class BagWriter:
         if conn is None:
             msgdef, rihs01 = _msgdef(msgtype)
             profiles = list(self._qos(topic) or []) if self._qos is not None else []
-            conn = self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=rihs01,
-                                               offered_qos_profiles=parse_qos(profiles))
+            conn = self._writer.add_qos_connection(topic, msgtype, msgdef, rihs01, profiles)
             self._connections[key] = conn
             self.topics.setdefault(topic, rb.TopicInfo(topic, msgtype, rihs01, profiles))
         return conn
@@ -183,10 +243,6 @@ class BagWriter:
         writer, self._writer = self._writer, None
         try:
             writer.close()
-            meta = self.path / rb.METADATA
-            text = meta.read_text(encoding='utf8')
-            meta.write_text(text.replace('ros_distro: rosbags', f'ros_distro: {rb.ROS_DISTRO}'),
-                            encoding='utf8')
         except Exception as exc:
             raise WriterError(f'cannot close bag {self.path}: {_why(exc)}') from None
 

@@ -59,9 +59,12 @@ def is_latched(profiles: Iterable[dict]) -> bool:
                for p in profiles or ())
 
 
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
 def dump_yaml(data: Any) -> str:
     """Dump YAML in block style, keys in the given order (as rosbag2's files read)."""
-    return yaml.safe_dump(data, default_flow_style=False, sort_keys=False)
+    return yaml.dump(data, Dumper=_DUMPER, default_flow_style=False, sort_keys=False)
 
 
 def qos_text(profiles: list[dict]) -> str:
@@ -140,14 +143,15 @@ def bag_metadata(storage: str, topics: Iterable[TopicInfo], files: Iterable[File
     return {'rosbag2_bagfile_information': info}
 
 
-def write_metadata(directory: Path, document: dict) -> Path:
+def write_metadata(directory: Path, document: dict, sync: bool = True) -> Path:
     """Write ``metadata.yaml`` atomically (temporary file, fsync, rename); return its path."""
     path = Path(directory) / METADATA
     tmp = path.with_name(METADATA + '.tmp')
     with open(tmp, 'w', encoding='utf8') as f:
         f.write(dump_yaml(document))
-        f.flush()
-        os.fsync(f.fileno())
+        if sync:
+            f.flush()
+            os.fsync(f.fileno())
     os.replace(tmp, path)
     return path
 
