@@ -121,10 +121,9 @@ class TwinWriter(Writer):
         self.qos_profiles[connection.id] = profiles
         return connection
 
-    def open(self) -> None:
-        """Open for writing (see rosbags' ``Writer.open``)."""
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
         self.qos_profiles: dict[int, list] = {}
-        super().open()
 
     def close(self) -> None:
         """Close the storage with the bag's metadata and write ``metadata.yaml``."""
