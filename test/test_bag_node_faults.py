@@ -105,7 +105,7 @@ def test_full_disk_stops_the_recording_and_the_twin_runs_on(context, tmp_path, m
     capsys.readouterr()
 
 
-def test_live_recording_carries_the_offered_qos(context, tmp_path):
+def test_live_recording_carries_the_offered_qos(context, tmp_path, capsys):
     from bearing_twin.ros.twin_node import TwinNode
     rec_dir = tmp_path / 'rec'
     node = TwinNode(context=context, parameter_overrides=[
@@ -148,3 +148,12 @@ def test_live_recording_carries_the_offered_qos(context, tmp_path):
     assert first < len(per_file) - 1 and all(per_file[first:]), per_file
     bag = open_bag(rec_dir)
     assert sum(1 for _ in bag.messages(['/skid'])) < sum(per_file)
+    bag.close()
+    # the replay's output bag has the live node's QoS too, and replays as well
+    assert main(['replay', str(rec_dir), '--out', str(tmp_path / 'out'), '--quiet']) == 0
+    out = rb.read_metadata(tmp_path / 'out')
+    qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
+           for t in out['topics_with_message_count']}
+    assert qos['/skid'][0]['durability'] == 'transient_local'
+    assert qos['/cage_speed'][0]['reliability'] == 'reliable'
+    assert out['ros_distro'] == 'jazzy'

@@ -327,3 +327,20 @@ def test_play_refuses_stamps_that_go_backwards(tmp_path):
     assert res.returncode == 2, res
     assert 'stamps go backwards on /joint_states' in res.stderr
     assert 'published' not in res.stdout
+
+
+def test_files_end_only_at_marks(tmp_path):
+    """A file that ended inside a chunk left the complete files a chunk's outputs short."""
+    clock = FakeClock()
+    rec = SegmentedRecorder(tmp_path / 'm', segment_s=1.0, clock=clock, background=False,
+                            on_marks=True)
+    for chunk in range(10):
+        rec.mark()  # the node marks the start of each callback
+        for k in range(5):  # one chunk: five messages, 0.1 s of wall time each
+            clock.t = chunk * 0.5 + k * 0.1
+            rec.write('/shaft_speed', F64, 1_000_000_000 + (chunk * 5 + k) * 1_000_000,
+                      f64(float(chunk * 5 + k)))
+    rec.close()
+    counts = [f['message_count'] for f in rb.read_metadata(tmp_path / 'm')['files']]
+    assert len(counts) >= 3 and all(n % 5 == 0 for n in counts), counts
+    assert sum(counts) == 50

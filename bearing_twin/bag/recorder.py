@@ -281,6 +281,9 @@ class SegmentedRecorder:
             closed even when no message arrives. sqlite3 connections cannot change threads,
             so with sqlite3 files are always closed synchronously (by the first write after
             ``segment_s``).
+        on_marks: close an expired file only at :meth:`mark` (default False: at any write).
+            The node marks the start of each callback, so that a file never ends inside a
+            chunk: whatever files are complete (after a crash or a full disk) replay exactly.
 
     Fields: ``segments`` the complete split files, ``count`` messages written, ``error``
     why the recording stopped ('' while it runs), ``dropped`` messages not recorded after it
@@ -290,7 +293,8 @@ class SegmentedRecorder:
 
     def __init__(self, directory: str | Path, storage: str = 'mcap', segment_s: float = 5.0,
                  metadata: dict | None = None, clock: Callable[[], float] = time.monotonic,
-                 background: bool = True, qos: Callable[[str], list] | None = None) -> None:
+                 background: bool = True, qos: Callable[[str], list] | None = None,
+                 on_marks: bool = False) -> None:
         if not (isinstance(segment_s, (int, float)) and math.isfinite(segment_s)
                 and segment_s > 0.0):
             raise WriterError(f'segment_s must be a finite time > 0 s, got {segment_s!r}')
@@ -301,6 +305,7 @@ class SegmentedRecorder:
         self.segment_s = float(segment_s)
         self._clock = clock
         self._qos_of = qos
+        self._on_marks = on_marks
         self._lock = threading.Lock()
         self._files_lock = threading.Lock()
         self._bag: BagWriter | None = None
@@ -380,7 +385,8 @@ class SegmentedRecorder:
                 raise WriterError(f'recorder of {self.directory} is closed')
             try:
                 now = self._clock()
-                if self._bag is not None and now - self._opened >= self.segment_s:
+                if (not self._on_marks and self._bag is not None
+                        and now - self._opened >= self.segment_s):
                     self._close_split()
                 if self._bag is None:
                     self._open_split(now)
@@ -392,6 +398,11 @@ class SegmentedRecorder:
             if topic in self._latched_topics:
                 self._latched[topic] = (msgtype, int(t_ns), bytes(data))
             self.count += 1
+
+    def mark(self) -> None:
+        """Mark a point where the open file may end: close it here if it has expired."""
+        if self._bag is not None and self._clock() - self._opened >= self.segment_s:
+            self.rotate()
 
     def rotate(self) -> None:
         """Close the open file now if it has expired (the background thread calls this)."""
@@ -522,6 +533,7 @@ class SegmentedRecorder:
             try:
                 bag = self._finishing.get(timeout=period)
             except queue.Empty:
-                self.rotate()
+                if not self._on_marks:
+                    self.rotate()
                 continue
             self._finish(bag)

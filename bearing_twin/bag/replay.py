@@ -32,6 +32,7 @@ from typing import Any, Callable
 import numpy as np
 
 from . import codec
+from . import rosbag2 as rb
 from .errors import ReaderError
 from .format import FORMAT, META_KEY
 from .reader import open_bag, Recording
@@ -249,15 +250,27 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
 
     rec = open_bag(path, warn=note)
     writer = None
+    own_qos: dict[str, list] = {}
+
+    def offered(topic: str) -> list:
+        """Return the QoS of a topic in the output bag (the live node's, or as recorded)."""
+        if topic in own_qos:
+            return own_qos[topic]
+        return rec.qos(topic) if topic in rec.topics else [rb.qos_profile()]
+
     try:
         if out is not None:
-            writer = BagWriter(out, storage, {'format': FORMAT})
+            writer = BagWriter(out, storage, {'format': FORMAT}, qos=offered)
         runner, events, names, inputs, metadata, source = build_runner(
             rec, follow_events, opts or InputOptions(), bearing, overrides or {}, note,
             writer.write if writer is not None and copy_inputs else None)
         if writer is not None:
             writer.set_custom_data(META_KEY, json.dumps(metadata, sort_keys=True))
         outputs = names.outputs
+        for topic in tp.PUBLISHED:
+            own_qos[outputs[topic.name][0]] = [
+                rb.qos_profile(depth=1, durability='transient_local') if topic.latched
+                else rb.qos_profile()]
         replayed: dict[str, list[np.ndarray]] = {rel: [] for rel in outputs}
         results, model_s, span = _run(runner, events, names, writer, keep_results,
                                       replayed if source == 'events' else None)

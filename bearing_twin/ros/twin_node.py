@@ -173,7 +173,8 @@ class TwinNode(Node):
                                       events_topic=self._events_topic)
         self.recorder = SegmentedRecorder(values['record_dir'], storage=values['record_storage'],
                                           segment_s=values['record_segment_s'],
-                                          metadata=metadata, qos=self._offered_qos)
+                                          metadata=metadata, qos=self._offered_qos,
+                                          on_marks=True)
 
     def _offered_qos(self, topic: str) -> list:
         """Return the QoS offered on a recorded topic (own publisher's, or the inputs')."""
@@ -222,6 +223,8 @@ class TwinNode(Node):
         still) keep the order of arrival instead of being rejected. On ``/clock`` before its
         first message, samples without a header wait (recorded) for the first take on it.
         """
+        if self.recorder is not None:
+            self.recorder.mark()  # a split file may end here, between callbacks
         taken_all = []
         for k, (sub, msg_class, _adapter) in enumerate(self._inputs):
             for _ in range(self._input_qos.depth):
