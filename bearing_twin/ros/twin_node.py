@@ -427,7 +427,11 @@ class TwinNode(Node):
                 self.get_logger().warning(f'inputs still queued not taken: {exc}')
         recorder, self.recorder = self.recorder, None
         if recorder is not None:
-            recorder.close()
+            try:
+                recorder.close()
+            except Exception as exc:  # noqa: B902 - e.g. the disk filled up at the last file
+                self.recording_error = str(exc)
+                self.get_logger().error(self.recording_error)
 
 
 def main(args: list[str] | None = None) -> int:
