@@ -114,6 +114,7 @@ def test_recording_is_one_bag_that_independent_readers_decode(tmp_path):
     # the twin reads every latched message once, and every sample in order
     bag = open_bag(out)
     assert sum(1 for _ in bag.messages(['/skid'])) == skids
+    assert bag.counts == {'/skid': skids, '/shaft_speed': 60}
     values = [struct.unpack_from('<d', d, 4)[0] for _, _, _, d in bag.messages(['/shaft_speed'])]
     assert values == [float(k) for k in range(60)]
     assert bag.metadata == {'who': 'test'}

@@ -130,6 +130,11 @@ class Recording:
         nonempty = [s for s in segments if sum(s.counts.values())]
         self.start_ns = min((s.start_ns for s in nonempty), default=0)
         self.end_ns = max((s.end_ns for s in nonempty), default=0)
+        if len(segments) > 1:
+            # a latched message repeated at the start of each file counts once (such topics
+            # carry few messages: the skid flag changes rarely)
+            for topic in [t for t in self.topics if rb.is_latched(self.qos(t))]:
+                self.counts[topic] = sum(1 for _ in self.messages([topic]))
 
     @property
     def message_count(self) -> int:
