@@ -130,10 +130,12 @@ class Recording:
         nonempty = [s for s in segments if sum(s.counts.values())]
         self.start_ns = min((s.start_ns for s in nonempty), default=0)
         self.end_ns = max((s.end_ns for s in nonempty), default=0)
+        self._latched: set[str] = set()
         if len(segments) > 1:
             # a latched message repeated at the start of each file counts once (such topics
             # carry few messages: the skid flag changes rarely)
-            for topic in [t for t in self.topics if rb.is_latched(self.qos(t))]:
+            self._latched = {t for t in self.topics if rb.is_latched(self.qos(t))}
+            for topic in self._latched:
                 self.counts[topic] = sum(1 for _ in self.messages([topic]))
 
     @property
@@ -188,7 +190,7 @@ class Recording:
                  ) -> Iterator[tuple[str, str, int, bytes]]:
         """Yield (topic, type, t_ns, CDR bytes) in time order, segment after segment."""
         wanted = None if topics is None else set(topics)
-        latched = {t for t in self.topics if rb.is_latched(self.qos(t))}
+        latched = getattr(self, '_latched', set())
         last: dict[str, tuple[int, bytes]] = {}
         for seg in self._segments:
             if wanted is not None and not wanted.intersection(seg.topics):
