@@ -12,10 +12,12 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config',
+         glob('config/*.yaml') + glob('config/*.rviz') + glob('config/*.json')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
-    install_requires=['setuptools', 'numpy', 'numba', 'PyYAML', 'rosbags', 'matplotlib'],
+    install_requires=['setuptools', 'numpy', 'numba', 'PyYAML', 'rosbags', 'matplotlib',
+                      'tqdm'],
     # `colcon test` (colcon-core's pytest step) runs pytest only for a package that declares it as
     # a test dependency; otherwise it runs `python -m unittest`, which finds none of these tests.
     # extras_require, not tests_require: setuptools >= 72 drops tests_require as an unknown

@@ -24,6 +24,9 @@
     record_dir: ''             # empty: no recording
     record_storage: mcap       # mcap or sqlite3
     record_segment_s: 5.0      # life of one bag segment, s (wall clock)
+    markers_rate: 20.0         # live picture on ~/markers, Hz (node clock); 0.0: off
+    markers_frame: bearing     # frame_id of the markers (the bearing plane is its x-y plane)
+    markers_load_scale: 0.0    # N per m of the load arrow; 0.0: C0 / R_i
     # changeable at run time (validated; a refusal gives the reason)
     max_shaft_speed: 0.0       # |speed| samples above this are rejected, rad/s; 0.0: the
                                # bearing's limiting speed (its envelope)

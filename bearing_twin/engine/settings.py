@@ -167,6 +167,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     P('record_storage', 'mcap', 'storage of the recorded bags', choices=('mcap', 'sqlite3')),
     P('record_segment_s', 5.0, 'wall-clock life of one recorded bag segment', 's', 0.1,
       3600.0),
+    P('markers_rate', 20.0, 'rate of the live picture on ~/markers (visualization_msgs/'
+      'MarkerArray), node clock (0: off, no publisher)', 'Hz', 0.0, 100.0),
+    P('markers_frame', 'bearing', 'frame_id of ~/markers: the bearing plane is its x-y plane, '
+      'the load along -y'),
+    P('markers_load_scale', 0.0, 'N per m of the load arrow on ~/markers (0: C0 / R_i, the '
+      'arrow reaches the inner raceway at the static rating)', 'N/m', 0.0, 1e12),
 )
 """Every parameter of ``twin_node``, in declaration order."""
 del P

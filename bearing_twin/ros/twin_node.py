@@ -143,6 +143,13 @@ class TwinNode(Node):
         for adapter in adapters_for(values):
             self._subscribe(adapter)
 
+        self.markers = None
+        if values['markers_rate'] > 0.0:
+            from .markers import LivePicture
+            self.markers = LivePicture(self, values)
+            self.result_listeners.append(self.markers.keep)
+            self.create_timer(1.0 / values['markers_rate'], self.markers.publish)
+
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.timer = self.create_timer(values['chunk_period'], self._on_timer)

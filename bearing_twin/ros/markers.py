@@ -1,0 +1,174 @@
+"""
+``~/markers``: the live picture of the bearing as a visualization_msgs/MarkerArray.
+
+The geometry is :mod:`bearing_twin.engine.picture` (the same as the report's PNG); this
+module only turns a :class:`~bearing_twin.engine.picture.Picture` into markers. Every marker
+is an ADD with a stable namespace and id, in the frame ``markers_frame``, stamped with the
+model time of the state drawn, without a lifetime (each array replaces the last):
+
+===============  ====  ================  ================================================
+ns               id    type              what
+===============  ====  ================  ================================================
+``outer_race``   0     LINE_STRIP        outer raceway circle, radius R_o, at the origin
+``inner_race``   0     LINE_STRIP        inner raceway circle, radius R_i; ``pose.position``
+                                         is its centre (the computed displacement)
+``cage``         0     LINE_STRIP        cage ring on the pitch circle R_m, coloured by S_c
+``cage_webs``    0     LINE_LIST         one radial bar per web between two pockets
+``elements``     1..N  SPHERE            element j at its orbital position, diameter 2 R_r,
+                                         coloured by its slip ratio S_r
+``load``         0     ARROW             radial load from the inner race's centre, down,
+                                         W / load_scale m long (``points``: start, end)
+``alarm``        0     TEXT_VIEW_FACING  the skid alarm state, coloured by its level
+===============  ====  ================  ================================================
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from geometry_msgs.msg import Point
+import numpy as np
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..engine.picture import circle, Picture, picture_of_result
+from ..interface.stamps import stamp_of_seconds
+
+MARKER_QOS_DEPTH = 10
+"""Depth of the ``~/markers`` publisher (reliable, volatile)."""
+
+LINE_WIDTH = 0.08
+"""Width of the race and cage lines, in element radii R_r."""
+
+TEXT_HEIGHT = 0.7
+"""Height of the alarm text, in element radii R_r."""
+
+
+def _colour(rgba: Any) -> ColorRGBA:
+    r, g, b, a = (float(v) for v in rgba)
+    return ColorRGBA(r=r, g=g, b=b, a=a)
+
+
+def _points(xy: np.ndarray) -> list[Point]:
+    return [Point(x=float(x), y=float(y), z=0.0) for x, y in xy]
+
+
+class MarkerBuilder:
+    """Build (and refill) the MarkerArray of one bearing's pictures."""
+
+    def __init__(self, frame_id: str, first: Picture) -> None:
+        self.frame_id = frame_id
+        rr = first.element_radius
+        self._web = (first.pitch_radius - 0.45 * rr, first.pitch_radius + 0.45 * rr)
+        self.array = MarkerArray()
+        self._by_ns: dict[str, Marker] = {}
+
+        def add(ns: str, kind: int, mid: int = 0, colour: Any = (0.6, 0.6, 0.65, 1.0)
+                ) -> Marker:
+            m = Marker(ns=ns, id=mid, type=kind, action=Marker.ADD, frame_locked=False)
+            m.header.frame_id = frame_id
+            m.pose.orientation.w = 1.0
+            m.color = _colour(colour)
+            self.array.markers.append(m)
+            self._by_ns.setdefault(ns, m)
+            return m
+
+        width = LINE_WIDTH * rr
+        for ns, radius in (('outer_race', first.outer_radius), ('inner_race', first.inner_radius),
+                           ('cage', first.pitch_radius)):
+            m = add(ns, Marker.LINE_STRIP)
+            m.scale.x = width
+            m.points = _points(circle(radius))
+        webs = add('cage_webs', Marker.LINE_LIST, colour=(0.75, 0.55, 0.2, 1.0))
+        webs.scale.x = 2.0 * width
+        self._elements = []
+        for j in range(first.n_b):
+            m = add('elements', Marker.SPHERE, j + 1)
+            m.scale.x = m.scale.y = m.scale.z = 2.0 * rr
+            self._elements.append(m)
+        load = add('load', Marker.ARROW, colour=(0.2, 0.4, 1.0, 1.0))
+        load.scale.x, load.scale.y, load.scale.z = 0.15 * rr, 0.35 * rr, 0.5 * rr
+        text = add('alarm', Marker.TEXT_VIEW_FACING)
+        text.scale.z = TEXT_HEIGHT * rr
+        text.pose.position.y = -(first.outer_radius + 1.5 * rr)
+
+    def marker(self, ns: str) -> Marker:
+        """Return the (first) marker of a namespace."""
+        return self._by_ns[ns]
+
+    def build(self, pic: Picture) -> MarkerArray:
+        """Refill the array with one picture and return it."""
+        sec, nanosec = stamp_of_seconds(pic.t)
+        for m in self.array.markers:
+            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+        inner = self._by_ns['inner_race']
+        inner.pose.position.x, inner.pose.position.y = pic.inner_centre
+        self._by_ns['cage'].color = _colour(pic.cage_colour)
+        lo, hi = self._web
+        c, s = np.cos(pic.web_angles), np.sin(pic.web_angles)
+        segs = np.empty((2 * pic.n_b, 2))
+        segs[0::2, 0], segs[0::2, 1] = lo * c, lo * s
+        segs[1::2, 0], segs[1::2, 1] = hi * c, hi * s
+        self._by_ns['cage_webs'].points = _points(segs)
+        for m, (x, y), rgba in zip(self._elements, pic.element_centres, pic.element_colours):
+            m.pose.position.x, m.pose.position.y = float(x), float(y)
+            m.color = _colour(rgba)
+        self._by_ns['load'].points = [
+            Point(x=pic.load_start[0], y=pic.load_start[1], z=0.0),
+            Point(x=pic.load_end[0], y=pic.load_end[1], z=0.0)]
+        text = self._by_ns['alarm']
+        text.text = pic.alarm_text
+        text.color = _colour(pic.alarm_colour)
+        return self.array
+
+
+class LivePicture:
+    """
+    The node's ``~/markers`` publisher: keeps the newest result and its state, draws it.
+
+    :meth:`keep` is a result listener of the node (called right after each result is
+    published, while the model state is the one the result was taken from); :meth:`publish`
+    is the node's markers timer (``markers_rate``, node clock). A result is drawn once.
+    """
+
+    def __init__(self, node: Any, values: dict) -> None:
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        self.node = node
+        self.frame_id = str(values['markers_frame'])
+        self.load_scale = float(values['markers_load_scale'])
+        self.pub = node.create_publisher(
+            MarkerArray, '~/markers',
+            QoSProfile(depth=MARKER_QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST))
+        self.builder: MarkerBuilder | None = None
+        self.published = 0
+        self._kept: tuple[Any, np.ndarray] | None = None
+        self._drawn_t: float | None = None
+
+    def keep(self, result: Any) -> None:
+        """Keep a result and a copy of the model state it comes from."""
+        self._kept = (result, self.node.runner.twin.state.copy())
+
+    def picture(self) -> Picture | None:
+        """Return the picture of the kept result (None before the first)."""
+        if self._kept is None:
+            return None
+        result, state = self._kept
+        return picture_of_result(self.node.runner.params, state, result, self.load_scale)
+
+    def publish(self) -> None:
+        """Publish the picture of the newest result, if it was not drawn yet."""
+        if self._kept is None or self._kept[0].t == self._drawn_t:
+            return
+        try:
+            pic = self.picture()
+            if self.builder is None:
+                self.builder = MarkerBuilder(self.frame_id, pic)
+            self.pub.publish(self.builder.build(pic))
+        except Exception as exc:  # noqa: B902 - the node stays up
+            if self.node.context.ok():
+                self.node.get_logger().error(f'~/markers not published: {exc}',
+                                             throttle_duration_sec=5.0)
+            return
+        self._drawn_t = pic.t
+        self.published += 1
