@@ -159,3 +159,63 @@ def plot_runups(runs: dict[float, Any], path: str | Path, title: str) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def picture_png(pic: Any, path: str | Path, title: str = '') -> Path:
+    """
+    Draw a :class:`~bearing_twin.engine.picture.Picture` as a PNG: the ``~/markers`` picture.
+
+    The same geometry and colours as the node's markers (frame x right, y up, in mm): races,
+    the cage ring (coloured by S_c) and its webs, each element (coloured by its S_r, numbered
+    1..N_b), the load arrow and the alarm text, with a colour bar of the slip map.
+    """
+    from matplotlib.colors import LinearSegmentedColormap
+    from matplotlib.patches import Circle, FancyArrow
+    from .engine.picture import slip_colour
+    plt = _pyplot()
+    mm = 1e3
+    fig, ax = plt.subplots(figsize=(6.4, 6.4))
+    ax.add_patch(Circle((0.0, 0.0), pic.outer_radius * mm, fill=False, lw=2.0, color='0.45'))
+    cx, cy = pic.inner_centre
+    ax.add_patch(Circle((cx * mm, cy * mm), pic.inner_radius * mm, fill=False, lw=2.0,
+                        color='0.45'))
+    ax.add_patch(Circle((0.0, 0.0), pic.pitch_radius * mm, fill=False, lw=2.5,
+                        color=pic.cage_colour[:3]))
+    rr = pic.element_radius
+    for a in pic.web_angles:
+        lo, hi = pic.pitch_radius - 0.45 * rr, pic.pitch_radius + 0.45 * rr
+        ax.plot([lo * math.cos(a) * mm, hi * math.cos(a) * mm],
+                [lo * math.sin(a) * mm, hi * math.sin(a) * mm], color=(0.75, 0.55, 0.2), lw=4)
+    for j, ((x, y), rgba) in enumerate(zip(pic.element_centres, pic.element_colours), 1):
+        ax.add_patch(Circle((x * mm, y * mm), rr * mm, color=tuple(rgba[:3]), ec='0.2'))
+        ax.text(x * mm, y * mm, str(j), ha='center', va='center', fontsize=9)
+    (x0, y0), (x1, y1) = pic.load_start, pic.load_end
+    if math.hypot(x1 - x0, y1 - y0) > 1e-9:
+        ax.add_patch(FancyArrow(x0 * mm, y0 * mm, (x1 - x0) * mm, (y1 - y0) * mm,
+                                width=0.15 * rr * mm, head_width=0.35 * rr * mm,
+                                head_length=0.5 * rr * mm, length_includes_head=True,
+                                color=(0.2, 0.4, 1.0)))
+    lim = (pic.outer_radius + 2.5 * rr) * mm
+    ax.text(0.0, -(pic.outer_radius + 1.5 * rr) * mm, pic.alarm_text, ha='center',
+            va='center', fontsize=9, color=pic.alarm_colour[:3],
+            bbox={'facecolor': '0.15', 'edgecolor': 'none'})
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect('equal')
+    ax.set_xlabel('x [mm] (model Y)')
+    ax.set_ylabel('y [mm] (model -X: the load points down)')
+    e_um = math.hypot(cx, cy) * 1e6
+    ax.set_title(title or f't = {pic.t:.3f} s', fontsize=10)
+    ax.text(-lim * 0.97, lim * 0.93, f'inner race displaced {e_um:.3g} um (true scale)\n'
+            f'load arrow {pic.load_N:.3g} N at {pic.load_scale:.3g} N/m', fontsize=8, va='top')
+    steps = np.linspace(0.0, 1.0, 65)
+    cmap = LinearSegmentedColormap.from_list(
+        'slip', [slip_colour(f * pic.full_pct, pic.full_pct)[:3] for f in steps])
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0.0, pic.full_pct))
+    fig.colorbar(sm, ax=ax, shrink=0.7, label='|slip ratio| [%] (red: the ERROR threshold)')
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

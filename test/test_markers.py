@@ -290,3 +290,16 @@ def test_foxglove_layout_names_existing_topics(context):
     assert {'/twin_node/markers', '/cage_slip', '/skid', '/diagnostics'} <= used
     assert used <= published, used - published
     assert panels['3D!bearing']['followTf'] == 'bearing'
+
+
+def test_picture_command_renders_the_markers_geometry(tmp_path, capsys):
+    from bearing_twin.cli import main
+    import matplotlib.image
+    out = tmp_path / 'pic.png'
+    assert main(['picture', '--load', '1.0', '--at', '0.1', '--out', str(out)]) == 0
+    image = matplotlib.image.imread(out)
+    assert image.shape[0] > 300 and image.shape[1] > 300
+    assert 'cage slip' in capsys.readouterr().out
+    assert main(['picture', '--at', '0', '--out', str(out)]) == 2
+    assert capsys.readouterr().err.strip() == \
+        'bearing-twin picture: error: --at must be > 0 s, got 0.0'
