@@ -62,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from . import progress
+    progress.enable(f'bearing-twin {args.command}', not getattr(args, 'quiet', False))
     try:
         return int(args._run(args) or 0)
     except (CommandError, ParameterError, InputError, ValueError) as exc:

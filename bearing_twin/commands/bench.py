@@ -24,6 +24,7 @@ import numpy as np
 
 from ..model import kernel as K
 from ..model import preset, Profile, RPM, Twin, TwinConfig
+from ..progress import Progress
 
 NAME = 'bench'
 HELP = "real-time factor of the kernel on the paper's 1 s run-up (6304 and 36-roller bearing)"
@@ -163,12 +164,15 @@ def run(args: argparse.Namespace) -> int:
         setups.append((case, Twin(params, _config(case), w0, W0), speed, load, w0, W0))
     walls = {(case.label, rec): [] for case in CASES for rec in (False, True)}
     steps = {}
+    bar = Progress('runs', repeats * len(setups) * 2 * duration)
     for _ in range(repeats):
         for case, twin, speed, load, w0, W0 in setups:
             for record in (False, True):
                 walls[case.label, record].append(
                     _timed_run(twin, speed, load, w0, W0, duration, record))
+                bar.update(bar.done + duration)
             steps[case.label] = twin.step_stats()['steps']
+    bar.close()
     medians = {label: statistics.median(walls[label, False]) for label in REFERENCE_X}
     for case, twin, *_ in setups:
         alone = walls[case.label, False]

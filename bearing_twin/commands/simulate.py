@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 import sys
 import time
@@ -10,7 +11,8 @@ import time
 import numpy as np
 
 from .common import add_bearing_arguments, bearing_from, CommandError, config_from, parse_ramp
-from ..model import Profile, RPM, simulate
+from ..model import Outputs, Profile, RPM, Twin
+from ..progress import Progress
 
 NAME = 'simulate'
 HELP = 'simulate a run-up offline and write the outputs as CSV (SI units)'
@@ -60,9 +62,32 @@ def run_simulation(args: argparse.Namespace):
     speed = Profile.ramp(rpm0 * RPM, rpm1 * RPM, args.ramp_time)
     load = Profile.constant(args.load)
     t0 = time.perf_counter()
-    out = simulate(params, speed, load, args.duration, config)
+    out = simulate_with_progress(params, speed, load, args.duration, config)
     wall = time.perf_counter() - t0
     return params, out, wall
+
+
+PROGRESS_CHUNK_S = 0.02
+"""Model time between two progress updates of a simulation, s."""
+
+
+def simulate_with_progress(params, speed: Profile, load: Profile, duration: float,
+                           config) -> Outputs:
+    """
+    Return what :func:`bearing_twin.model.simulate` returns, with progress on stderr.
+
+    The twin is advanced in chunks of :data:`PROGRESS_CHUNK_S`; its steps and outputs do not
+    depend on the chunking (:class:`~bearing_twin.model.Twin`), so the outputs are the same.
+    """
+    twin = Twin(params, config, omega_i=float(speed.at(0.0)), W=float(load.at(0.0)))
+    parts = [twin.sample()]
+    n = max(1, int(math.ceil(duration / PROGRESS_CHUNK_S - 1e-9)))
+    with Progress('simulation', duration) as bar:
+        for k in range(1, n + 1):
+            parts.append(twin.advance(duration if k == n else k * PROGRESS_CHUNK_S, speed,
+                                      load))
+            bar.update(min(twin.t, duration))
+    return Outputs.concat(parts)
 
 
 def summary_table(params, out, every_s: float = 0.1) -> str:

@@ -66,10 +66,19 @@ def run_points(fn: Callable[[dict], dict], points: list[dict], workers: int | No
         return []
     n = workers or default_workers()
     if cluster is None:
-        if n == 1 or len(points) == 1:
-            return [timed_call(fn, p) for p in points]
-        with ProcessPoolExecutor(max_workers=min(n, len(points))) as pool:
-            return list(pool.map(_timed_star, [(fn, p) for p in points]))
+        from ..progress import points as progress_of_points
+        results: list[dict] = []
+        with progress_of_points(getattr(fn, '__name__', 'points'), len(points)) as bar:
+            if n == 1 or len(points) == 1:
+                for p in points:
+                    results.append(timed_call(fn, p))
+                    bar.update(len(results))
+                return results
+            with ProcessPoolExecutor(max_workers=min(n, len(points))) as pool:
+                for result in pool.map(_timed_star, [(fn, p) for p in points]):
+                    results.append(result)
+                    bar.update(len(results))
+        return results
     if cluster == 'local-dask' or cluster.startswith(('tcp://', 'dask://')):
         return _run_dask(fn, points, n, cluster)
     if cluster == 'ray' or cluster.startswith('ray://'):
