@@ -179,18 +179,17 @@ def test_markers_follow_the_orbit_angles_and_the_published_slip(rig):
         psi_c = state[K.IPSIC]
         eps = state[K.HEAD + K.B_EPS * p.N_b:K.HEAD + (K.B_EPS + 1) * p.N_b]
         rad = state[K.HEAD + K.B_R * p.N_b:K.HEAD + (K.B_R + 1) * p.N_b]
-        elements = parts['elements']
-        assert sorted(elements) == list(range(1, p.N_b + 1))
+        elements = parts['elements'][0]
+        assert elements.type == Marker.SPHERE_LIST and elements.action == Marker.ADD
+        assert len(elements.points) == len(elements.colors) == p.N_b
+        assert elements.scale.x == pytest.approx(2.0 * p.R_r)
         for j in range(1, p.N_b + 1):
-            m = elements[j]
-            assert m.type == Marker.SPHERE and m.action == Marker.ADD
+            q, colour = elements.points[j - 1], elements.colors[j - 1]
             theta = (j - 1) * 2.0 * math.pi / p.N_b + psi_c + eps[j - 1]
             # model X (the load, down) is the frame's -y, model Y its +x
             X, Y = (p.R_m + rad[j - 1]) * math.cos(theta), (p.R_m + rad[j - 1]) * math.sin(theta)
-            assert m.pose.position.x == pytest.approx(Y, abs=1e-12)
-            assert m.pose.position.y == pytest.approx(-X, abs=1e-12)
-            assert m.scale.x == pytest.approx(2.0 * p.R_r)
-            rgb = (m.color.r, m.color.g, m.color.b)
+            assert q.x == pytest.approx(Y, abs=1e-12) and q.y == pytest.approx(-X, abs=1e-12)
+            rgb = (colour.r, colour.g, colour.b)
             assert rgb == pytest.approx(expected_colour(slip[j - 1], full), abs=1e-6)
             if math.isfinite(slip[j - 1]) and abs(slip[j - 1]) > 0.2 * full:
                 coloured += 1

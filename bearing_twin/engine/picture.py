@@ -43,7 +43,7 @@ GREY = (0.5, 0.5, 0.5, 1.0)
 LEVEL_COLOURS = {0: (0.1, 0.8, 0.1, 1.0), 1: (1.0, 0.8, 0.0, 1.0), 2: (1.0, 0.1, 0.1, 1.0)}
 """Colour of the alarm text by level (OK, WARN, ERROR); STALE is grey."""
 
-CIRCLE_POINTS = 97
+CIRCLE_POINTS = 65
 """Points of a drawn circle (closed: the last equals the first)."""
 
 
