@@ -101,8 +101,8 @@ class Progress:
                    f'{rate:.2g} x real time'
         else:
             head = f'{self.done:g}/{self.total:g} {self.unit} ({100.0 * frac:.0f} %)'
-        eta = (self.total - self.done) / rate if rate > 0.0 else float('nan')
-        return f'{head}, {wall:.1f} s elapsed, ETA {eta:.1f} s'
+        eta = f'{(self.total - self.done) / rate:.1f} s' if rate > 0.0 else 'unknown'
+        return f'{head}, {wall:.1f} s elapsed, ETA {eta}'
 
     def _say(self, text: str) -> None:
         self.stream.write(f'{_state["prog"]}: {self.what}: {text}\n')

@@ -54,6 +54,13 @@ def test_short_loops_and_disabled_progress_print_nothing():
             clock.now += 0.5
             bar.update(k + 1)
     assert out.getvalue() == ''
+    stalled = progress.Progress('simulation', 1.0, stream=out, clock=clock, on=True)
+    clock.now += 3.0
+    stalled.update(0.0)
+    assert out.getvalue().endswith('0/1 s model time (0 %), 0 x real time, 3.0 s elapsed, '
+                                   'ETA unknown\n')
+    stalled.close(ok=False)
+    out = io.StringIO()
     with progress.Progress('simulation', 1.0, stream=out, clock=clock, on=False) as bar:
         clock.now += 30.0
         bar.update(1.0)
