@@ -19,6 +19,7 @@ from .parallel import backend_name, default_workers, describe, run_points
 from .runs import (HARRIS_DT, HARRIS_LOADS, HARRIS_LOADS_QUICK, harris_point, HARRIS_RPM,
                    PAPER_DT, paper_runs)
 from ..model import preset, RPM
+from ..progress import points as progress_of_points
 
 HARRIS_DRAG_LOADS = (10.0, 30.0, 100.0, 300.0, 1000.0, 5000.0, 20000.0)
 HARRIS_DRAG_SCALES = (0.0, 0.5, 2.0)
@@ -169,8 +170,13 @@ def validate(out_dir: str | Path, quick: bool = False, workers: int | None = Non
     # -- 5. the operating envelope (automatic step against a quarter of it) ---------------------
     t0 = time.perf_counter()
     span = 0.01 if quick else 0.02
-    envelope = {b: [E.check_point(pt) for pt in E.grid(b, span=span, full=not quick)]
-                for b in ('6304', 'harris1966')}
+    grids = {b: E.grid(b, span=span, full=not quick) for b in ('6304', 'harris1966')}
+    envelope: dict[str, list] = {b: [] for b in grids}
+    with progress_of_points('envelope', sum(map(len, grids.values()))) as bar:
+        for b, grid in grids.items():
+            for pt in grid:
+                envelope[b].append(E.check_point(pt))
+                bar.update(bar.done + 1)
     _csv(out / 'envelope.csv',
          ['bearing', 'point', 'kind', 'load_N', 'speed_rpm', 'span_s', 'step_mean_s',
           'step_max_s', 'real_time_x', 'worst_fraction_of_tolerance', 'worst_criterion',
