@@ -24,6 +24,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 import yaml
@@ -71,6 +72,10 @@ class Rig:
         self.io.create_subscription(MarkerArray, self.markers_topic, self.markers.append, 100)
         self.io.create_subscription(Float64MultiArray, 'element_slip',
                                     lambda m: self.slips.append(list(m.data)), 100)
+        self.orbits = []  # (stamp ns, psi_dot of every element, rad/s)
+        self.io.create_subscription(
+            JointState, 'element_orbit',
+            lambda m: self.orbits.append((_ns(m.header.stamp), list(m.velocity))), 100)
         self.ex = SingleThreadedExecutor(context=context)
         self.ex.add_node(self.twin)
         self.ex.add_node(self.io)
@@ -105,7 +110,7 @@ class Rig:
         self.spin_until(lambda: self.twin.get_clock().now().nanoseconds == ns)
         self.spin_until(lambda: self.twin.last_result is not None
                         and self.twin.last_result.t >= t - 6e-5)
-        self.spin_until(lambda: len(self.slips) == self.twin.published)
+        self.spin_until(lambda: len(self.slips) == len(self.orbits) == self.twin.published)
         return self.twin.last_result
 
 
@@ -214,6 +219,23 @@ def test_markers_follow_the_orbit_angles_and_the_published_slip(rig):
         text = parts['alarm'][0].text
         level = 'STALE' if result.health.no_verdict else result.alarm.name
         assert text.startswith(f'skid {level}')
+    # Between two pictures each element turned by the integral of its orbital speed
+    # published on element_orbit (trapezoids over the 10 ms chunks; 3e-5 rad off here),
+    # modulo whole turns.
+    orbit_t = np.array([t for t, _ in r.orbits]) * 1e-9
+    orbit_w = np.array([w for _, w in r.orbits])
+    checked = 0
+    for a, b in zip(r.markers, r.markers[1:]):
+        ta, tb = (_ns(m.markers[0].header.stamp) * 1e-9 for m in (a, b))
+        inside = (orbit_t >= ta - 1e-9) & (orbit_t <= tb + 1e-9)
+        turned = np.trapezoid(orbit_w[inside], orbit_t[inside], axis=0)
+        pa, pb = (np.array([(q.x, q.y) for q in by_ns(m)['elements'][0].points])
+                  for m in (a, b))
+        drawn = np.arctan2(pb[:, 1], pb[:, 0]) - np.arctan2(pa[:, 1], pa[:, 0])
+        miss = (drawn - turned + math.pi) % (2.0 * math.pi) - math.pi
+        assert np.all(np.abs(miss) < 1e-3 + 1e-3 * np.abs(turned)), (ta, miss, turned)
+        checked += int(np.any(np.abs(turned) > 0.5))
+    assert checked >= 5  # the elements did move between most pictures
     # the picture is not a still: the cage turned, and skidding elements were coloured
     assert coloured > 0
     assert np.ptp(np.unwrap(moved)) > 1.0
