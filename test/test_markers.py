@@ -252,6 +252,13 @@ def test_rate_zero_publishes_no_markers(rig):
     assert r.markers == [] and r.twin.markers is None
 
 
+def test_an_empty_frame_is_refused_at_start_up(context):
+    from bearing_twin.model import ParameterError
+    with pytest.raises(ParameterError, match='markers_frame must name a frame'):
+        TwinNode(namespace='/empty_frame', context=context,
+                 parameter_overrides=[Parameter('markers_frame', value=' ')])
+
+
 # -- the shipped viewer configurations ------------------------------------------------------
 
 def live_topics(context, ns=''):

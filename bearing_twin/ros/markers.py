@@ -33,6 +33,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from ..engine.picture import circle, Picture, picture_of_result
 from ..interface.stamps import stamp_of_seconds
+from ..model import ParameterError
 
 MARKER_QOS_DEPTH = 10
 """Depth of the ``~/markers`` publisher (reliable, volatile)."""
@@ -146,7 +147,10 @@ class LivePicture:
     def __init__(self, node: Any, values: dict) -> None:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         self.node = node
-        self.frame_id = str(values['markers_frame'])
+        self.frame_id = str(values['markers_frame']).strip()
+        if not self.frame_id:
+            raise ParameterError('markers_frame must name a frame (it is empty), or set '
+                                 'markers_rate to 0.0 to turn the markers off')
         self.load_scale = float(values['markers_load_scale'])
         self.pub = node.create_publisher(
             MarkerArray, '~/markers',
