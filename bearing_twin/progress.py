@@ -20,6 +20,7 @@ enabled progress.
 
 from __future__ import annotations
 
+import io
 import os
 import sys
 import time
@@ -43,6 +44,14 @@ def enable(prog: str, on: bool = True) -> None:
 def enabled() -> bool:
     """Tell whether a command has enabled progress."""
     return bool(_state['enabled'])
+
+
+def _columns(stream: TextIO) -> int:
+    """Return the width of the terminal of a stream (0 if it reports none)."""
+    try:
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+        return 0
 
 
 class Progress:
@@ -74,9 +83,13 @@ class Progress:
         self.tty = tty
         if self.on and tty:
             from tqdm import tqdm
+            # tqdm shows nothing on a terminal that reports no size (0 x 0, e.g. a pty of
+            # `script` or of a CI runner): give it 80 x 24
+            width = {'dynamic_ncols': True} if _columns(self.stream) > 0 \
+                else {'ncols': 80, 'nrows': 24}
             self._bar = tqdm(total=self.total, desc=what, unit=' model s' if unit == 's'
                              else f' {unit}', file=self.stream, delay=DELAY_S, leave=False,
-                             dynamic_ncols=True,
+                             **width,
                              bar_format='{desc}: {percentage:3.0f}%|{bar}| {n:.3g}/{total:.3g}'
                              '{unit} [{elapsed}<{remaining}{postfix}]')
 
