@@ -96,7 +96,7 @@ def test_simulate_outputs_and_stdout_unchanged_by_progress(tmp_path, capsys, mon
     off = capsys.readouterr()
     # progress on stderr only, as plain lines (stderr is not a terminal here)
     lines = shown.err.splitlines()
-    assert len(lines) >= 5
+    assert len(lines) >= 3
     assert all(ln.startswith('bearing-twin simulate: simulation: ') for ln in lines)
     assert 'x real time' in lines[0] and lines[-1].startswith(
         'bearing-twin simulate: simulation: done: 0.2 s model time')

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 import sys
 import time
@@ -67,8 +66,8 @@ def run_simulation(args: argparse.Namespace):
     return params, out, wall
 
 
-PROGRESS_CHUNK_S = 0.02
-"""Model time between two progress updates of a simulation, s."""
+PROGRESS_WALL_S = 0.2
+"""Wall time aimed at between two progress updates of a simulation, s."""
 
 
 def simulate_with_progress(params, speed: Profile, load: Profile, duration: float,
@@ -76,16 +75,24 @@ def simulate_with_progress(params, speed: Profile, load: Profile, duration: floa
     """
     Return what :func:`bearing_twin.model.simulate` returns, with progress on stderr.
 
-    The twin is advanced in chunks of :data:`PROGRESS_CHUNK_S`; its steps and outputs do not
-    depend on the chunking (:class:`~bearing_twin.model.Twin`), so the outputs are the same.
+    The twin is advanced in chunks of about :data:`PROGRESS_WALL_S` of wall time (the first
+    is 10 ms of model time); its steps and outputs do not depend on the chunking
+    (:class:`~bearing_twin.model.Twin`), so the outputs are the same as in one call.
     """
     twin = Twin(params, config, omega_i=float(speed.at(0.0)), W=float(load.at(0.0)))
     parts = [twin.sample()]
-    n = max(1, int(math.ceil(duration / PROGRESS_CHUNK_S - 1e-9)))
+    chunk = 0.01
     with Progress('simulation', duration) as bar:
-        for k in range(1, n + 1):
-            parts.append(twin.advance(duration if k == n else k * PROGRESS_CHUNK_S, speed,
-                                      load))
+        while twin.t < duration - 1e-12:
+            t0 = time.perf_counter()
+            t_end = min(twin.t + chunk, duration)
+            before = twin.t
+            parts.append(twin.advance(t_end if t_end < duration - 1e-9 else duration,
+                                      speed, load))
+            if twin.t <= before:  # the automatic step stops short of the end: done
+                break
+            wall = max(time.perf_counter() - t0, 1e-6)
+            chunk = min(max((twin.t - before) / wall * PROGRESS_WALL_S, 0.01), 1.0)
             bar.update(min(twin.t, duration))
     return Outputs.concat(parts)
 
