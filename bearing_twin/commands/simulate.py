@@ -10,7 +10,8 @@ import time
 import numpy as np
 
 from .common import add_bearing_arguments, bearing_from, CommandError, config_from, parse_ramp
-from ..model import Profile, RPM, simulate
+from ..model import Outputs, Profile, RPM, Twin
+from ..progress import Progress
 
 NAME = 'simulate'
 HELP = 'simulate a run-up offline and write the outputs as CSV (SI units)'
@@ -60,9 +61,40 @@ def run_simulation(args: argparse.Namespace):
     speed = Profile.ramp(rpm0 * RPM, rpm1 * RPM, args.ramp_time)
     load = Profile.constant(args.load)
     t0 = time.perf_counter()
-    out = simulate(params, speed, load, args.duration, config)
+    out = simulate_with_progress(params, speed, load, args.duration, config)
     wall = time.perf_counter() - t0
     return params, out, wall
+
+
+PROGRESS_WALL_S = 0.2
+"""Wall time aimed at between two progress updates of a simulation, s."""
+
+
+def simulate_with_progress(params, speed: Profile, load: Profile, duration: float,
+                           config) -> Outputs:
+    """
+    Return what :func:`bearing_twin.model.simulate` returns, with progress on stderr.
+
+    The twin is advanced in chunks of about :data:`PROGRESS_WALL_S` of wall time (the first
+    is 10 ms of model time); its steps and outputs do not depend on the chunking
+    (:class:`~bearing_twin.model.Twin`), so the outputs are the same as in one call.
+    """
+    twin = Twin(params, config, omega_i=float(speed.at(0.0)), W=float(load.at(0.0)))
+    parts = [twin.sample()]
+    chunk = 0.01
+    with Progress('simulation', duration) as bar:
+        while twin.t < duration - 1e-12:
+            t0 = time.perf_counter()
+            t_end = min(twin.t + chunk, duration)
+            before = twin.t
+            parts.append(twin.advance(t_end if t_end < duration - 1e-9 else duration,
+                                      speed, load))
+            if twin.t <= before:  # the automatic step stops short of the end: done
+                break
+            wall = max(time.perf_counter() - t0, 1e-6)
+            chunk = min(max((twin.t - before) / wall * PROGRESS_WALL_S, 0.01), 1.0)
+            bar.update(min(twin.t, duration))
+    return Outputs.concat(parts)
 
 
 def summary_table(params, out, every_s: float = 0.1) -> str:
