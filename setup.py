@@ -29,6 +29,7 @@ setup(
     entry_points={
         'console_scripts': [
             'twin_node = bearing_twin.ros.twin_node:main',
+            'gearbox_twin = bearing_twin.ros.gearbox:main',
             'bearing-twin = bearing_twin.cli:main',
         ],
     },
