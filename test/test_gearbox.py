@@ -1,0 +1,273 @@
+"""
+``gearbox_twin``: the gearbox file's checks, and the installed process over real topics.
+
+The process test runs the colcon-installed executable as ``ros2 run`` resolves it
+(``<prefix>/lib/bearing_twin/gearbox_twin``) on the shipped example gearbox
+(config/gearbox_example.yaml: four 6304 ball bearings and two 36-roller bearings on three
+shafts, speeds from one JointState). It drives the three shafts at different speeds, checks
+that every bearing's cage turns at the pure-rolling speed of its own shaft, then unloads
+and runs up the input shaft only, and checks that its two bearings and no other raise the
+skid alarm (the latched Bool and the /diagnostics status of each namespace). SIGINT must
+exit 0.
+"""
+
+import os
+from pathlib import Path
+import random
+import signal
+import subprocess
+import time
+
+from bearing_twin.engine import settings as S
+from bearing_twin.engine.gearbox import GearboxError, Inputs, load_gearbox, parse_gearbox
+from bearing_twin.model import resolve_bearing
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / 'config' / 'gearbox_example.yaml'
+INPUTS = Inputs(topics=('shaft_speed', 'joint_states', 'radial_load', 'radial_load_wrench'),
+                load='radial_load')
+JOINTS = ('input_shaft', 'intermediate_shaft', 'output_shaft')
+
+
+def parse(data):
+    return parse_gearbox(data, INPUTS, 'g.yaml', ROOT / 'config')
+
+
+def twin(**kw):
+    return dict({'namespace': '/g/a'}, **kw)
+
+
+# --- the file ---------------------------------------------------------------------------
+
+def test_the_example_is_six_bearings_on_three_shafts_from_one_joint_state():
+    gearbox = load_gearbox(EXAMPLE, INPUTS)
+    bearings = [resolve_bearing(t.parameters['bearing']) for t in gearbox.twins]
+    assert sorted(b.N_b for b in bearings) == [7, 7, 7, 7, 36, 36]
+    assert {t.parameters['joint_name'] for t in gearbox.twins} == set(JOINTS)
+    assert {t.remappings['joint_states'] for t in gearbox.twins} == {'/gearbox/joint_states'}
+    assert all(t.parameters['speed_source'] == 'joint_state' for t in gearbox.twins)
+    assert len({t.namespace for t in gearbox.twins}) == 6
+    assert [t.constant_load for t in gearbox.twins if t.constant_load] == [10000.0, 10000.0]
+    # YAML integers and numbers become the declared types (float, string)
+    assert all(isinstance(t.parameters['alarm.min_speed'], float) for t in gearbox.twins)
+
+
+def test_parameters_are_typed_as_declared_and_the_twin_wins():
+    g = parse({'parameters': {'chunk_period': 1, 'alarm': {'warn_pct': 5}},
+               'twins': [twin(parameters={'bearing': 6304, 'alarm.warn_pct': 7})]})
+    p = g.twins[0].parameters
+    assert p == {'chunk_period': 1.0, 'alarm.warn_pct': 7.0, 'bearing': '6304'}
+    assert isinstance(p['chunk_period'], float)
+    assert g.twins[0].fully_qualified_name == '/g/a/twin_node'
+
+
+def test_cli_args_carry_params_file_and_remappings():
+    g = parse({'twins': [twin(params_file='twin_node.yaml',
+                              remappings={'joint_states': '/rig/joints'})]})
+    args = g.twins[0].cli_args()
+    assert args == ['--ros-args', '--params-file', str(ROOT / 'config' / 'twin_node.yaml'),
+                    '-r', 'joint_states:=/rig/joints']
+
+
+def test_the_integrator_passes_through_only_if_the_node_declares_it():
+    g = parse({'parameters': {'integrator': 'rk4'}, 'twins': [twin()]})
+    assert g.twins[0].integrator == 'rk4'
+    if 'integrator' in S.PARAMETER_SPECS:
+        assert g.twins[0].parameters['integrator'] == 'rk4'
+        bad = 'no_such_method'
+    else:
+        assert 'integrator' not in g.twins[0].parameters  # twin_node would refuse it
+        bad = 'implicit'
+    with pytest.raises(GearboxError, match='integrator'):
+        parse({'twins': [twin(parameters={'integrator': bad})]})
+
+
+@pytest.mark.parametrize('data,match', [
+    ([], 'mapping with a list "twins"'),
+    ({'bearings': []}, "unknown key 'bearings'"),
+    ({'twins': []}, 'missing twins'),
+    ({'twins': [{'parameters': {}}]}, r'twins\[0\]: missing namespace'),
+    ({'twins': [twin(remaps={})]}, "unknown key 'remaps'"),
+    ({'twins': [twin(), twin()]}, r'twins\[0\] and twins\[1\] have the same namespace /g/a'),
+    ({'twins': [twin(namespace='gearbox/a')]}, 'not an absolute ROS namespace'),
+    ({'twins': [twin(parameters={'dtt': 1e-5})]}, "unknown parameter 'dtt'"),
+    ({'twins': [twin(parameters={'chunk_period': 'fast'})]}, 'chunk_period must be a number'),
+    ({'twins': [twin(parameters={'chunk_period': 5.0})]}, 'above its range'),
+    ({'twins': [twin(parameters={'bearing': 'nope'})]}, "unknown bearing 'nope'"),
+    ({'twins': [twin(remappings={'cage_speed': '/x'})]}, 'only the inputs'),
+    ({'twins': [twin(constant_load=-1.0)]}, 'constant_load must be a radial load >= 0 N'),
+    ({'twins': [twin(constant_load=5.0, remappings={'radial_load': '/x'})]},
+     'exclude each other'),
+    ({'twins': [twin(constant_load=5.0, parameters={'load_source': 'wrench'})]},
+     'needs load_source float64'),
+    ({'twins': [twin(params_file='missing.yaml')]}, 'does not exist'),
+    ({'constant_load_rate': 0, 'twins': [twin()]}, 'constant_load_rate must be in'),
+])
+def test_bad_gearbox_files_get_one_line(data, match):
+    with pytest.raises(GearboxError, match=match) as info:
+        parse(data)
+    assert '\n' not in str(info.value)
+
+
+# --- the installed process --------------------------------------------------------------
+
+def gearbox_executable():
+    from ament_index_python.packages import get_package_prefix, PackageNotFoundError
+    try:
+        prefix = get_package_prefix('bearing_twin')
+    except PackageNotFoundError:
+        pytest.skip('bearing_twin is not in the ament index: build it with colcon and source '
+                    'install/setup.bash (./dev.sh does both)')
+    exe = Path(prefix) / 'lib' / 'bearing_twin' / 'gearbox_twin'
+    assert exe.is_file() and os.access(exe, os.X_OK), \
+        f'{exe} is missing: gearbox_twin is not installed where ros2 run looks'
+    return exe
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('content,args,match', [
+    ('twins: [{namespace: /a}, {namespace: /a}]', (), 'the same namespace /a'),
+    ('twins:\n  - namespace: /a\n  bad indent: 1\n', (), 'not valid YAML at line'),
+    ('twins: [{namespace: /a, parameters: {integrator: euler}}]', (), 'integrator'),
+    (None, ('--ros-args', '-p', 'gearbox:=/no/such/file.yaml'), 'cannot read'),
+], ids=['duplicate', 'yaml', 'integrator', 'param'])
+def test_bad_gearbox_file_exits_2_with_one_line(tmp_path, content, args, match):
+    exe = gearbox_executable()
+    argv = [str(exe)]
+    if content is not None:
+        path = tmp_path / 'gearbox.yaml'
+        path.write_text(content)
+        argv += ['--gearbox', str(path)]
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(50, 200)))
+    proc = subprocess.run(argv + list(args), env=env, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('gearbox_twin: error: '), proc.stderr
+    assert match in lines[0]
+
+
+def _pure_rolling_cage(bearing, omega_shaft):
+    """Cage speed of pure rolling with the outer race still: omega_i R_i / (R_i + R_o)."""
+    p = resolve_bearing(bearing)
+    return omega_shaft * p.R_i / (p.R_i + p.R_o)
+
+
+@pytest.mark.ros
+def test_six_twins_in_one_process_each_on_its_namespace_and_only_the_driven_shaft_skids():
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool, Float64
+
+    exe = gearbox_executable()
+    spec = yaml.safe_load(EXAMPLE.read_text())
+    namespaces = [t['namespace'] for t in spec['twins']]
+    bearing = {t['namespace']: t['parameters']['bearing'] for t in spec['twins']}
+    joint = {t['namespace']: t['parameters']['joint_name'] for t in spec['twins']}
+    driven = [ns for ns in namespaces if joint[ns] == 'input_shaft']
+    assert len(driven) == 2
+    speed = {'input_shaft': 120.0, 'intermediate_shaft': 80.0, 'output_shaft': 40.0}  # rad/s
+    load = {'input_shaft': 100.0, 'intermediate_shaft': 200.0}  # N
+
+    domain_id = random.randint(50, 200)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    proc = subprocess.Popen([str(exe), '--gearbox', str(EXAMPLE)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = rclpy.create_node('probe', context=ctx)
+    try:
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        joints_pub = node.create_publisher(JointState, '/gearbox/joint_states', 10)
+        load_pubs = {shaft: node.create_publisher(Float64, f'/gearbox/{shaft}/load', 10)
+                     for shaft in load}
+        cage = {ns: [] for ns in namespaces}
+        skid = {ns: [] for ns in namespaces}
+        levels = {ns: [] for ns in namespaces}
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        for ns in namespaces:
+            node.create_subscription(Float64, f'{ns}/cage_speed',
+                                     lambda m, ns=ns: cage[ns].append(m.data), 10)
+            node.create_subscription(Bool, f'{ns}/skid',
+                                     lambda m, ns=ns: skid[ns].append(m.data), latched)
+
+        def on_diagnostics(msg):
+            for status in msg.status:
+                name, _, task = status.name.partition(': ')
+                ns = name.rsplit('/', 1)[0]
+                if task == 'skid' and ns in levels:
+                    levels[ns].append(status.level[0])
+
+        node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
+
+        def publish():
+            msg = JointState(name=list(JOINTS), velocity=[speed[j] for j in JOINTS])
+            msg.header.stamp = node.get_clock().now().to_msg()
+            joints_pub.publish(msg)
+            for shaft, pub in load_pubs.items():
+                pub.publish(Float64(data=load[shaft]))
+
+        def run_until(done, seconds, what, update=None):
+            deadline = time.monotonic() + seconds
+            next_at = time.monotonic()
+            while not done():
+                assert proc.poll() is None, f'gearbox_twin exited:\n{proc.stdout.read()}'
+                assert time.monotonic() < deadline, f'no {what} within {seconds} s'
+                if time.monotonic() >= next_at:
+                    if update is not None:
+                        update()
+                    publish()
+                    next_at += 0.01
+                ex.spin_once(timeout_sec=0.002)
+
+        def run_for(seconds, update=None):
+            end = time.monotonic() + seconds
+            run_until(lambda: time.monotonic() > end, seconds + 1.0, 'end', update)
+
+        def rolling():
+            return all(len(cage[ns]) >= 20 and abs(cage[ns][-1] / _pure_rolling_cage(
+                bearing[ns], speed[joint[ns]]) - 1.0) < 0.03 for ns in namespaces)
+
+        # start-up includes loading the two compiled laws (longer with a cold cache)
+        run_until(rolling, 150.0, "cage of every twin at its own shaft's rolling speed")
+        assert all(skid[ns] == [False] for ns in namespaces), skid
+        # unload the input shaft and run it up fast: its cage cannot follow
+        load['input_shaft'] = 0.1
+        t0 = time.monotonic()
+
+        def ramp():  # 120 -> 420 rad/s in 0.5 s
+            speed['input_shaft'] = 120.0 + 600.0 * min(time.monotonic() - t0, 0.5)
+
+        run_for(0.5, ramp)
+        run_until(lambda: all(True in skid[ns] for ns in driven), 60.0,
+                  'the skid alarm of both input-shaft bearings')
+        run_until(lambda: all(2 in levels[ns] for ns in driven), 10.0,
+                  'ERROR skid diagnostics of both input-shaft bearings')
+        run_for(1.0)
+        for ns in namespaces:
+            assert levels[ns], f'no skid diagnostics from {ns}'
+            if ns not in driven:
+                assert True not in skid[ns], f'{ns} raised the skid alarm'
+                assert not {1, 2} & set(levels[ns]), f'{ns} skid levels {set(levels[ns])}'
+                ratio = cage[ns][-1] / _pure_rolling_cage(bearing[ns], speed[joint[ns]])
+                assert abs(ratio - 1.0) < 0.03, f'{ns}: cage at {ratio:.3f} of rolling'
+        ex.shutdown()
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        proc.send_signal(signal.SIGINT)
+        try:
+            out, _ = proc.communicate(timeout=20.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+            pytest.fail(f'gearbox_twin did not stop on SIGINT:\n{out}')
+    assert proc.returncode == 0, f'exit code {proc.returncode} on SIGINT:\n{out}'
+    assert 'Traceback' not in out, out
+    assert out.count('twinning ') == 6, out
