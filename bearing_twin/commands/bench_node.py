@@ -13,6 +13,18 @@ between two speeds. It measures
   so the slip ratio jumps), median over the steps, in ms and chunk periods.
 
 Goals (issue 3): at most 0.5 core, latency within two chunk periods.
+
+With ``--gearbox FILE`` it runs ``gearbox_twin`` on a gearbox file instead (every twin in one
+process, ``docs/gearbox.md``), feeds every twin's inputs at ``--rate`` (the shafts at constant
+speeds, ``--shaft-rpm``; ``--load`` on every load topic, the file's constant loads from the
+process) and measures, over ``--duration`` s after every twin's warm-up,
+
+- the CPU use of the gearbox process, in cores (as above);
+- for every twin, from its own health diagnostics: the model time it dropped (the clock time
+  its chunks could not integrate, s), model time over wall time, the median compute time
+  per chunk (ms) and lag (ms). A twin keeps real time when it drops no model time.
+
+Goals (issue 14): at most 1 core, every bearing keeping real time.
 """
 
 from __future__ import annotations
@@ -30,6 +42,8 @@ HELP = 'measure the live node: CPU per second of real time and shaft-speed step 
 
 GOAL_CORES = 0.5
 GOAL_CHUNKS = 2.0
+GOAL_GEARBOX_CORES = 1.0
+DEFAULT_SHAFT_RPM = 1500.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,10 +58,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='time between steps, s (default 0.5)')
     p.add_argument('--rate', type=float, default=200.0,
                    help='publishing rate of the speed and load samples, Hz (default 200)')
+    g = p.add_argument_group('several bearings in one process (gearbox_twin)')
+    g.add_argument('--gearbox', metavar='FILE', default='',
+                   help='bench gearbox_twin on this gearbox file (docs/gearbox.md) instead of '
+                   'one twin_node; --bearing, --dt, --chunk, --rpm and --steps do not apply')
+    g.add_argument('--shaft-rpm', metavar='JOINT=RPM', action='append', default=[],
+                   help='constant speed of one joint, rpm (repeatable; every other joint and '
+                   f'a Float64 shaft_speed: {DEFAULT_SHAFT_RPM:g} rpm)')
+    g.add_argument('--duration', type=float, default=20.0,
+                   help='measuring window after the warm-up, s (default 20; the goal: 60)')
 
 
 def run(args: argparse.Namespace) -> int:
     from .common import CommandError, parse_ramp
+    if args.gearbox:
+        return run_gearbox(args)
     try:
         rpm_a, rpm_b = parse_ramp(args.rpm)
     except CommandError as exc:
@@ -100,3 +125,102 @@ def run(args: argparse.Namespace) -> int:
                   f'{health[-1]["dropped_total_s"]} s')
     print(f'twin_node exit code on SIGINT: {returncode}')
     return code if returncode == 0 else 1
+
+
+def _shaft_speeds(items: list[str]) -> dict[str, float]:
+    from .common import CommandError
+    out = {}
+    for item in items:
+        joint, sep, rpm = item.partition('=')
+        try:
+            value = float(rpm)
+        except ValueError:
+            value = math.nan
+        if not sep or not joint or not math.isfinite(value):
+            raise CommandError(f'--shaft-rpm {item!r}: give JOINT=RPM, e.g. input_shaft=3000')
+        out[joint] = value
+    return out
+
+
+def _twin_figures(health: list[dict]) -> dict | None:
+    """Figures of one twin over the window from its health values (None: fewer than two)."""
+    if len(health) < 2:
+        return None
+    first, last = health[0], health[-1]
+    wall = last['_at'] - first['_at']
+    model = float(last['model_time_s']) - float(first['model_time_s'])
+    compute = [float(h['compute_ms']) for h in health if math.isfinite(float(h['compute_ms']))]
+    lag = [float(h['lag_ms']) for h in health if math.isfinite(float(h['lag_ms']))]
+    return {'dropped_s': float(last['dropped_total_s']) - float(first['dropped_total_s']),
+            'ratio': model / wall if wall > 0 else math.nan,
+            'compute_ms': statistics.median(compute) if compute else math.nan,
+            'lag_ms': statistics.median(lag) if lag else math.nan,
+            'lag_max_ms': max(lag) if lag else math.nan}
+
+
+def run_gearbox(args: argparse.Namespace) -> int:
+    """Bench ``gearbox_twin`` on ``args.gearbox`` (see the module docstring)."""
+    from .common import CommandError
+    from ..engine.gearbox import GearboxError
+    if not (args.duration >= 2.0 and 1.0 <= args.rate <= 2000.0 and args.load >= 0.0):
+        raise CommandError('bad arguments: need duration >= 2 s, 1 <= rate <= 2000 Hz, '
+                           'load >= 0 N')
+    rpm = _shaft_speeds(args.shaft_rpm)
+    try:
+        from ..ros.bench_node import measure_gearbox
+    except ImportError as exc:
+        raise CommandError(f'bench-node needs rclpy ({exc})') from None
+    domain = int(os.environ.get('BENCH_ROS_DOMAIN_ID', random.randint(50, 200)))
+
+    def speed_of_joint(joint: str) -> float:
+        return rpm.get(joint, DEFAULT_SHAFT_RPM) * RPM
+
+    print(f'bench-node: gearbox_twin on {args.gearbox}, inputs at {args.rate:g} Hz, '
+          f'{args.load:g} N on the load topics, {args.duration:g} s after the warm-up (ROS '
+          f'domain {domain})', flush=True)
+    try:
+        from ..engine.gearbox import load_gearbox
+        from ..ros.gearbox import INPUTS
+        gearbox = load_gearbox(args.gearbox, INPUTS)
+        m = measure_gearbox(args.gearbox, speed_of_joint, args.load, args.duration, args.rate,
+                            domain)
+    except GearboxError as exc:
+        raise CommandError(str(exc)) from None
+    code = 0
+    load_avg = os.getloadavg()[0] if hasattr(os, 'getloadavg') else math.nan
+    print(f'machine: {os.cpu_count()} cores, load average {load_avg:.2f} at the end (other '
+          'processes share the cores: a load above the core count slows every twin)')
+    if m.cpu0 is not None and m.cpu1 is not None:
+        cores = (m.cpu1 - m.cpu0) / (m.wall1 - m.wall0)
+        verdict = 'meets' if cores <= GOAL_GEARBOX_CORES else 'MISSES'
+        print(f'CPU of the gearbox process: {cores:.3f} core ({cores * 1e3:.0f} ms of CPU per s '
+              f'of real time, over {m.wall1 - m.wall0:.1f} s; {verdict} the goal of <= '
+              f'{GOAL_GEARBOX_CORES:g} core)')
+    else:
+        print('CPU: not measured (no /proc on this system)')
+    print(f'{"twin":<36} {"bearing":<11} {"integrator":<10} {"shaft":>7} {"load":>9} '
+          f'{"model/wall":>10} {"dropped":>9} {"compute":>8} {"lag":>8}  real time')
+    print(f'{"":<36} {"":<11} {"":<10} {"[rpm]":>7} {"[N]":>9} {"[-]":>10} {"[s]":>9} '
+          f'{"[ms]":>8} {"[ms]":>8}')
+    kept_all = True
+    for twin in gearbox.twins:
+        fqn = twin.fully_qualified_name
+        f = _twin_figures(m.health[fqn])
+        load, where = m.loads[fqn]
+        bearing = str(twin.parameters.get('bearing', '6304'))
+        head = (f'{fqn:<36} {bearing[:11]:<11} {twin.integrator:<10} '
+                f'{m.speeds[fqn] / RPM:>7.0f} {load:>8.6g}{where[0]}')
+        if f is None:
+            print(f'{head}  no health diagnostics in the window')
+            kept_all = False
+            continue
+        kept = f['dropped_s'] == 0.0
+        kept_all = kept_all and kept
+        print(f'{head} {f["ratio"]:>10.3f} {f["dropped_s"]:>9.3f} {f["compute_ms"]:>8.2f} '
+              f'{f["lag_ms"]:>8.1f}  {"kept" if kept else "LOST"}')
+    print('load: t = from a topic (--load), c = constant (the gearbox file); compute: median '
+          'per 10 ms chunk; lag: median chunk tick -> publication')
+    print(f'every bearing kept real time (no dropped model time over '
+          f'{m.wall1 - m.wall0:.1f} s): {"yes" if kept_all else "NO"}')
+    print(f'gearbox_twin exit code on SIGINT: {m.returncode}')
+    return code if m.returncode == 0 else 1

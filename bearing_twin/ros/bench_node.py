@@ -4,6 +4,8 @@ The rclpy part of ``bearing-twin bench-node``: run ``twin_node`` as a child proc
 :func:`measure` starts the node on a private ROS domain, publishes a constant load and a
 stepping shaft speed, and returns the raw figures (CPU time, step latencies, the node's own
 health values); the command (:mod:`bearing_twin.commands.bench_node`) judges and prints them.
+:func:`measure_gearbox` does the same for ``gearbox_twin`` and a gearbox file: it feeds
+every twin's inputs and returns the process's CPU time and every twin's health values.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64
+
+from ..engine import settings as S
 
 
 class BenchError(ValueError):
@@ -134,3 +138,177 @@ def measure(bearing: str, dt: float, chunk: float, load: float, speed_a: float,
                 proc.kill()
                 proc.wait()
     return Measurement(cpu0, cpu1, wall0, wall1, latencies, health, proc.returncode)
+
+
+# --- several bearings in one process (gearbox_twin) -------------------------------------
+
+@dataclasses.dataclass
+class GearboxMeasurement:
+    """
+    Raw figures of one gearbox bench run.
+
+    Fields:
+        cpu0, cpu1: CPU seconds of the gearbox process at the window's ends (None: no /proc).
+        wall0, wall1: monotonic wall clock at the window's ends, s.
+        health: per twin (fully qualified name), the values of its health status received
+            in the window, each with its arrival (monotonic s) as ``_at``.
+        speeds: per twin, the shaft speed fed to it, rad/s.
+        loads: per twin, the radial load fed to it, N, and where from ('topic', 'constant').
+        returncode: exit code of the gearbox process on SIGINT.
+
+    """
+
+    cpu0: float | None
+    cpu1: float | None
+    wall0: float
+    wall1: float
+    health: dict
+    speeds: dict
+    loads: dict
+    returncode: int
+
+
+def _absolute(namespace: str, name: str) -> str:
+    return name if name.startswith('/') else namespace.rstrip('/') + '/' + name
+
+
+def gearbox_inputs(gearbox, speed_of_joint, load: float) -> dict:
+    """
+    Return the input topics that feed every twin of ``gearbox`` and what to publish on them.
+
+    ``speed_of_joint(joint)``: shaft speed of a joint, rad/s. Returns a dict with
+    ``joint_states`` (topic -> list of joints), ``float64`` (topic -> value), ``wrench``
+    (topic -> radial load) and per twin ``speeds`` and ``loads`` (see
+    :class:`GearboxMeasurement`). Constant loads come from the gearbox process itself.
+    """
+    from ..interface import topics as T
+    joint_states: dict[str, list[str]] = {}
+    float64: dict[str, float] = {}
+    wrench: dict[str, float] = {}
+    speeds, loads = {}, {}
+    for twin in gearbox.twins:
+        p = S.complete_parameters(dict(twin.parameters))
+        ns, fqn = twin.namespace, twin.fully_qualified_name
+
+        def topic(row, ns=ns, twin=twin):
+            return _absolute(ns, twin.remappings.get(row.name, row.name))
+
+        if p['speed_source'] == 'joint_state':
+            joints = joint_states.setdefault(topic(T.JOINT_STATES), [])
+            joint = p['joint_name']
+            if not joint:  # the twin reads the first joint
+                joint = joints[0] if joints else 'shaft'
+            if joint not in joints:
+                joints.append(joint)
+            speeds[fqn] = speed_of_joint(joint)
+        else:
+            speeds[fqn] = float64[topic(T.SHAFT_SPEED)] = speed_of_joint('')
+        if twin.constant_load is not None:
+            loads[fqn] = (twin.constant_load, 'constant')
+        elif p['load_source'] == 'wrench':
+            wrench[topic(T.LOAD_WRENCH)] = load
+            loads[fqn] = (load, 'topic')
+        else:
+            float64[topic(T.RADIAL_LOAD)] = load
+            loads[fqn] = (load, 'topic')
+    return {'joint_states': joint_states, 'float64': float64, 'wrench': wrench,
+            'speeds': speeds, 'loads': loads}
+
+
+def measure_gearbox(path: str, speed_of_joint, load: float, duration: float, rate: float,
+                    domain: int, warm_up_timeout: float = 300.0) -> GearboxMeasurement:
+    """
+    Run ``gearbox_twin`` on ``path`` on ROS domain ``domain``, feed it, measure it.
+
+    Every input topic of the file's twins is published at ``rate`` Hz: one JointState per
+    joint_states topic with all the joints read from it, at ``speed_of_joint(joint)``
+    rad/s, and ``load`` N on every load topic (the file's constant loads come from the
+    gearbox process). The window of ``duration`` s starts once every twin has sent its
+    health twice (after its warm-up).
+    """
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+    from ..engine.gearbox import load_gearbox
+    from .gearbox import INPUTS
+    gearbox = load_gearbox(path, INPUTS)
+    feed = gearbox_inputs(gearbox, speed_of_joint, load)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    cmd = [sys.executable, '-m', 'bearing_twin.ros.gearbox', '--gearbox', str(path),
+           '--ros-args', '--log-level', 'warn']
+    proc = subprocess.Popen(cmd, env=env)
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[])
+    node = rclpy.create_node('bench', namespace=f'/bench{os.getpid()}', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    pubs = []
+    for topic, joints in feed['joint_states'].items():
+        msg = JointState(name=list(joints), velocity=[speed_of_joint(j) for j in joints])
+        pubs.append((node.create_publisher(JointState, topic, 10), msg, True))
+    for topic, value in feed['float64'].items():
+        pubs.append((node.create_publisher(Float64, topic, 10), Float64(data=value), False))
+    for topic, value in feed['wrench'].items():
+        msg = WrenchStamped()
+        msg.wrench.force.x = value
+        pubs.append((node.create_publisher(WrenchStamped, topic, 10), msg, True))
+
+    def tick():
+        stamp = node.get_clock().now().to_msg()
+        for pub, msg, stamped in pubs:
+            if stamped:
+                msg.header.stamp = stamp
+            pub.publish(msg)
+
+    node.create_timer(1.0 / rate, tick)
+    names = {f'{t.fully_qualified_name}: twin health': t.fully_qualified_name
+             for t in gearbox.twins}
+    health: dict[str, list] = {t.fully_qualified_name: [] for t in gearbox.twins}
+
+    def on_diag(msg):
+        now = time.monotonic()
+        for s in msg.status:
+            fqn = names.get(s.name)
+            if fqn is not None:
+                values = {v.key: v.value for v in s.values}
+                values['_at'] = now
+                health[fqn].append(values)
+
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
+
+    def spin_for(seconds, until=None):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            if proc.poll() is not None:
+                raise BenchError(f'gearbox_twin exited with code {proc.returncode}')
+            executor.spin_once(timeout_sec=0.002)
+            if until is not None and until():
+                return True
+        return False
+
+    try:
+        def warm():
+            return all(len(h) >= 2 for h in health.values())
+
+        if not spin_for(warm_up_timeout, until=warm):
+            silent = [n for n, h in health.items() if len(h) < 2]
+            raise BenchError(f'no health from {", ".join(silent)} within '
+                             f'{warm_up_timeout:g} s')
+        for h in health.values():
+            h.clear()
+        cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
+        spin_for(duration)
+        cpu1, wall1 = _cpu_seconds(proc.pid), time.monotonic()
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=20.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    return GearboxMeasurement(cpu0, cpu1, wall0, wall1, health, feed['speeds'],
+                              feed['loads'], proc.returncode)
