@@ -84,6 +84,32 @@ def test_the_integrator_passes_through_only_if_the_node_declares_it():
         parse({'twins': [twin(parameters={'integrator': bad})]})
 
 
+def test_with_parameters_replaces_every_twins_value_and_checks_it():
+    from bearing_twin.engine.gearbox import with_parameters
+    g = parse({'parameters': {'chunk_period': 0.02},
+               'twins': [twin(), twin(namespace='/g/b', parameters={'chunk_period': 0.05})]})
+    g2 = with_parameters(g, {'chunk_period': 0.01})
+    assert [t.parameters['chunk_period'] for t in g2.twins] == [0.01, 0.01]
+    with pytest.raises(GearboxError, match='chunk_period'):
+        with_parameters(g, {'chunk_period': 50.0})
+
+
+@pytest.mark.ros
+def test_the_bench_feeds_the_example_from_one_joint_state_and_two_load_topics():
+    from bearing_twin.ros.bench_node import gearbox_inputs
+    gearbox = load_gearbox(EXAMPLE, INPUTS)
+    speeds = {'input_shaft': 300.0, 'intermediate_shaft': 100.0, 'output_shaft': 33.0}
+    feed = gearbox_inputs(gearbox, speeds.get, 200.0)
+    assert feed['joint_states'] == {'/gearbox/joint_states': list(JOINTS)}
+    assert feed['float64'] == {'/gearbox/input_shaft/load': 200.0,
+                               '/gearbox/intermediate_shaft/load': 200.0}
+    assert feed['wrench'] == {}
+    by_joint = {t.fully_qualified_name: speeds[t.parameters['joint_name']]
+                for t in gearbox.twins}
+    assert feed['speeds'] == by_joint
+    assert sorted(feed['loads'].values()) == [(200.0, 'topic')] * 4 + [(10000.0, 'constant')] * 2
+
+
 @pytest.mark.parametrize('data,match', [
     ([], 'mapping with a list "twins"'),
     ({'bearings': []}, "unknown key 'bearings'"),
@@ -103,6 +129,8 @@ def test_the_integrator_passes_through_only_if_the_node_declares_it():
     ({'twins': [twin(constant_load=5.0, parameters={'load_source': 'wrench'})]},
      'needs load_source float64'),
     ({'twins': [twin(params_file='missing.yaml')]}, 'does not exist'),
+    ({'parameters': {'record_dir': '/tmp/rec'}, 'twins': [twin(), twin(namespace='/g/b')]},
+     'record to the same record_dir'),
     ({'constant_load_rate': 0, 'twins': [twin()]}, 'constant_load_rate must be in'),
 ])
 def test_bad_gearbox_files_get_one_line(data, match):
@@ -130,7 +158,7 @@ def gearbox_executable():
 @pytest.mark.parametrize('content,args,match', [
     ('twins: [{namespace: /a}, {namespace: /a}]', (), 'the same namespace /a'),
     ('twins:\n  - namespace: /a\n  bad indent: 1\n', (), 'not valid YAML at line'),
-    ('twins: [{namespace: /a, parameters: {integrator: euler}}]', (), 'integrator'),
+    ('twins: [{namespace: /a}]', ('--integrator', 'euler'), 'integrator'),
     (None, ('--ros-args', '-p', 'gearbox:=/no/such/file.yaml'), 'cannot read'),
 ], ids=['duplicate', 'yaml', 'integrator', 'param'])
 def test_bad_gearbox_file_exits_2_with_one_line(tmp_path, content, args, match):

@@ -21,8 +21,11 @@ process) and measures, over ``--duration`` s after every twin's warm-up,
 
 - the CPU use of the gearbox process, in cores (as above);
 - for every twin, from its own health diagnostics: the model time it dropped (the clock time
-  its chunks could not integrate, s), model time over wall time, the median compute time
-  per chunk (ms) and lag (ms). A twin keeps real time when it drops no model time.
+  its chunks could not integrate, s), model time over wall time, the median chunk span,
+  compute time per chunk and lag (ms). A twin keeps real time when it drops no model time;
+- the CPU per second of model time (CPU over the mean model/wall ratio), in cores: what
+  keeping every twin in real time takes, a figure that holds on a busy machine too, where
+  the process gets less than the core it needs and its twins fall behind together.
 
 Goals (issue 14): at most 1 core, every bearing keeping real time.
 """
@@ -65,6 +68,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument('--shaft-rpm', metavar='JOINT=RPM', action='append', default=[],
                    help='constant speed of one joint, rpm (repeatable; every other joint and '
                    f'a Float64 shaft_speed: {DEFAULT_SHAFT_RPM:g} rpm)')
+    g.add_argument('--integrator', default='',
+                   help="integrator of every twin, replacing the file's (rk4, or implicit "
+                   'once twin_node has it)')
     g.add_argument('--duration', type=float, default=20.0,
                    help='measuring window after the warm-up, s (default 20; the goal: 60)')
 
@@ -151,17 +157,19 @@ def _twin_figures(health: list[dict]) -> dict | None:
     model = float(last['model_time_s']) - float(first['model_time_s'])
     compute = [float(h['compute_ms']) for h in health if math.isfinite(float(h['compute_ms']))]
     lag = [float(h['lag_ms']) for h in health if math.isfinite(float(h['lag_ms']))]
+    span = [float(h['chunk_span_ms']) for h in health
+            if math.isfinite(float(h['chunk_span_ms']))]
     return {'dropped_s': float(last['dropped_total_s']) - float(first['dropped_total_s']),
             'ratio': model / wall if wall > 0 else math.nan,
             'compute_ms': statistics.median(compute) if compute else math.nan,
             'lag_ms': statistics.median(lag) if lag else math.nan,
-            'lag_max_ms': max(lag) if lag else math.nan}
+            'span_ms': statistics.median(span) if span else math.nan}
 
 
 def run_gearbox(args: argparse.Namespace) -> int:
     """Bench ``gearbox_twin`` on ``args.gearbox`` (see the module docstring)."""
     from .common import CommandError
-    from ..engine.gearbox import GearboxError
+    from ..engine.gearbox import GearboxError, with_parameters
     if not (args.duration >= 2.0 and 1.0 <= args.rate <= 2000.0 and args.load >= 0.0):
         raise CommandError('bad arguments: need duration >= 2 s, 1 <= rate <= 2000 Hz, '
                            'load >= 0 N')
@@ -182,8 +190,10 @@ def run_gearbox(args: argparse.Namespace) -> int:
         from ..engine.gearbox import load_gearbox
         from ..ros.gearbox import INPUTS
         gearbox = load_gearbox(args.gearbox, INPUTS)
+        if args.integrator:
+            gearbox = with_parameters(gearbox, {'integrator': args.integrator})
         m = measure_gearbox(args.gearbox, speed_of_joint, args.load, args.duration, args.rate,
-                            domain)
+                            domain, args.integrator)
     except GearboxError as exc:
         raise CommandError(str(exc)) from None
     code = 0
@@ -199,10 +209,11 @@ def run_gearbox(args: argparse.Namespace) -> int:
     else:
         print('CPU: not measured (no /proc on this system)')
     print(f'{"twin":<36} {"bearing":<11} {"integrator":<10} {"shaft":>7} {"load":>9} '
-          f'{"model/wall":>10} {"dropped":>9} {"compute":>8} {"lag":>8}  real time')
-    print(f'{"":<36} {"":<11} {"":<10} {"[rpm]":>7} {"[N]":>9} {"[-]":>10} {"[s]":>9} '
-          f'{"[ms]":>8} {"[ms]":>8}')
+          f'{"model/wall":>10} {"dropped":>8} {"span":>6} {"compute":>7} {"lag":>6}  real time')
+    print(f'{"":<36} {"":<11} {"":<10} {"[rpm]":>7} {"[N]":>9} {"[-]":>10} {"[s]":>8} '
+          f'{"[ms]":>6} {"[ms]":>7} {"[ms]":>6}')
     kept_all = True
+    ratios = []
     for twin in gearbox.twins:
         fqn = twin.fully_qualified_name
         f = _twin_figures(m.health[fqn])
@@ -216,10 +227,18 @@ def run_gearbox(args: argparse.Namespace) -> int:
             continue
         kept = f['dropped_s'] == 0.0
         kept_all = kept_all and kept
-        print(f'{head} {f["ratio"]:>10.3f} {f["dropped_s"]:>9.3f} {f["compute_ms"]:>8.2f} '
-              f'{f["lag_ms"]:>8.1f}  {"kept" if kept else "LOST"}')
-    print('load: t = from a topic (--load), c = constant (the gearbox file); compute: median '
-          'per 10 ms chunk; lag: median chunk tick -> publication')
+        ratios.append(f['ratio'])
+        print(f'{head} {f["ratio"]:>10.3f} {f["dropped_s"]:>8.3f} {f["span_ms"]:>6.1f} '
+              f'{f["compute_ms"]:>7.2f} {f["lag_ms"]:>6.1f}  {"kept" if kept else "LOST"}')
+    print('load: t = from a topic (--load), c = constant (the gearbox file); medians of the '
+          'chunks: span (clock time integrated), compute (wall time), lag (tick -> publication)')
+    if m.cpu0 is not None and m.cpu1 is not None and ratios and min(ratios) > 0:
+        # A twin that falls behind integrates less model time than wall time; the CPU per
+        # second of model time is what keeping up would take (on a busy machine too).
+        need = cores / statistics.mean(ratios)
+        print(f'CPU per second of model time of every twin: {need:.3f} core (what keeping '
+              f'real time takes; {"within" if need <= GOAL_GEARBOX_CORES else "ABOVE"} the '
+              f'goal of {GOAL_GEARBOX_CORES:g} core)')
     print(f'every bearing kept real time (no dropped model time over '
           f'{m.wall1 - m.wall0:.1f} s): {"yes" if kept_all else "NO"}')
     print(f'gearbox_twin exit code on SIGINT: {m.returncode}')

@@ -279,12 +279,20 @@ def parse_gearbox(data: Any, inputs: Inputs, path: str = '<gearbox>',
         raise GearboxError(f'{path}: missing twins (a non-empty list of bearings)')
     twins = []
     seen: dict[str, int] = {}
+    recording: dict[str, int] = {}
     for k, raw in enumerate(raw_twins):
         twin = _twin(path, base, k, raw, shared, inputs)
         if twin.namespace in seen:
             raise GearboxError(f'{path}: twins[{seen[twin.namespace]}] and twins[{k}] have '
                                f'the same namespace {twin.namespace} (their topics would mix)')
         seen[twin.namespace] = k
+        record_dir = twin.parameters.get('record_dir')
+        if record_dir:
+            key = str(Path(record_dir).resolve())
+            if key in recording:
+                raise GearboxError(f'{path}: twins[{recording[key]}] and twins[{k}] record to '
+                                   f'the same record_dir {record_dir} (give each its own)')
+            recording[key] = k
         twins.append(twin)
     return Gearbox(path=path, twins=tuple(twins), constant_load_rate=float(rate))
 
@@ -304,3 +312,23 @@ def load_gearbox(path: str | Path, inputs: Inputs) -> Gearbox:
         problem = getattr(exc, 'problem', None) or 'invalid YAML'
         raise GearboxError(f'{path}: not valid YAML{at}: {problem}') from None
     return parse_gearbox(data, inputs, str(path), file.resolve().parent)
+
+
+def with_parameters(gearbox: Gearbox, values: dict[str, Any]) -> Gearbox:
+    """
+    Return the gearbox with ``values`` set on every twin (checked as the file's are).
+
+    E.g. ``{'integrator': 'implicit'}`` from ``gearbox_twin --integrator``: the benches
+    compare integrators on one file.
+    """
+    extra = _parameters(f'{gearbox.path}: command line', values)
+    twins = []
+    for twin in gearbox.twins:
+        parameters = {k: v for k, v in twin.parameters.items() if k not in values}
+        parameters.update(extra)
+        reason = S.check_parameters({k: v for k, v in parameters.items()
+                                     if k not in ROS_PARAMETERS})
+        if reason:
+            raise GearboxError(f'{gearbox.path}: twin {twin.namespace}: {reason}')
+        twins.append(dataclasses.replace(twin, parameters=parameters))
+    return dataclasses.replace(gearbox, twins=tuple(twins))

@@ -216,7 +216,8 @@ def gearbox_inputs(gearbox, speed_of_joint, load: float) -> dict:
 
 
 def measure_gearbox(path: str, speed_of_joint, load: float, duration: float, rate: float,
-                    domain: int, warm_up_timeout: float = 300.0) -> GearboxMeasurement:
+                    domain: int, integrator: str = '',
+                    warm_up_timeout: float = 300.0) -> GearboxMeasurement:
     """
     Run ``gearbox_twin`` on ``path`` on ROS domain ``domain``, feed it, measure it.
 
@@ -233,8 +234,10 @@ def measure_gearbox(path: str, speed_of_joint, load: float, duration: float, rat
     gearbox = load_gearbox(path, INPUTS)
     feed = gearbox_inputs(gearbox, speed_of_joint, load)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    cmd = [sys.executable, '-m', 'bearing_twin.ros.gearbox', '--gearbox', str(path),
-           '--ros-args', '--log-level', 'warn']
+    cmd = [sys.executable, '-m', 'bearing_twin.ros.gearbox', '--gearbox', str(path)]
+    if integrator:
+        cmd += ['--integrator', integrator]
+    cmd += ['--ros-args', '--log-level', 'warn']
     proc = subprocess.Popen(cmd, env=env)
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     context = rclpy.Context()

@@ -40,7 +40,8 @@ from std_msgs.msg import Float64
 
 from .messages import input_qos
 from .twin_node import TwinNode
-from ..engine.gearbox import Gearbox, GearboxError, Inputs, load_gearbox, TwinSpec
+from ..engine.gearbox import (Gearbox, GearboxError, Inputs, load_gearbox, TwinSpec,
+                              with_parameters)
 from ..interface import topics as T
 from ..model import ParameterError
 
@@ -129,6 +130,9 @@ def _parser() -> argparse.ArgumentParser:
         '(docs/gearbox.md). ROS arguments follow --ros-args.')
     p.add_argument('--gearbox', metavar='FILE', default='',
                    help='gearbox file (default: the ROS parameter gearbox)')
+    p.add_argument('--integrator', default='',
+                   help="integrator of every twin, replacing the file's (e.g. to compare "
+                   'integrators on one gearbox)')
     return p
 
 
@@ -148,6 +152,8 @@ def main(args: list[str] | None = None) -> int:
             raise GearboxError('no gearbox file: give --gearbox FILE or '
                                '--ros-args -p gearbox:=FILE (docs/gearbox.md)')
         gearbox = load_gearbox(path, INPUTS)
+        if options.integrator:
+            gearbox = with_parameters(gearbox, {'integrator': options.integrator})
         executor = SingleThreadedExecutor()
         executor.add_node(host)
         twins = start_twins(gearbox, host, executor)
