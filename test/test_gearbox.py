@@ -8,7 +8,7 @@ shafts, speeds from one JointState). It drives the three shafts at different spe
 that every bearing's cage turns at the pure-rolling speed of its own shaft, then unloads
 and runs up the input shaft only, and checks that its two bearings and no other raise the
 skid alarm (the latched Bool and the /diagnostics status of each namespace). SIGINT must
-exit 0.
+exit 0, and the recording of one twin must replay to its live outputs.
 """
 
 import os
@@ -184,7 +184,8 @@ def _pure_rolling_cage(bearing, omega_shaft):
 
 
 @pytest.mark.ros
-def test_six_twins_in_one_process_each_on_its_namespace_and_only_the_driven_shaft_skids():
+def test_six_twins_in_one_process_each_on_its_namespace_and_only_the_driven_shaft_skids(
+        tmp_path):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -192,8 +193,15 @@ def test_six_twins_in_one_process_each_on_its_namespace_and_only_the_driven_shaf
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Bool, Float64
 
+    from bearing_twin.cli import main as cli
     exe = gearbox_executable()
     spec = yaml.safe_load(EXAMPLE.read_text())
+    # the example as shipped, but the first input-shaft bearing records
+    rec = tmp_path / 'rec'
+    assert spec['twins'][0]['parameters']['joint_name'] == 'input_shaft'
+    spec['twins'][0]['parameters']['record_dir'] = str(rec)
+    gearbox_file = tmp_path / 'gearbox.yaml'
+    gearbox_file.write_text(yaml.safe_dump(spec))
     namespaces = [t['namespace'] for t in spec['twins']]
     bearing = {t['namespace']: t['parameters']['bearing'] for t in spec['twins']}
     joint = {t['namespace']: t['parameters']['joint_name'] for t in spec['twins']}
@@ -204,7 +212,7 @@ def test_six_twins_in_one_process_each_on_its_namespace_and_only_the_driven_shaf
 
     domain_id = random.randint(50, 200)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    proc = subprocess.Popen([str(exe), '--gearbox', str(EXAMPLE)], env=env,
+    proc = subprocess.Popen([str(exe), '--gearbox', str(gearbox_file)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
@@ -299,3 +307,6 @@ def test_six_twins_in_one_process_each_on_its_namespace_and_only_the_driven_shaf
     assert proc.returncode == 0, f'exit code {proc.returncode} on SIGINT:\n{out}'
     assert 'Traceback' not in out, out
     assert out.count('twinning ') == 6, out
+    # the recording of one twin of the gearbox replays as that of a lone twin_node: the
+    # replayed outputs within the replay's tolerance of the live ones (else exit 1)
+    assert cli(['replay', str(rec), '--out', str(tmp_path / 'replayed')]) == 0
