@@ -28,6 +28,15 @@ def load_twins(config_path):
     twins = data.get('twins')
     if not isinstance(twins, list) or not twins:
         raise ValueError(f'{config_path}: needs a non-empty list "twins"')
+    # what only gearbox_twin (all twins in one process) does: refused, not silently ignored
+    one_process = [key for key in data if key != 'twins']
+    one_process += [f'twins[{i}].constant_load' for i, twin in enumerate(twins)
+                    if isinstance(twin, dict) and 'constant_load' in twin]
+    if one_process:
+        raise ValueError(f'{config_path}: {one_process[0]} is for gearbox_twin (ros2 run '
+                         'bearing_twin gearbox_twin --gearbox FILE, docs/gearbox.md); this '
+                         'launch file reads only namespace, name, params_file, parameters '
+                         'and remappings of each twin')
     base = os.path.dirname(os.path.abspath(config_path))
     for i, twin in enumerate(twins):
         if not isinstance(twin, dict) or not twin.get('namespace'):

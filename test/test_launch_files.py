@@ -298,6 +298,13 @@ def test_gearbox_launch_refuses_a_config_without_twins(load, tmp_path):
         load('gearbox.launch.py', config=str(bad))
 
 
+def test_gearbox_launch_refuses_what_only_gearbox_twin_does(load):
+    share_dir()
+    # shared parameters and constant loads: one process (gearbox_twin), not this launch
+    with pytest.raises(ValueError, match='parameters is for gearbox_twin'):
+        load('gearbox.launch.py', config=str(ROOT / 'config' / 'gearbox_example.yaml'))
+
+
 @pytest.mark.linter
 def test_launch_files_pass_flake8_and_pep257():
     from ament_flake8.main import main_with_errors
