@@ -71,6 +71,18 @@ def test_cli_args_carry_params_file_and_remappings():
                     '-r', 'joint_states:=/rig/joints']
 
 
+def test_node_parameters_read_the_params_file_under_the_overrides(tmp_path):
+    (tmp_path / 'p.yaml').write_text(yaml.safe_dump({
+        '/**': {'ros__parameters': {'speed_source': 'joint_state', 'joint_name': 'a',
+                                    'alarm': {'warn_pct': 12.0}}},
+        'twin_node': {'ros__parameters': {'joint_name': 'b'}},
+        'other_node': {'ros__parameters': {'joint_name': 'c'}}}))
+    g = parse_gearbox({'twins': [twin(params_file='p.yaml', parameters={
+        'use_sim_time': True, 'alarm.warn_pct': 15.0})]}, INPUTS, 'g.yaml', tmp_path)
+    assert g.twins[0].node_parameters() == {'speed_source': 'joint_state', 'joint_name': 'b',
+                                            'alarm.warn_pct': 15.0}
+
+
 def test_the_integrator_passes_through_only_if_the_node_declares_it():
     g = parse({'parameters': {'integrator': 'rk4'}, 'twins': [twin()]})
     assert g.twins[0].integrator == 'rk4'

@@ -95,6 +95,25 @@ class TwinSpec:
         """Return the integrator this twin runs (rk4 unless its parameters name another)."""
         return str(self.parameters.get(INTEGRATOR, BUILT_IN_INTEGRATOR))
 
+    def node_parameters(self) -> dict[str, Any]:
+        """
+        Return the twin_node parameters this twin gets from the file: params file, then overrides.
+
+        The params file's sections that match the node (``/**``, its name, its fully
+        qualified name) are read as rclpy reads them; global ``--ros-args -p`` values of the
+        process are not known here.
+        """
+        out: dict[str, Any] = {}
+        if self.params_file:
+            data = yaml.safe_load(Path(self.params_file).read_text()) or {}
+            for key in ('/**', self.name, self.fully_qualified_name,
+                        self.fully_qualified_name.lstrip('/')):
+                section = data.get(key) if isinstance(data, dict) else None
+                if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):
+                    out.update(_flatten(section['ros__parameters']))
+        out.update(self.parameters)
+        return {k: v for k, v in out.items() if k in S.PARAMETER_SPECS}
+
     def cli_args(self) -> list[str]:
         """Return the twin's node arguments: params file and remappings (``--ros-args`` form)."""
         args = ['--ros-args']

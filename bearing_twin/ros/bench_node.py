@@ -187,7 +187,7 @@ def gearbox_inputs(gearbox, speed_of_joint, load: float) -> dict:
     wrench: dict[str, float] = {}
     speeds, loads = {}, {}
     for twin in gearbox.twins:
-        p = S.complete_parameters(dict(twin.parameters))
+        p = S.complete_parameters(twin.node_parameters())
         ns, fqn = twin.namespace, twin.fully_qualified_name
 
         def topic(row, ns=ns, twin=twin):
