@@ -189,6 +189,34 @@ def test_bad_gearbox_file_exits_2_with_one_line(tmp_path, content, args, match):
     assert match in lines[0]
 
 
+@pytest.mark.ros
+def test_sigterm_exits_0_once_the_twins_run(tmp_path):
+    import select
+    exe = gearbox_executable()
+    path = tmp_path / 'gearbox.yaml'
+    path.write_text('twins: [{namespace: /a}, {namespace: /b}]\n')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(50, 200)))
+    proc = subprocess.Popen([str(exe), '--gearbox', str(path)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    seen = []
+    try:
+        deadline = time.monotonic() + 60.0
+        while not any('2 twins in one executor' in line for line in seen):
+            assert time.monotonic() < deadline and proc.poll() is None, ''.join(seen)
+            if select.select([proc.stdout], [], [], 0.5)[0]:
+                seen.append(proc.stdout.readline())
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            out, _ = proc.communicate(timeout=20.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+            pytest.fail(f'gearbox_twin did not stop on SIGTERM:\n{out}')
+    assert proc.returncode == 0, ''.join(seen) + out
+    assert 'Traceback' not in out
+
+
 def _pure_rolling_cage(bearing, omega_shaft):
     """Cage speed of pure rolling with the outer race still: omega_i R_i / (R_i + R_o)."""
     p = resolve_bearing(bearing)
