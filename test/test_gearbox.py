@@ -172,7 +172,9 @@ def gearbox_executable():
     ('twins:\n  - namespace: /a\n  bad indent: 1\n', (), 'not valid YAML at line'),
     ('twins: [{namespace: /a}]', ('--integrator', 'euler'), 'integrator'),
     (None, ('--ros-args', '-p', 'gearbox:=/no/such/file.yaml'), 'cannot read'),
-], ids=['duplicate', 'yaml', 'integrator', 'param'])
+    ('twins: [{namespace: /a}, {namespace: /b}]', ('--ros-args', '-r', '__ns:=/x'),
+     'a global __ns or __node remapping moves every twin'),
+], ids=['duplicate', 'yaml', 'integrator', 'param', 'global_ns'])
 def test_bad_gearbox_file_exits_2_with_one_line(tmp_path, content, args, match):
     exe = gearbox_executable()
     argv = [str(exe)]
@@ -184,7 +186,8 @@ def test_bad_gearbox_file_exits_2_with_one_line(tmp_path, content, args, match):
     proc = subprocess.run(argv + list(args), env=env, capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    lines = proc.stderr.strip().splitlines()
+    # the start-up log of a twin constructed before the error may come first
+    lines = [line for line in proc.stderr.strip().splitlines() if not line.startswith('[INFO]')]
     assert len(lines) == 1 and lines[0].startswith('gearbox_twin: error: '), proc.stderr
     assert match in lines[0]
 

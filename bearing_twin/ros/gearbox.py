@@ -93,6 +93,7 @@ def _twin(spec: TwinSpec, path: str) -> TwinNode:
         raise GearboxError(f'{path}: twin {spec.namespace}: {exc}') from None
     if node.get_fully_qualified_name() != spec.fully_qualified_name:
         name = node.get_fully_qualified_name()
+        node.close()
         node.destroy_node()
         raise GearboxError(f'{path}: twin {spec.namespace} came up as {name}: a global '
                            '__ns or __node remapping moves every twin of the process; '
