@@ -19,8 +19,8 @@ recording) in its namespace. Its keys: ``namespace`` (required), ``name`` (defau
 file's directory), ``parameters`` (override the params file; the shared ones first, then
 the twin's own), ``remappings`` (input topic -> topic of the rig) and ``constant_load``
 (N, published by the gearbox process on the twin's ``radial_load`` at
-``constant_load_rate``). The same file without ``constant_load`` also runs one process per
-bearing with ``launch/gearbox.launch.py``.
+``constant_load_rate``). A file with only ``twins`` and no ``constant_load`` also runs one
+process per bearing with ``launch/gearbox.launch.py``.
 
 :func:`load_gearbox` reads and checks a file and returns a :class:`Gearbox`, or raises
 :class:`GearboxError` with one line naming the file, the twin and the key. The names of the
