@@ -183,8 +183,9 @@ def test_bad_gearbox_file_exits_2_with_one_line(tmp_path, content, args, match):
         path.write_text(content)
         argv += ['--gearbox', str(path)]
     env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(50, 200)))
+    # global_ns constructs a twin first: with a cold kernel cache that compiles its law
     proc = subprocess.run(argv + list(args), env=env, capture_output=True, text=True,
-                          timeout=60)
+                          timeout=300)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     # the start-up log of a twin constructed before the error may come first
     lines = [line for line in proc.stderr.strip().splitlines() if not line.startswith('[INFO]')]
