@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import collections
 import json
+import signal
 import sys
+import threading
 import time
 from typing import Any, Callable
 
@@ -27,15 +29,17 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from .messages import (descriptor, fill_message, input_qos, LATCHED_QOS, message_class,
                        NUMERIC_LOOKING, QOS)
 from ..engine import settings as S
+from ..engine.diagnostics import recording_status
 from ..engine.runner import runner_from_parameters, StepResult
 from ..interface import topics as T
 from ..interface.inputs import adapters_for, InputAdapter
@@ -119,6 +123,8 @@ class TwinNode(Node):
         self._lag_s: float | None = None
         self._ignored_logged = 0.0
         self.recorder = None
+        self.recording_error = ''
+        """Why the recording stopped (a write error: disk full, ...); '' while it runs."""
         self._seq = 0
         self._events_topic = self.get_fully_qualified_name().rstrip('/') + '/events'
         if values['record_dir']:
@@ -167,7 +173,15 @@ class TwinNode(Node):
                                       events_topic=self._events_topic)
         self.recorder = SegmentedRecorder(values['record_dir'], storage=values['record_storage'],
                                           segment_s=values['record_segment_s'],
-                                          metadata=metadata)
+                                          metadata=metadata, qos=self._offered_qos,
+                                          on_marks=True)
+
+    def _offered_qos(self, topic: str) -> list:
+        """Return the QoS offered on a recorded topic (own publisher's, or the inputs')."""
+        from .qos import offered_qos, qos_dict
+        if topic == self._events_topic:
+            return [qos_dict(QOS['reliable'])]
+        return offered_qos(self, topic, {p.topic_name: p for p in self._topic_pubs.values()})
 
     def _now(self) -> tuple[int, float]:
         ns = self.get_clock().now().nanoseconds
@@ -176,9 +190,15 @@ class TwinNode(Node):
     def _record(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
         try:
             self.recorder.write(topic, msgtype, t_ns, data)
-        except Exception as exc:  # a full disk must not stop the twin
-            self.get_logger().error(f'recording stopped: {exc}', once=True)
-            self.recorder = None
+        except Exception as exc:  # noqa: B902 - a full disk must not stop the twin
+            # one log line; /diagnostics carries the reason as an ERROR status from now on
+            recorder, self.recorder = self.recorder, None
+            self.recording_error = str(exc)
+            self.get_logger().error(self.recording_error)
+            try:
+                recorder.close()  # the complete files and metadata.yaml stay as they were
+            except Exception:  # noqa: B902, S110 - already reported
+                pass
 
     def _subscribe(self, adapter: InputAdapter) -> None:
         msg_class = message_class(adapter.msgtype)
@@ -203,6 +223,8 @@ class TwinNode(Node):
         still) keep the order of arrival instead of being rejected. On ``/clock`` before its
         first message, samples without a header wait (recorded) for the first take on it.
         """
+        if self.recorder is not None:
+            self.recorder.mark()  # a split file may end here, between callbacks
         taken_all = []
         for k, (sub, msg_class, _adapter) in enumerate(self._inputs):
             for _ in range(self._input_qos.depth):
@@ -368,10 +390,18 @@ class TwinNode(Node):
             self._record(pub.topic_name, topic.msgtype, t_ns, data)
         return sent
 
+    def _with_recording_status(self, topic: T.Topic, fields: dict, result: StepResult) -> dict:
+        """/diagnostics gets an ERROR status once a write error has stopped the recording."""
+        if not self.recording_error or topic is not T.DIAGNOSTICS:
+            return fields
+        return {**fields, 'status': [*fields['status'],
+                                     recording_status(result, self.recording_error)]}
+
     def publish(self, result: StepResult) -> None:
         """Publish (and record) every topic due with one result (the topic table says which)."""
         t_ns = ns_of_seconds(result.t)
-        sent = [self._send(topic, fields, t_ns) for topic, fields in T.result_messages(result)]
+        sent = [self._send(topic, self._with_recording_status(topic, fields, result), t_ns)
+                for topic, fields in T.result_messages(result)]
         if not all(sent):
             return  # shut down during this chunk: recorded, not published
         if result.reset_reason:
@@ -397,17 +427,41 @@ class TwinNode(Node):
                 self.get_logger().warning(f'inputs still queued not taken: {exc}')
         recorder, self.recorder = self.recorder, None
         if recorder is not None:
-            recorder.close()
+            try:
+                recorder.close()
+            except Exception as exc:  # noqa: B902 - e.g. the disk filled up at the last file
+                self.recording_error = str(exc)
+                self.get_logger().error(self.recording_error)
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run bearing_twin twin_node``; SIGINT and SIGTERM exit 0."""
-    rclpy.init(args=args)
+    """
+    Entry point of ``ros2 run bearing_twin twin_node``; SIGINT and SIGTERM exit 0.
+
+    The signals only set a flag that the spin loop checks between callbacks, so a chunk is
+    never cut in the middle: rclpy's own handler raised KeyboardInterrupt wherever the
+    callback was, e.g. inside the runner after the chunk event was recorded but before its
+    outputs were (a recording one chunk short, which the replay reported as a MISMATCH).
+    A second signal interrupts at once.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def on_signal(*_: Any) -> None:
+        if stop.is_set():  # a second signal: the node hangs in a callback, stop now
+            raise KeyboardInterrupt
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
     node = None
     code = 0
     try:
         node = TwinNode()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterError, ParameterException, ValueError) as exc:
