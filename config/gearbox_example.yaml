@@ -11,7 +11,7 @@
 
 # node parameters of every twin (a twin's own parameters come after these)
 parameters:
-  integrator: rk4          # rk4 | implicit (implicit: once twin_node declares `integrator`)
+  integrator: rk4          # rk4 | implicit (the node parameter `integrator`, docs/node.md)
   chunk_period: 0.01       # s
   speed_source: joint_state
   alarm:

@@ -70,7 +70,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    f'a Float64 shaft_speed: {DEFAULT_SHAFT_RPM:g} rpm)')
     g.add_argument('--integrator', default='',
                    help="integrator of every twin, replacing the file's (rk4, or implicit "
-                   'once twin_node has it)')
+                   'where twin_node has it)')
     g.add_argument('--duration', type=float, default=20.0,
                    help='measuring window after the warm-up, s (default 20; the goal: 60)')
 
