@@ -30,6 +30,7 @@
   <!-- rosbags is not packaged by Debian/Ubuntu: rosdep installs this key with pip. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -15,7 +15,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
-    install_requires=['setuptools', 'numpy', 'numba', 'PyYAML', 'rosbags', 'matplotlib'],
+    install_requires=['setuptools', 'numpy', 'numba', 'PyYAML', 'rosbags', 'matplotlib', 'scipy'],
     # `colcon test` (colcon-core's pytest step) runs pytest only for a package that declares it as
     # a test dependency; otherwise it runs `python -m unittest`, which finds none of these tests.
     # extras_require, not tests_require: setuptools >= 72 drops tests_require as an unknown

@@ -25,6 +25,7 @@ COMMANDS = (
     'bearing_twin.commands.play',
     'bearing_twin.commands.validate',
     'bearing_twin.commands.skid_map',
+    'bearing_twin.commands.calibrate',
 )
 
 

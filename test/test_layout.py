@@ -15,7 +15,8 @@ PKG = Path(__file__).resolve().parents[1] / 'bearing_twin'
 ROS_PACKAGES = ('rclpy', 'rcl_interfaces', 'std_msgs', 'sensor_msgs', 'geometry_msgs',
                 'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs', 'builtin_interfaces',
                 'ament_index_python')
-PLOTTING = {'bearing_twin.report', 'bearing_twin.validation.figures'}
+PLOTTING = {'bearing_twin.report', 'bearing_twin.validation.figures',
+            'bearing_twin.validation.calibration_figures'}
 """The reporting modules: the only ones that may import matplotlib."""
 
 

@@ -24,6 +24,7 @@ ROSDEP_KEYS = {
     'matplotlib': 'python3-matplotlib',
     'yaml': 'python3-yaml',
     'tqdm': 'python3-tqdm',
+    'scipy': 'python3-scipy',
 }
 """Third-party Python imports of the package and the rosdep key that installs each."""
 

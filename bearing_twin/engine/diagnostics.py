@@ -152,11 +152,70 @@ def health_task(stat: StatusWrapper, result: Any) -> None:
         stat.add('chatter_events', int(step['chatter_events']))
 
 
+def agreement_task(stat: StatusWrapper, result: Any) -> None:
+    """Fill the model agreement status: the measured cage speed against the twin's."""
+    a = result.agreement
+    s = result.settings
+    slip = format_value(a.slip_residual)
+    if a.no_verdict:
+        stat.summary(STALE, f'no verdict: {a.no_verdict}')
+    elif a.level == OK:
+        stat.summary(OK, f'model agrees: cage slip residual {slip} % (measured - twin)')
+    else:
+        threshold = s.agreement_error_pct if a.level == ERROR else s.agreement_warn_pct
+        stat.summary(a.level, f'model and bearing disagree: cage slip residual {slip} % '
+                     f'(threshold {threshold:.4g} %)')
+    stat.add('cage_speed_measured_rad_s', a.measured)
+    stat.add('cage_speed_twin_rad_s', a.twin)
+    stat.add('cage_speed_residual_rad_s', a.residual)
+    stat.add('cage_slip_residual_pct', a.slip_residual)
+    stat.add('rms_residual_rad_s', a.rms_residual)
+    stat.add('measured_at_s', f'{a.measured_t:.6f}')
+    stat.add('measurement_age_s', a.age_s)
+    stat.add('measurements_compared', a.compared)
+    stat.add('cage_samples_accepted', a.accepted)
+    stat.add('cage_samples_rejected', a.rejected)
+    stat.add('warn_pct', s.agreement_warn_pct)
+    stat.add('error_pct', s.agreement_error_pct)
+
+
+def excess_skid_task(stat: StatusWrapper, result: Any) -> None:
+    """Fill the excess skid alarm: the bearing skids more than its twin."""
+    a = result.agreement
+    s = result.settings
+    slip = format_value(a.slip_residual)
+    if a.no_verdict:
+        stat.summary(STALE, f'no verdict: {a.no_verdict}')
+    elif a.excess_level == OK:
+        stat.summary(OK, f'no excess skid: cage slip residual {slip} %')
+    else:
+        stat.summary(a.excess_level, f'the bearing skids more than its twin: cage slip '
+                     f'{slip} % above the model (threshold {s.agreement_excess_skid_pct:.4g} '
+                     '%): lubrication, damage or a wrong model')
+    stat.add('cage_slip_residual_pct', a.slip_residual)
+    stat.add('excess_skid', a.excess_skid)
+    stat.add('excess_skid_pct', s.agreement_excess_skid_pct)
+
+
 Task = Callable[[StatusWrapper, Any], None]
 SKID = 'skid'
 HEALTH = 'twin health'
-TASKS: tuple[tuple[str, Task], ...] = ((SKID, skid_task), (HEALTH, health_task))
+AGREEMENT = 'model agreement'
+EXCESS_SKID = 'excess skid'
+TASKS: tuple[tuple[str, Task], ...] = ((SKID, skid_task), (HEALTH, health_task),
+                                       (AGREEMENT, agreement_task),
+                                       (EXCESS_SKID, excess_skid_task))
 """(status name after the node's name, task), in the order of the statuses."""
+
+MEASURED_ONLY = (AGREEMENT, EXCESS_SKID)
+"""Statuses of a twin with a measured cage speed only (``cage_source`` not none)."""
+
+
+def _applies(name: str, result: Any) -> bool:
+    if name not in MEASURED_ONLY:
+        return True
+    agreement = getattr(result, 'agreement', None)
+    return agreement is not None and agreement.configured
 
 
 def run_task(name: str, task: Task, result: Any) -> dict:
@@ -184,7 +243,8 @@ def diagnostics_fields(result: Any, tasks: Iterable[tuple[str, Task]] = TASKS) -
     ``stamp`` is the model time in s (float); levels are ints (rclpy wants them as bytes).
     """
     return {'stamp': float(result.t), 'frame_id': '',
-            'status': [run_task(name, task, result) for name, task in tasks]}
+            'status': [run_task(name, task, result) for name, task in tasks
+                       if _applies(name, result)]}
 
 
 def status_level(statuses: Iterable[Any], name: str = SKID) -> int | None:

@@ -19,6 +19,8 @@ kind        fields                                      effect
             (wall figures of the previous chunk)        :class:`StepResult` to publish
 ``reset``   ``t``, optional ``reason``                  restart the twin at the current inputs
 ``params``  ``t``, ``values`` (dict)                    run-time parameter change
+``cage``    ``t``, ``value`` (rad/s)                    one measured cage speed (optional
+                                                        input; :mod:`.agreement`)
 ==========  ==========================================  =======================================
 
 Everything here depends only on the event sequence, never on the wall clock: the wall
@@ -32,6 +34,8 @@ import dataclasses
 import math
 from typing import Any
 
+from .agreement import (agreement_alarm_settings, AgreementState, CAGE_SPEED_TOLERANCE,
+                        CageAgreement, excess_alarm_settings)
 from .alarms import AlarmState, ERROR, OK, SkidAlarm, WARN
 from .diagnostics import StatusWrapper
 from .settings import (check_parameters, RunnerSettings, runtime_values, split_parameters,
@@ -39,7 +43,7 @@ from .settings import (check_parameters, RunnerSettings, runtime_values, split_p
 from ..model import (BearingParams, ModelDivergedError, Outputs, Profile, SampleBuffer, Twin,
                      TwinConfig)
 
-EVENT_KINDS = ('speed', 'load', 'chunk', 'reset', 'params')
+EVENT_KINDS = ('speed', 'load', 'chunk', 'reset', 'params', 'cage')
 
 TIME_TOLERANCE = 1e-9
 """A chunk this far (s) before the model time is a backwards time jump."""
@@ -132,6 +136,8 @@ class StepResult:
         reset_reason: why the twin was reset by this event ('' if it was not).
         settings: settings in force (thresholds for the diagnostics).
         bearing: bearing name.
+        agreement: the measured cage speed against the twin (None for a reset result of a
+            runner without that input).
 
     """
 
@@ -144,6 +150,7 @@ class StepResult:
     reset_reason: str
     settings: RunnerSettings
     bearing: str
+    agreement: AgreementState | None = None
 
 
 def _reason_class(reason: str) -> str:
@@ -179,6 +186,9 @@ class TwinRunner:
                                   keep=s.keep_s)
         self.load = SampleBuffer('radial load', 'N', 0.0, s.load_limit, keep=s.keep_s)
         self.alarm = SkidAlarm(s.alarm)
+        self.cage = SampleBuffer('cage speed', 'rad/s', 0.0, s.speed_limit, keep=s.keep_s)
+        self.agreement = CageAgreement(*_agreement_settings(s), configured=s.cage_measured)
+        self._last_agreement_level = -1
         self.epoch: float | None = None
         self.started = False
         self.chunks = 0
@@ -235,6 +245,9 @@ class TwinRunner:
             self._add_sample(self.speed if kind == 'speed' else self.load, kind,
                              self._event_time(event), float(event['value']))
             return None
+        if kind == 'cage':
+            self._add_cage(self._event_time(event), float(event['value']))
+            return None
         if kind not in EVENT_KINDS:
             raise ValueError(f'unknown event kind {kind!r} (expected one of '
                              f'{", ".join(EVENT_KINDS)})')
@@ -278,6 +291,26 @@ class TwinRunner:
             elif self.started:
                 self._last_reject_t = self.twin.t + (self.epoch or 0.0)
 
+    def _add_cage(self, t: float, value: float) -> None:
+        """Validate one measured cage speed (as the inputs, and against the shaft speed)."""
+        shaft = abs(self.speed.last_value)
+        if math.isfinite(value) and value > shaft + CAGE_SPEED_TOLERANCE \
+                and value <= self.cage.high:
+            reason = (f'cage speed: {value:.6g} rad/s is faster than the shaft '
+                      f'({shaft:.6g} rad/s)')
+            key = 'cage speed: faster than the shaft'
+            self.cage.rejected += 1
+            self.cage.last_reason = reason
+            self.rejected_by_reason[key] = self.rejected_by_reason.get(key, 0) + 1
+            self.last_rejected = reason
+            if math.isfinite(t):
+                self._last_reject_t = t
+            return
+        before = self.cage.accepted
+        self._add_sample(self.cage, 'cage', t, value)
+        if self.cage.accepted > before:
+            self.agreement.measured(t, value)
+
     def _apply_params(self, event: dict) -> None:
         values = event.get('values', event.get('value'))
         if not isinstance(values, dict):
@@ -294,6 +327,8 @@ class TwinRunner:
         self.speed.high = self.settings.speed_limit
         self.load.high = self.settings.load_limit
         self.alarm.configure(self.settings.alarm)
+        self.cage.high = self.settings.speed_limit
+        self.agreement.configure(*_agreement_settings(self.settings))
 
     def _inputs_at(self, t_rel: float) -> tuple[float, float]:
         return (float(self.speed.profile(since=t_rel).at(t_rel)),
@@ -303,6 +338,7 @@ class TwinRunner:
         speed, load = self._inputs_at(self._rel(t))
         self.twin.reset(speed, load, self._rel(t))
         self.alarm.reset(t)
+        self.agreement.reset(t)
 
     def _reset(self, t: float, reason: str) -> StepResult:
         self.resets += 1
@@ -317,7 +353,7 @@ class TwinRunner:
 
     def _clear_inputs(self, t: float) -> None:
         """Forget the samples after a backwards time jump; keep their last values."""
-        for buffer in (self.speed, self.load):
+        for buffer in (self.speed, self.load, self.cage):
             buffer.default = buffer.last_value
             buffer.clear()
         self.epoch = float(math.floor(t))
@@ -458,15 +494,35 @@ class TwinRunner:
         alarm = self.alarm.update(t_model, float(row.omega_i[0]), float(row.S_c[0]),
                                   row.S_r[0])
         health = self._health(t, reset_reason)
+        s = self.settings
+        cage_age = self._age(self.cage, self._rel(t))
+        agreement = self.agreement.update(
+            t_model, float(row.omega_c[0]), float(row.omega_cr[0]), float(row.omega_i[0]),
+            self.twin.config.slip_min_speed, cage_age <= s.input_timeout_s, health.no_verdict,
+            self.cage.accepted, self.cage.rejected, cage_age)
+        agreement_changed = (agreement.configured
+                             and (agreement.level != self._last_agreement_level
+                                  or agreement.excess_changed))
+        self._last_agreement_level = agreement.level
         skid_changed = self._last_skid is None or self._last_skid != alarm.skid
         self._last_skid = alarm.skid
         due = (t_model >= self._last_diag_t + self.settings.diagnostics_period - 1e-9
                or alarm.changed or skid_changed or bool(reset_reason)
-               or health.level != self._last_health_level)
+               or health.level != self._last_health_level or agreement_changed)
         if due:
             self._last_diag_t = t_model
             self._last_health_level = health.level
         return StepResult(t=t_model, outputs=row, alarm=alarm, health=health,
                           publish_diagnostics=due, skid_changed=skid_changed,
                           reset_reason=reset_reason, settings=self.settings,
-                          bearing=self.params.name)
+                          bearing=self.params.name, agreement=agreement)
+
+
+def _agreement_settings(s: RunnerSettings) -> tuple:
+    """Return the settings of the agreement and excess skid alarms (runner settings)."""
+    return (agreement_alarm_settings(s.agreement_warn_pct, s.agreement_error_pct,
+                                     s.agreement_hysteresis_pct, s.agreement_hold_s,
+                                     s.agreement_min_speed),
+            excess_alarm_settings(s.agreement_excess_skid_pct, s.agreement_error_pct,
+                                  s.agreement_hysteresis_pct, s.agreement_hold_s,
+                                  s.agreement_min_speed))

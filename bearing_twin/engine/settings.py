@@ -162,6 +162,36 @@ PARAMETERS: tuple[ParamSpec, ...] = (
       '(disarmed below 95 % of it)', 'rad/s', 0.0, 1e4, read_only=False, dest=ALARM),
     P('alarm.include_element_slip', False, 'also raise the alarm on the largest |element '
       'slip ratio|', read_only=False, dest=ALARM),
+    P('cage_source', 'none', 'measured cage speed input (optional): none, float64 '
+      '(std_msgs/Float64 in rad/s on cage_speed_measured), joint_state (joint cage_joint of a '
+      'sensor_msgs/JointState on cage_joint_states), pulse (one std_msgs/Header per pickup '
+      'pulse, at its stamp, on cage_pulse) or counter (std_msgs/UInt32 pulse count on '
+      'cage_pulse_count)', choices=('none', 'float64', 'joint_state', 'pulse', 'counter')),
+    P('cage_joint', 'cage', 'joint of the cage_joint_states JointState whose velocity is the '
+      'measured cage speed'),
+    P('cage_pulses_per_rev', 1, 'pickup pulses per cage revolution (cage_source pulse or '
+      'counter)', 'pulses', 1, 1000),
+    P('cage_window_s', 0.05, 'pulse inputs: one cage speed per window, from the pulses of at '
+      'least this long (whole pulse intervals, stamped at the middle of the window)', 's',
+      0.001, 10.0),
+    P('agreement.warn_pct', 5.0, '|measured - twin cage slip ratio| that raises the WARN model '
+      'agreement status', '%', 0.01, 1000.0, read_only=False, dest=RUNNER,
+      field='agreement_warn_pct'),
+    P('agreement.error_pct', 15.0, '|measured - twin cage slip ratio| that raises the ERROR model '
+      'agreement status (>= warn)', '%', 0.01, 1000.0, read_only=False, dest=RUNNER,
+      field='agreement_error_pct'),
+    P('agreement.excess_skid_pct', 5.0, "measured cage slip ratio above the twin's by this "
+      'raises the excess skid alarm (ERROR at agreement.error_pct)', '%', 0.01, 1000.0,
+      read_only=False, dest=RUNNER, field='agreement_excess_skid_pct'),
+    P('agreement.hysteresis_pct', 1.0, 'an agreement or excess skid level clears only below its '
+      'threshold minus this', '%', 0.0, 100.0, read_only=False, dest=RUNNER,
+      field='agreement_hysteresis_pct'),
+    P('agreement.hold_s', 0.5, 'an agreement or excess skid level change must be called for '
+      'this long first (model time)', 's', 0.0, 60.0, read_only=False, dest=RUNNER,
+      field='agreement_hold_s'),
+    P('agreement.min_speed', 50.0, 'the agreement and excess skid alarms are armed only at '
+      '|shaft speed| >= this', 'rad/s', 0.0, 1e4, read_only=False, dest=RUNNER,
+      field='agreement_min_speed'),
     P('record_dir', '', 'record inputs, outputs, diagnostics and the event log to this '
       'directory of bag segments (empty: off)'),
     P('record_storage', 'mcap', 'storage of the recorded bags', choices=('mcap', 'sqlite3')),
@@ -202,6 +232,9 @@ class RunnerSettings:
         name: prefix of the diagnostic status names (the node's name; derived).
         hardware_id: hardware_id of the diagnostic statuses.
         alarm: skid alarm thresholds.
+        cage_measured: a measured cage speed is an input (``cage_source`` not none; derived).
+        agreement_*: thresholds of the model agreement and excess skid alarms (%, s, rad/s;
+            :mod:`bearing_twin.engine.agreement`).
 
     """
 
@@ -218,6 +251,13 @@ class RunnerSettings:
     name: str = 'twin_node'
     hardware_id: str = _default('hardware_id')
     alarm: AlarmSettings = dataclasses.field(default_factory=AlarmSettings)
+    cage_measured: bool = False
+    agreement_warn_pct: float = _default('agreement.warn_pct')
+    agreement_error_pct: float = _default('agreement.error_pct')
+    agreement_excess_skid_pct: float = _default('agreement.excess_skid_pct')
+    agreement_hysteresis_pct: float = _default('agreement.hysteresis_pct')
+    agreement_hold_s: float = _default('agreement.hold_s')
+    agreement_min_speed: float = _default('agreement.min_speed')
 
     @property
     def speed_limit(self) -> float:
@@ -277,6 +317,12 @@ def check_parameters(values: dict[str, Any], runtime_only: bool = False,
     reason = fixed_step_error(merged['dt']) if merged['dt'] != 0.0 else None
     if reason:
         return f'{reason} (0: automatic)'
+    if merged['agreement.error_pct'] < merged['agreement.warn_pct']:
+        return (f'agreement.error_pct ({merged["agreement.error_pct"]} %) must be >= '
+                f'agreement.warn_pct ({merged["agreement.warn_pct"]} %)')
+    if merged['agreement.hysteresis_pct'] >= merged['agreement.warn_pct']:
+        return (f'agreement.hysteresis_pct ({merged["agreement.hysteresis_pct"]} %) must be '
+                f'below agreement.warn_pct ({merged["agreement.warn_pct"]} %)')
     return alarm_settings(merged, check=False).check()
 
 
@@ -308,7 +354,8 @@ def split_parameters(values: dict[str, Any], bearing: BearingParams | None = Non
     runner.update(keep_s=max(1.0, 2.0 * runner['max_catchup_s']),
                   envelope_speed=env.speed_limit, envelope_load=env.C0,
                   name=str(full.get('node_name') or 'twin_node'),
-                  hardware_id=runner['hardware_id'] or params.name)
+                  hardware_id=runner['hardware_id'] or params.name,
+                  cage_measured=full['cage_source'] != 'none')
     return params, config, RunnerSettings(alarm=alarm_settings(full), **runner)
 
 

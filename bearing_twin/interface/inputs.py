@@ -202,3 +202,143 @@ def source_parameters(speed_type: str, load_type: str | None) -> dict[str, str]:
         match = [s.source for s in sources(kind) if s.topic.msgtype == msgtype]
         out[SOURCE_PARAMETER[kind]] = match[0] if match else sources(kind)[0].source
     return out
+
+
+# ----------------------------------------------------------------------------------------
+# The measured cage speed (optional; bearing_twin.engine.agreement compares it with the twin)
+# ----------------------------------------------------------------------------------------
+CAGE = 'cage'
+
+
+class CageJointState(JointStateSpeed):
+    """sensor_msgs/JointState: the velocity of joint ``joint`` is the measured cage speed."""
+
+    kind = CAGE
+    topic = tp.CAGE_JOINT_STATES
+
+
+class PulseWindow:
+    """
+    Cage speed from pickup pulses: one speed per window of whole pulse intervals.
+
+    A window starts at a pulse and ends at the first pulse at least ``window_s`` later; its
+    speed is (pulse intervals in it) x 2 pi / ``per_rev`` over its duration, rad/s, stamped
+    at its middle, and the next window starts at its last pulse. The speed is the mean over
+    the window, so the middle is where it belongs; windows do not overlap, so the noise of
+    two speeds is independent (pulse jitter sigma_t gives about sqrt(2) sigma_t / window
+    relative noise). While the cage turns slower than one pulse per window, every pulse
+    interval is a window. Times in ns.
+    """
+
+    def __init__(self, per_rev: int, window_s: float) -> None:
+        self.rad_per_pulse = 2.0 * math.pi / int(per_rev)
+        self.window_ns = int(round(window_s * 1e9))
+        self.start_ns: int | None = None
+        self.last_ns: int | None = None
+        self.pulses = 0
+
+    def add(self, t_ns: int, pulses: int = 1) -> tuple[int, float] | str | None:
+        """Take ``pulses`` new pulses at t_ns; return a speed sample, a reason, or None."""
+        if self.start_ns is None:
+            self.start_ns = self.last_ns = t_ns
+            return None
+        if t_ns <= self.last_ns:
+            return (f'cage pulse at {t_ns * 1e-9:.9f} s does not come after the one before '
+                    f'({self.last_ns * 1e-9:.9f} s)')
+        self.last_ns = t_ns
+        self.pulses += pulses
+        span = t_ns - self.start_ns
+        if span < self.window_ns:
+            return None
+        speed = self.pulses * self.rad_per_pulse / (span * 1e-9)
+        stamp = self.start_ns + span // 2
+        self.start_ns = t_ns
+        self.pulses = 0
+        return stamp, speed
+
+
+class CagePulses(InputAdapter):
+    """std_msgs/Header: one message per pickup pulse, at its stamp (else its arrival)."""
+
+    kind = CAGE
+    topic = tp.CAGE_PULSE
+    stamped = True
+
+    def __init__(self, per_rev: int = 1, window_s: float = 0.05) -> None:
+        self.window = PulseWindow(per_rev, window_s)
+
+    def parts(self, msg: Any) -> int:
+        stamp = msg.stamp
+        return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+    def sample(self, parts: Any, arrival_ns: int) -> tuple[int, float] | str | None:
+        stamp_ns = parts[0] if isinstance(parts, tuple) else parts
+        return self.window.add(_time(int(stamp_ns), arrival_ns))
+
+
+class CagePulseCount(InputAdapter):
+    """std_msgs/UInt32: a running pulse count (wraps at 2^32), at its arrival."""
+
+    kind = CAGE
+    topic = tp.CAGE_PULSE_COUNT
+
+    def __init__(self, per_rev: int = 1, window_s: float = 0.05) -> None:
+        self.window = PulseWindow(per_rev, window_s)
+        self.count: int | None = None
+
+    def parts(self, msg: Any) -> int:
+        return int(msg.data)
+
+    def sample(self, parts: Any, arrival_ns: int) -> tuple[int, float] | str | None:
+        count = int(parts)
+        new = 0 if self.count is None else (count - self.count) % (1 << 32)
+        if self.window.last_ns is not None and arrival_ns <= self.window.last_ns:
+            return f'cage pulse count at {arrival_ns * 1e-9:.9f} s does not come after the ' \
+                   'one before'
+        self.count = count
+        return self.window.add(arrival_ns, new)
+
+
+CAGE_SOURCES = {
+    'float64': tp.CAGE_MEASURED,
+    'joint_state': tp.CAGE_JOINT_STATES,
+    'pulse': tp.CAGE_PULSE,
+    'counter': tp.CAGE_PULSE_COUNT,
+}
+"""Topic of each ``cage_source`` (``none``: no cage speed input)."""
+
+
+def cage_adapter(source: str, joint: str = 'cage', per_rev: int = 1,
+                 window_s: float = 0.05) -> InputAdapter | None:
+    """Return the adapter of the measured cage speed for ``cage_source`` (None for none)."""
+    if source == 'none':
+        return None
+    topic = CAGE_SOURCES.get(source)
+    if topic is None:
+        raise ValueError(f'cage_source must be none or one of {", ".join(CAGE_SOURCES)}, got '
+                         f'{source!r}')
+    if topic.msgtype == tp.FLOAT64:
+        return Float64Input(CAGE, topic)
+    if topic.msgtype == tp.JOINT_STATE:
+        return CageJointState(joint)
+    if topic.msgtype == tp.HEADER:
+        return CagePulses(per_rev, window_s)
+    return CagePulseCount(per_rev, window_s)
+
+
+def cage_adapter_for(parameters: dict[str, Any]) -> InputAdapter | None:
+    """Return the node's cage speed adapter chosen by its parameters (None: no such input)."""
+    return cage_adapter(str(parameters.get('cage_source') or 'none'),
+                        str(parameters.get('cage_joint') or 'cage'),
+                        int(parameters.get('cage_pulses_per_rev') or 1),
+                        float(parameters.get('cage_window_s') or 0.05))
+
+
+def cage_adapter_for_type(msgtype: str, joint: str = 'cage', per_rev: int = 1,
+                          window_s: float = 0.05) -> InputAdapter:
+    """Cage speed adapter for messages of ``msgtype`` (ValueError if there is none)."""
+    for source, topic in CAGE_SOURCES.items():
+        if topic.msgtype == msgtype:
+            return cage_adapter(source, joint, per_rev, window_s)
+    raise ValueError(f'no cage speed input of type {msgtype} (expected one of '
+                     f'{", ".join(t.msgtype for t in CAGE_SOURCES.values())})')

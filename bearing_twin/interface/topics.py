@@ -30,6 +30,8 @@ JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64_ARRAY = 'std_msgs/msg/Float64MultiArray'
 WRENCH = 'geometry_msgs/msg/WrenchStamped'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+HEADER = 'std_msgs/msg/Header'
+UINT32 = 'std_msgs/msg/UInt32'
 
 
 def get(obj: Any, name: str) -> Any:
@@ -176,6 +178,19 @@ RADIAL_LOAD = Topic('radial_load', FLOAT64, 'N',
 LOAD_WRENCH = Topic('radial_load_wrench', WRENCH, 'N',
                     'load cell; the radial part of its force (see load_axes), when '
                     'load_source = wrench', 'sensor')
+# The measured cage speed (optional, cage_source; bearing_twin.engine.agreement).
+CAGE_MEASURED = Topic('cage_speed_measured', FLOAT64, 'rad/s',
+                      'measured cage speed, when cage_source = float64', 'sensor')
+CAGE_JOINT_STATES = Topic('cage_joint_states', JOINT_STATE, 'rad/s',
+                          'velocity of the joint cage_joint: the measured cage speed, when '
+                          'cage_source = joint_state', 'sensor')
+CAGE_PULSE = Topic('cage_pulse', HEADER, 'pulse',
+                   'one message per cage pickup pulse, at its header stamp, when cage_source '
+                   '= pulse', 'sensor')
+CAGE_PULSE_COUNT = Topic('cage_pulse_count', UINT32, 'pulses',
+                         'running count of cage pickup pulses, at arrival, when cage_source = '
+                         'counter', 'sensor')
+CAGE_INPUT_TOPICS = (CAGE_MEASURED, CAGE_JOINT_STATES, CAGE_PULSE, CAGE_PULSE_COUNT)
 INPUT_TOPICS = (SHAFT_SPEED, JOINT_STATES, RADIAL_LOAD, LOAD_WRENCH)
 
 # Outputs (published once per chunk, reliable QoS, depth 10).
@@ -205,11 +220,47 @@ DIAGNOSTICS = Topic('/diagnostics', DIAGNOSTIC_ARRAY, '(levels and key values, m
                     "skid alarm level and key values, and the twin's own health",
                     fill=diagnostics_fields, due=lambda result: result.publish_diagnostics,
                     numbers=_diagnostics, reading=_skid_level)
+
+
+def _measured(result: Any) -> bool:
+    agreement = getattr(result, 'agreement', None)
+    return agreement is not None and agreement.configured
+
+
+def _agreement_value(field: str) -> Callable[[Any], dict]:
+    def fields(result: Any) -> dict:
+        return {'data': _finite_or_nan(getattr(result.agreement, field))}
+    return fields
+
+
+CAGE_SPEED_RESIDUAL = Topic('cage_speed_residual', FLOAT64, 'rad/s',
+                            'measured minus twin cage speed, at the time of the measurement '
+                            '(NaN before the first; only with cage_source)',
+                            fill=_agreement_value('residual'), due=_measured, numbers=_data,
+                            reading=lambda o: float(get(o, 'data')))
+CAGE_SLIP_RESIDUAL = Topic('cage_slip_residual', FLOAT64, '%',
+                           'measured minus twin cage slip ratio (Eq. 27), percentage points; '
+                           '> 0: the bearing skids more than its twin (only with cage_source)',
+                           fill=_agreement_value('slip_residual'), due=_measured,
+                           numbers=_data, reading=lambda o: float(get(o, 'data')))
+CAGE_SPEED_COMPARED = Topic('cage_speed_compared', FLOAT64, 'rad/s',
+                            'the measured cage speed of the last residual (pulses: the '
+                            'windowed speed; only with cage_source)',
+                            fill=_agreement_value('measured'), due=_measured, numbers=_data,
+                            reading=lambda o: float(get(o, 'data')))
+EXCESS_SKID = Topic('excess_skid', BOOL, '-', 'true while the bearing skids more than its '
+                    'twin (excess skid alarm WARN or ERROR; only with cage_source)', 'latched',
+                    fill=lambda result: {'data': bool(result.agreement.excess_skid)},
+                    due=lambda result: _measured(result) and result.agreement.excess_changed,
+                    numbers=_bool, reading=lambda o: 1.0 if get(o, 'data') else 0.0)
+AGREEMENT_TOPICS = (CAGE_SPEED_RESIDUAL, CAGE_SLIP_RESIDUAL, CAGE_SPEED_COMPARED, EXCESS_SKID)
+"""Published only by a twin with a measured cage speed (``cage_source`` not none)."""
+
 OUTPUT_TOPICS = (CAGE_SPEED, CAGE_SLIP, ELEMENT_SPIN, ELEMENT_ORBIT, ELEMENT_SLIP,
                  FRICTION_POWER, SLIDING_ENERGY)
 """Topics whose values come straight from the model outputs (skid and diagnostics do not)."""
 
-PUBLISHED = OUTPUT_TOPICS + (SKID, DIAGNOSTICS)
+PUBLISHED = OUTPUT_TOPICS + (SKID, DIAGNOSTICS) + AGREEMENT_TOPICS
 """Every topic the node publishes, in the order it publishes them for one result."""
 
 EVENTS = Topic('~/events', STRING, '-',

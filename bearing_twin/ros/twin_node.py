@@ -38,7 +38,7 @@ from .messages import (descriptor, fill_message, input_qos, LATCHED_QOS, message
 from ..engine import settings as S
 from ..engine.runner import runner_from_parameters, StepResult
 from ..interface import topics as T
-from ..interface.inputs import adapters_for, InputAdapter
+from ..interface.inputs import adapters_for, cage_adapter_for, InputAdapter
 from ..interface.stamps import ns_of_seconds, seconds_of_ns
 from ..model import ParameterError
 
@@ -142,6 +142,9 @@ class TwinNode(Node):
         self._last_take = (self._now()[0], time.time_ns())
         for adapter in adapters_for(values):
             self._subscribe(adapter)
+        cage = cage_adapter_for(values)  # the measured cage speed, optional
+        if cage is not None:
+            self._subscribe(cage)
 
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -272,6 +275,8 @@ class TwinNode(Node):
                                       throttle_duration_sec=5.0)
             return
         sample = adapter.from_message(msg, at_ns)
+        if sample is None:
+            return  # a cage pulse inside its window: no speed yet
         if isinstance(sample, str):
             self.get_logger().warning(f'input ignored: {sample}', throttle_duration_sec=5.0)
             return
