@@ -53,7 +53,7 @@ class AgreementState:
         configured: a cage speed measurement is an input of this runner.
         level: agreement level: OK, WARN, ERROR, or STALE (no verdict).
         excess_level: excess skid alarm level (OK, WARN, ERROR).
-        excess_changed: the excess skid alarm changed (or is published for the first time).
+        excess_changed: the excess skid Bool changed (or is published for the first time).
         no_verdict: why there is no verdict ('' if there is one).
         measured: last compared measured cage speed, rad/s (NaN if none).
         twin: twin cage speed at that time, rad/s.
@@ -115,7 +115,7 @@ class CageAgreement:
         self.excess = SkidAlarm(excess)
         self._history: collections.deque = collections.deque(maxlen=HISTORY)
         self._pending: collections.deque = collections.deque()
-        self._last_excess: int | None = None
+        self._last_excess: bool | None = None
         self._stale = True
         self.compared = 0
         self._sum_sq = 0.0
@@ -198,8 +198,9 @@ class CageAgreement:
             self.excess.update(t, omega_i, max(slip, 0.0) if math.isfinite(slip) else math.nan)
             level = self.alarm.level
         excess_level = self.excess.level if not no_verdict else OK
-        changed = self._last_excess is None or self._last_excess != excess_level
-        self._last_excess = excess_level
+        raised = excess_level >= 1
+        changed = self._last_excess is None or self._last_excess != raised
+        self._last_excess = raised
         rms = math.sqrt(self._sum_sq / self.compared) if self.compared else math.nan
         t_m, value, twin, residual, slip = self.last
         return AgreementState(

@@ -188,7 +188,7 @@ class TwinRunner:
         self.alarm = SkidAlarm(s.alarm)
         self.cage = SampleBuffer('cage speed', 'rad/s', 0.0, s.speed_limit, keep=s.keep_s)
         self.agreement = CageAgreement(*_agreement_settings(s), configured=s.cage_measured)
-        self._last_agreement_level = -1
+        self._last_agreement_level: tuple = ()
         self.epoch: float | None = None
         self.started = False
         self.chunks = 0
@@ -500,10 +500,9 @@ class TwinRunner:
             t_model, float(row.omega_c[0]), float(row.omega_cr[0]), float(row.omega_i[0]),
             self.twin.config.slip_min_speed, cage_age <= s.input_timeout_s, health.no_verdict,
             self.cage.accepted, self.cage.rejected, cage_age)
-        agreement_changed = (agreement.configured
-                             and (agreement.level != self._last_agreement_level
-                                  or agreement.excess_changed))
-        self._last_agreement_level = agreement.level
+        levels = (agreement.level, agreement.excess_level)
+        agreement_changed = agreement.configured and levels != self._last_agreement_level
+        self._last_agreement_level = levels
         skid_changed = self._last_skid is None or self._last_skid != alarm.skid
         self._last_skid = alarm.skid
         due = (t_model >= self._last_diag_t + self.settings.diagnostics_period - 1e-9
