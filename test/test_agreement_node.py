@@ -26,7 +26,8 @@ pytestmark = pytest.mark.ros
 PER_REV = 4
 
 
-def test_pulses_that_drift_from_the_twin_raise_agreement_and_excess_skid(context, tmp_path):  # noqa: F811
+def test_pulses_that_drift_from_the_twin_raise_agreement_and_excess_skid(
+        context, tmp_path):  # noqa: F811
     record = tmp_path / 'rec'
     r = Rig(context, '/cal_node', cage_source='pulse', cage_pulses_per_rev=PER_REV,
             cage_window_s=0.03, diagnostics_period=0.05, record_dir=str(record),
