@@ -65,6 +65,13 @@ KINF_BELOW_KM = 0.995
 """kinf is kept below this fraction of km (the curve needs km > kinf)."""
 
 
+XTOL = 1e-4
+"""The fit stops when a step changes the parameters by less than this, relative: a
+hundredth of the smallest standard errors seen (about 1 %), so no false digits are paid for."""
+FTOL = 1e-6
+"""... or when a step lowers the sum of squares by less than this, relative."""
+
+
 class CalibrationError(ValueError):
     """Bad input of a calibration: one line, exit code 2."""
 
@@ -439,7 +446,7 @@ def calibrate(bearing: BearingParams, params: dict, events: list, meas: Measurem
 
         x0 = np.clip(np.array([x_best[n] for n in free]) / scale, lo, hi)
         result = least_squares(fun, x0, jac=jac, bounds=(lo, hi), method='trf',
-                               x_scale='jac', max_nfev=max_evals, xtol=1e-6, ftol=1e-8)
+                               x_scale='jac', max_nfev=max_evals, xtol=XTOL, ftol=FTOL)
         if progress is not None:
             progress(f'fit of {",".join(free)}: {result.message} ({result.nfev} evaluations)')
         J = result.jac

@@ -22,14 +22,15 @@ def plot(cal: Any, out: Path, title: str) -> list[str]:
     meas = cal.measurement
     t0 = float(cal.before['t'][0]) if cal.before['t'].size else 0.0
     fig, ax = plt.subplots(figsize=(8.0, 4.2))
+    ax.plot(meas.t - t0, meas.value, '.', ms=2.5, color='tab:blue', zorder=1,
+            label=f'measured ({meas.topic})')
     ax.plot(cal.before['t'] - t0, cal.before['omega_c'], color='tab:red', lw=1.2,
             label=f'twin before (prior), RMS residual {cal.rms_before:.3g} rad/s')
     ax.plot(cal.after['t'] - t0, cal.after['omega_c'], color='tab:green', lw=1.2,
-            label=f'twin after (calibrated), RMS residual {cal.rms_after:.3g} rad/s')
+            label=f'twin after (calibrated), RMS residual {cal.rms_after:.3g} rad/s',
+            zorder=3)
     ax.plot(cal.before['t'] - t0, cal.before['omega_cr'], color='0.6', lw=0.8, ls='--',
             label='kinematic cage speed (no slip), Eq. 25')
-    ax.plot(meas.t - t0, meas.value, '.', ms=2.5, color='tab:blue',
-            label=f'measured ({meas.topic})')
     ax.set_xlabel('time t [s]')
     ax.set_ylabel('cage speed omega_c [rad/s]')
     ax.set_title(title)
