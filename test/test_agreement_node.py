@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 import sys
 
+from bearing_twin.bag.replay import replay
 from bearing_twin.ros.twin_node import LATCHED_QOS
 from diagnostic_msgs.msg import DiagnosticArray
 from mcap_ros2.reader import read_ros2_messages
@@ -100,3 +101,10 @@ def test_pulses_that_drift_from_the_twin_raise_agreement_and_excess_skid(
                 f, topics=['/cal_node/cage_speed_residual'])]
     assert len(recorded) >= len(got['res']) - 1
     np.testing.assert_array_equal(recorded[:len(got['res'])], got['res'][:len(recorded)])
+    # and the offline replay of the recording (its event log holds the cage speeds)
+    # reproduces the residuals and the statuses
+    res = replay(record)
+    diffs = {d.topic: d for d in res.diffs}
+    for topic in ('/cal_node/cage_speed_residual', '/cal_node/cage_slip_residual',
+                  '/cal_node/excess_skid', '/diagnostics'):
+        assert diffs[topic].recorded > 0 and diffs[topic].ok(1e-6), diffs[topic]
