@@ -56,7 +56,7 @@ def test_light_load_recovers_km_and_kinf_and_the_residual_falls_to_the_noise(
     for name in ('km', 'kinf'):
         assert re.search(rf'{name}\s+[0-9.]+\s+95 % interval \[', text), text
     assert 'correlation' in text
-    assert re.search(r'calibration took [0-9.]+ s wall', text)
+    assert re.search(r'calibration took [0-9.]+ s wall, [0-9.]+ s CPU', text)
     # loadable by the node (bearing parameter) and by --params, with the fitted values
     node = resolve_bearing(str(out / 'params.yaml'))
     assert node.traction.km == raw['traction']['km']

@@ -128,9 +128,19 @@ def run(args: argparse.Namespace) -> int:
     (out / 'summary.md').write_text(summary_text(args, cal, plots))
     wall = time.perf_counter() - wall0
     print(f'wrote {path}, {out}/summary.md, ' + ', '.join(f'{out}/{p}' for p in plots))
-    print(f'calibration took {wall:.1f} s wall ({cal.evaluations} model runs of '
-          f'{_span(cal):.3g} s, fit {cal.wall_s:.1f} s)')
+    print(f'calibration took {wall:.1f} s wall, {_cpu_s():.1f} s CPU ({cal.evaluations} model '
+          f'runs of {_span(cal):.3g} s, fit {cal.wall_s:.1f} s wall)')
     return 0
+
+
+def _cpu_s() -> float:
+    """CPU time of this process and its finished workers, s (the machine may be shared)."""
+    import resource
+    total = 0.0
+    for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN):
+        usage = resource.getrusage(who)
+        total += usage.ru_utime + usage.ru_stime
+    return total
 
 
 def _span(cal) -> float:
