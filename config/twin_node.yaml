@@ -24,6 +24,10 @@
     record_dir: ''             # empty: no recording
     record_storage: mcap       # mcap or sqlite3
     record_segment_s: 5.0      # life of one bag segment, s (wall clock)
+    cage_source: 'none'        # measured cage speed: none, float64, joint_state, pulse, counter
+    cage_joint: cage           # joint of cage_joint_states (cage_source joint_state)
+    cage_pulses_per_rev: 1     # pickup pulses per cage revolution (pulse, counter)
+    cage_window_s: 0.05        # one speed per window of whole pulse intervals, s
     # changeable at run time (validated; a refusal gives the reason)
     max_shaft_speed: 0.0       # |speed| samples above this are rejected, rad/s; 0.0: the
                                # bearing's limiting speed (its envelope)
@@ -36,3 +40,10 @@
       hold_s: 0.2              # a level change must be called for this long, s
       min_speed: 50.0          # armed only at |shaft speed| >= this, rad/s
       include_element_slip: false
+    agreement:                 # measured against twin cage slip (only with cage_source)
+      warn_pct: 5.0            # |slip residual| raising WARN model agreement, points of %
+      error_pct: 15.0          # |slip residual| raising ERROR (and excess skid ERROR)
+      excess_skid_pct: 5.0     # measured slip above the twin's by this: excess skid alarm
+      hysteresis_pct: 1.0      # a level clears below threshold - hysteresis
+      hold_s: 0.5              # a level change must be called for this long, s
+      min_speed: 50.0          # armed only at |shaft speed| >= this, rad/s

@@ -154,6 +154,8 @@ class TwinNode(Node):
         self._take_timer = self.create_timer(TAKE_PERIOD_S, self._take_inputs,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         recording = f', recording to {values["record_dir"]}' if self.recorder else ''
+        if cage is not None:
+            recording = f', measured cage speed from {values["cage_source"]}' + recording
         self.get_logger().info(
             f'twinning {self.runner.params.name}: {self.runner.twin.config.describe_step()}, '
             f'inputs up to {self.runner.settings.speed_limit:.6g} rad/s and '
