@@ -141,3 +141,11 @@ def test_agreement_thresholds_change_at_run_time_with_checks():
     runner.apply({'kind': 'params', 't': T0, 'values': {'agreement.warn_pct': 8.0}})
     assert runner.settings.agreement_warn_pct == 8.0
     assert runner.agreement.alarm.settings.warn_pct == 8.0
+
+
+def test_cage_joint_state_takes_the_cage_joint_at_its_stamp():
+    adapter = ip.cage_adapter('joint_state', joint='cage')
+    assert adapter.kind == ip.CAGE and adapter.topic.name == 'cage_joint_states'
+    assert adapter.sample((7_000, ['shaft', 'cage'], [300.0, 110.0]), 9_000) == (7_000, 110.0)
+    assert isinstance(adapter.sample((7_000, ['shaft'], [300.0]), 9_000), str)
+    assert ip.cage_adapter('float64').sample(42.0, 9_000) == (9_000, 42.0)
