@@ -32,6 +32,8 @@ PARTS = {
     tp.FLOAT64: 'value',
     tp.JOINT_STATE: '(stamp ns, joint names, velocities)',
     tp.WRENCH: '(stamp ns, (force x, y, z))',
+    tp.HEADER: 'stamp ns (a cage pickup pulse)',
+    tp.UINT32: 'pulse count',
 }
 """The parts tuple of each input type."""
 
