@@ -28,6 +28,7 @@ COMMANDS = (
     'bearing_twin.commands.skid_map',
     'bearing_twin.commands.soak',
     'bearing_twin.commands.picture',
+    'bearing_twin.commands.calibrate',
 )
 
 
