@@ -56,7 +56,7 @@ def _syntax_error(source: str, exc: yaml.YAMLError) -> YamlFileError:
                                   + (f' at {at}' if at else '')))
 
 
-def _expanded_size(root: yaml.Node, source: str) -> int:
+def _expanded_size(root: yaml.Node, source: str, max_nodes: int = MAX_NODES) -> int:
     """Nodes of the document with every alias expanded (refuses cycles and deep nesting)."""
     sizes: dict[int, int] = {}
     open_nodes: set[int] = set()
@@ -81,9 +81,9 @@ def _expanded_size(root: yaml.Node, source: str) -> int:
             children = []
         for child in children:
             n += size(child, depth + 1)
-            if n > MAX_NODES:
+            if n > max_nodes:
                 raise YamlFileError(one_line(
-                    f'{source}: more than {MAX_NODES} values once its aliases are expanded '
+                    f'{source}: more than {max_nodes} values once its aliases are expanded '
                     '(an alias bomb?); refused'))
         open_nodes.discard(key)
         sizes[key] = n
@@ -92,16 +92,17 @@ def _expanded_size(root: yaml.Node, source: str) -> int:
     return size(root, 0)
 
 
-def load_yaml_text(text: str, source: str = '<yaml>') -> Any:
+def load_yaml_text(text: str, source: str = '<yaml>', max_bytes: int = MAX_BYTES,
+                   max_nodes: int = MAX_NODES) -> Any:
     """Parse one YAML document within the limits; None for an empty document."""
-    if len(text) > MAX_BYTES:
-        raise YamlFileError(f'{source}: larger than {MAX_BYTES} bytes; refused')
+    if len(text) > max_bytes:
+        raise YamlFileError(f'{source}: larger than {max_bytes} bytes; refused')
     loader = yaml.SafeLoader(text)
     try:
         root = loader.get_single_node()
         if root is None:
             return None
-        _expanded_size(root, source)
+        _expanded_size(root, source, max_nodes)
         return loader.construct_document(root)
     except yaml.YAMLError as exc:
         raise _syntax_error(source, exc) from None

@@ -115,20 +115,19 @@ def test_case5_node_bearing_parameter_exits_2_in_one_line(tmp_path):
 
 
 def test_yaml_is_read_in_one_place():
-    """Every yaml.load / safe_load of bearing_twin is in yaml_files (presets: model/params)."""
+    """Every yaml.load / safe_load of bearing_twin is in yaml_files, with its limits."""
     users = set()
     for path in PKG.rglob('*.py'):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
                     and node.value.id == 'yaml' and 'load' in node.attr:
                 users.add(str(path.relative_to(PKG)))
-    # model/params.py still parses the shipped presets and keeps its own load_yaml (model/ is
-    # another engineer's; the CLI and the node no longer use it); bag/rosbag2.py reads bag
-    # metadata with its own size and alias limits (to be moved onto yaml_files)
-    assert users <= {'yaml_files.py', 'model/params.py', 'bag/rosbag2.py'}, users
+    assert users <= {'yaml_files.py'}, users
     bypass = []
     for layer in ('commands', 'engine', 'ros'):
         for path in (PKG / layer).glob('*.py'):
+            if path.name == 'bearings.py':
+                continue  # the gateway: engine.bearings turns model's errors into one line
             for node in ast.walk(ast.parse(path.read_text())):
                 if isinstance(node, ast.ImportFrom) and (node.module or '').startswith('model'):
                     bypass += [f'{path.name}: {a.name}' for a in node.names

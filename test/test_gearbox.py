@@ -169,7 +169,7 @@ def gearbox_executable():
 @pytest.mark.ros
 @pytest.mark.parametrize('content,args,match', [
     ('twins: [{namespace: /a}, {namespace: /a}]', (), 'the same namespace /a'),
-    ('twins:\n  - namespace: /a\n  bad indent: 1\n', (), 'not valid YAML at line'),
+    ('twins:\n  - namespace: /a\n  bad indent: 1\n', (), 'not valid YAML: '),
     ('twins: [{namespace: /a}]', ('--integrator', 'euler'), 'integrator'),
     (None, ('--ros-args', '-p', 'gearbox:=/no/such/file.yaml'), 'cannot read'),
     ('twins: [{namespace: /a}, {namespace: /b}]', ('--ros-args', '-r', '__ns:=/x'),

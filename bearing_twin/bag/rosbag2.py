@@ -22,6 +22,8 @@ from typing import Any, Iterable
 
 import yaml
 
+from ..yaml_files import load_yaml_text
+
 VERSION = 9
 ROS_DISTRO = 'jazzy'
 METADATA = 'metadata.yaml'
@@ -156,23 +158,6 @@ def write_metadata(directory: Path, document: dict, sync: bool = True) -> Path:
     return path
 
 
-MAX_ALIASES = 64
-"""Most YAML aliases a bag's metadata may hold (rosbag2 writes none; an alias bomb has many)."""
-
-
-class _FewAliasesLoader(yaml.SafeLoader):
-    """The safe loader, refusing more than :data:`MAX_ALIASES` aliases."""
-
-    aliases = 0
-
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        if self.check_event(yaml.AliasEvent):
-            self.aliases += 1
-            if self.aliases > MAX_ALIASES:
-                raise yaml.YAMLError(f'more than {MAX_ALIASES} aliases')
-        return super().compose_node(parent, index)
-
-
 def read_metadata(directory: Path, limit: int = 16 << 20) -> dict:
     """
     Return ``rosbag2_bagfile_information`` of ``DIR/metadata.yaml`` (ValueError if bad).
@@ -184,11 +169,10 @@ def read_metadata(directory: Path, limit: int = 16 << 20) -> dict:
     if size > limit:
         raise ValueError(f'{path} is {size} bytes, more than a bag metadata file can be')
     try:
-        doc = yaml.load(path.read_text(encoding='utf8'), Loader=_FewAliasesLoader)  # noqa: S506
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        where = getattr(exc, 'problem_mark', None)
-        at = f' at line {where.line + 1}' if where is not None else ''
-        raise ValueError(f'{path}: not valid YAML{at} ({str(exc).splitlines()[0]})') from None
+        doc = load_yaml_text(path.read_text(encoding='utf8'), str(path), max_bytes=limit,
+                             max_nodes=limit // 8)
+    except UnicodeDecodeError as exc:
+        raise ValueError(f'{path}: not UTF-8 text (byte {exc.start})') from None
     info = doc.get('rosbag2_bagfile_information') if isinstance(doc, dict) else None
     if not isinstance(info, dict):
         raise ValueError(f'{path} has no rosbag2_bagfile_information')

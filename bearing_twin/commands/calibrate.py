@@ -66,7 +66,7 @@ def _warn(line: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..model import resolve_bearing
+    from ..engine.bearings import resolve_bearing
     from ..validation import calibrate as C
     from ..validation.parallel import BackendError, backend_name
     wall0 = time.perf_counter()

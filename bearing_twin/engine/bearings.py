@@ -11,27 +11,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..model import BearingParams, ParameterError, preset, preset_names
-from ..model.params import params_from_dict
-from ..yaml_files import load_yaml_file, one_line, YamlFileError
+from ..model import BearingParams, load_yaml, ParameterError, preset, preset_names
+from ..yaml_files import one_line
 
 
 def load_bearing(path: str | Path, base: BearingParams | None = None) -> BearingParams:
-    """Load a bearing from a YAML file; a ``preset:`` key starts from that preset."""
+    """Load a bearing from a YAML file (:func:`~bearing_twin.model.load_yaml`), in one line."""
     try:
-        raw = load_yaml_file(path)
-    except YamlFileError as exc:
-        raise ParameterError(str(exc)) from None
-    if raw is None:
-        raise ParameterError(f'{path}: the file is empty')
-    if not isinstance(raw, dict):
-        raise ParameterError(f'{path}: expected a mapping of parameter names to values')
-    raw = dict(raw)
-    try:
-        preset_name = raw.pop('preset', None)
-        if preset_name is not None:
-            base = preset(str(preset_name))
-        return params_from_dict(raw, base=base, source=str(path))
+        return load_yaml(path, base)
     except (ParameterError, TypeError, ValueError) as exc:
         raise ParameterError(one_line(str(exc))) from None
 

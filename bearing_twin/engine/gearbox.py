@@ -36,10 +36,10 @@ from pathlib import Path
 import re
 from typing import Any
 
-import yaml
-
 from . import settings as S
-from ..model import ParameterError, preset_names, resolve_bearing
+from .bearings import resolve_bearing
+from ..model import ParameterError, preset_names
+from ..yaml_files import load_yaml_file, load_yaml_text, YamlFileError
 
 TOP_KEYS = ('twins', 'parameters', 'constant_load_rate')
 TWIN_KEYS = ('namespace', 'name', 'params_file', 'parameters', 'remappings', 'constant_load')
@@ -105,7 +105,7 @@ class TwinSpec:
         """
         out: dict[str, Any] = {}
         if self.params_file:
-            data = yaml.safe_load(Path(self.params_file).read_text()) or {}
+            data = load_yaml_file(self.params_file) or {}
             for key in ('/**', self.name, self.fully_qualified_name,
                         self.fully_qualified_name.lstrip('/')):
                 section = data.get(key) if isinstance(data, dict) else None
@@ -324,12 +324,9 @@ def load_gearbox(path: str | Path, inputs: Inputs) -> Gearbox:
     except OSError as exc:
         raise GearboxError(f'{path}: cannot read the gearbox file ({exc.strerror})') from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        at = f' at line {mark.line + 1}' if mark is not None else ''
-        problem = getattr(exc, 'problem', None) or 'invalid YAML'
-        raise GearboxError(f'{path}: not valid YAML{at}: {problem}') from None
+        data = load_yaml_text(text, str(path))
+    except YamlFileError as exc:
+        raise GearboxError(str(exc)) from None
     return parse_gearbox(data, inputs, str(path), file.resolve().parent)
 
 

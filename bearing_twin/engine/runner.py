@@ -357,16 +357,14 @@ class TwinRunner:
                 and value <= self.cage.high:
             reason = (f'cage speed: {value:.6g} rad/s is faster than the shaft '
                       f'({shaft:.6g} rad/s)')
-            key = 'cage speed: faster than the shaft'
             self.cage.rejected += 1
             self.cage.last_reason = reason
-            self.rejected_by_reason[key] = self.rejected_by_reason.get(key, 0) + 1
-            self.last_rejected = reason
-            if math.isfinite(t):
-                self._last_reject_t = t
+            self._rejected('cage speed', 'faster than the shaft', reason, t, None)
             return
         before = self.cage.accepted
-        self._add_sample(self.cage, 'cage', t, value)
+        reason = self.cage.add(self._rel(t) if math.isfinite(t) else t, value)
+        if reason is not None:
+            self._rejected('cage', _reason_class(reason), reason, t, None)
         if self.cage.accepted > before:
             self.agreement.measured(t, value)
 

@@ -34,7 +34,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-import yaml
+from ..yaml_files import load_yaml_file, YamlFileError
 
 G = 9.80665
 """Standard gravity, m/s^2."""
@@ -426,16 +426,16 @@ def params_from_dict(raw: Any, base: BearingParams | None = None,
 
 
 def load_yaml(path: str | Path, base: BearingParams | None = None) -> BearingParams:
-    """Load a bearing from a YAML file; a ``preset:`` key starts from that preset."""
-    path = Path(path)
+    """
+    Load a bearing from a YAML file; a ``preset:`` key starts from that preset.
+
+    The file is read by :func:`bearing_twin.yaml_files.load_yaml_file`, with its size, alias
+    and nesting limits; an error is a :class:`ParameterError`.
+    """
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ParameterError(f'cannot read parameter file {path}: {exc.strerror}') from None
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ParameterError(f'{path}: not valid YAML ({exc})') from None
+        raw = load_yaml_file(path)
+    except YamlFileError as exc:
+        raise ParameterError(str(exc)) from None
     if raw is None:
         raise ParameterError(f'{path}: the file is empty')
     if not isinstance(raw, dict):
@@ -458,7 +458,7 @@ def preset(name: str) -> BearingParams:
     if not path.is_file():
         known = ', '.join(preset_names())
         raise ParameterError(f'unknown bearing preset {name!r} (known: {known})')
-    raw = yaml.safe_load(path.read_text())
+    raw = load_yaml_file(path)
     return params_from_dict(raw, source=f'preset {name}')
 
 
