@@ -105,7 +105,7 @@ class TwinSpec:
         """
         out: dict[str, Any] = {}
         if self.params_file:
-            data = load_yaml_file(self.params_file) or {}  # size and alias limits
+            data = load_yaml_file(self.params_file) or {}
             for key in ('/**', self.name, self.fully_qualified_name,
                         self.fully_qualified_name.lstrip('/')):
                 section = data.get(key) if isinstance(data, dict) else None
@@ -324,7 +324,7 @@ def load_gearbox(path: str | Path, inputs: Inputs) -> Gearbox:
     except OSError as exc:
         raise GearboxError(f'{path}: cannot read the gearbox file ({exc.strerror})') from None
     try:
-        data = load_yaml_text(text, str(path))  # size and alias limits, one-line errors
+        data = load_yaml_text(text, str(path))
     except YamlFileError as exc:
         raise GearboxError(str(exc)) from None
     return parse_gearbox(data, inputs, str(path), file.resolve().parent)

@@ -42,7 +42,7 @@ from ..engine import settings as S
 from ..engine.diagnostics import recording_status
 from ..engine.runner import runner_from_parameters, StepResult
 from ..interface import topics as T
-from ..interface.inputs import adapters_for, InputAdapter
+from ..interface.inputs import adapters_for, cage_adapter_for, InputAdapter
 from ..interface.stamps import ns_of_seconds, seconds_of_ns
 from ..model import ParameterError
 
@@ -154,6 +154,9 @@ class TwinNode(Node):
         self._last_take = (self._now()[0], time.time_ns())
         for adapter in adapters_for(values):
             self._subscribe(adapter)
+        cage = cage_adapter_for(values)  # the measured cage speed, optional
+        if cage is not None:
+            self._subscribe(cage)
 
         self.markers = None
         if values['markers_rate'] > 0.0:
@@ -170,6 +173,8 @@ class TwinNode(Node):
         self._take_timer = self.create_timer(TAKE_PERIOD_S, self._on_take_timer,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         recording = f', recording to {values["record_dir"]}' if self.recorder else ''
+        if cage is not None:
+            recording = f', measured cage speed from {values["cage_source"]}' + recording
         self.get_logger().info(
             f'twinning {self.runner.params.name}: {self.runner.twin.config.describe_step()}, '
             f'inputs up to {self.runner.settings.speed_limit:.6g} rad/s and '
@@ -309,6 +314,8 @@ class TwinNode(Node):
             event = {'kind': adapter.kind, 't': at, 'rejected': 'undecodable',
                      'reason': f'{adapter.where}: {sample}'}
         else:
+            if sample is None:
+                return  # a cage pulse inside its window: no speed yet
             if isinstance(sample, str):
                 event = {'kind': adapter.kind, 't': at, 'rejected': 'not usable',
                          'reason': sample}
