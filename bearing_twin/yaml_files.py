@@ -52,8 +52,8 @@ def _syntax_error(source: str, exc: yaml.YAMLError) -> YamlFileError:
     problem = getattr(exc, 'problem', None) or getattr(exc, 'context', None) or 'syntax error'
     mark = getattr(exc, 'problem_mark', None) or getattr(exc, 'context_mark', None)
     at = _where(mark)
-    return YamlFileError(one_line(f'{source}: not valid YAML' + (f' at {at}' if at else '')
-                                  + f': {problem}'))
+    return YamlFileError(one_line(f'{source}: not valid YAML: {problem}'
+                                  + (f' at {at}' if at else '')))
 
 
 def _expanded_size(root: yaml.Node, source: str, max_nodes: int = MAX_NODES) -> int:
