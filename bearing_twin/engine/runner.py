@@ -274,7 +274,7 @@ class TwinRunner:
             if 'rejected' in event:  # refused by its adapter: counted as any input's
                 self._sample(self.cage, kind, event)
             else:
-                self._add_cage(self._event_time(event), float(event['value']))
+                self._add_cage(event)
             return None
         if kind not in EVENT_KINDS:
             raise ValueError(f'unknown event kind {kind!r} (expected one of '
@@ -350,23 +350,20 @@ class TwinRunner:
         if math.isfinite(when):
             self._last_reject_t = when
 
-    def _add_cage(self, t: float, value: float) -> None:
+    def _add_cage(self, event: dict) -> None:
         """Validate one measured cage speed (as the inputs, and against the shaft speed)."""
+        t = float(event['t'])
+        value = float(event['value'])
         shaft = abs(self.speed.last_value)
-        if math.isfinite(value) and value > shaft + CAGE_SPEED_TOLERANCE \
-                and value <= self.cage.high:
-            reason = (f'cage speed: {value:.6g} rad/s is faster than the shaft '
-                      f'({shaft:.6g} rad/s)')
-            key = 'cage speed: faster than the shaft'
+        if 'rejected' not in event and math.isfinite(value) \
+                and value > shaft + CAGE_SPEED_TOLERANCE and value <= self.cage.high:
             self.cage.rejected += 1
-            self.cage.last_reason = reason
-            self.rejected_by_reason[key] = self.rejected_by_reason.get(key, 0) + 1
-            self.last_rejected = reason
-            if math.isfinite(t):
-                self._last_reject_t = t
+            self._rejected('cage speed', 'faster than the shaft',
+                           f'cage speed: {value:.6g} rad/s is faster than the shaft '
+                           f'({shaft:.6g} rad/s)', t, None)
             return
         before = self.cage.accepted
-        self._add_sample(self.cage, 'cage', t, value)
+        self._sample(self.cage, 'cage', event)
         if self.cage.accepted > before:
             self.agreement.measured(t, value)
 
