@@ -274,7 +274,7 @@ class TwinRunner:
             if 'rejected' in event:  # refused by its adapter: counted as any input's
                 self._sample(self.cage, kind, event)
             else:
-                self._add_cage(event)
+                self._add_cage(self._event_time(event), float(event['value']))
             return None
         if kind not in EVENT_KINDS:
             raise ValueError(f'unknown event kind {kind!r} (expected one of '
@@ -350,20 +350,21 @@ class TwinRunner:
         if math.isfinite(when):
             self._last_reject_t = when
 
-    def _add_cage(self, event: dict) -> None:
+    def _add_cage(self, t: float, value: float) -> None:
         """Validate one measured cage speed (as the inputs, and against the shaft speed)."""
-        t = float(event['t'])
-        value = float(event['value'])
         shaft = abs(self.speed.last_value)
-        if 'rejected' not in event and math.isfinite(value) \
-                and value > shaft + CAGE_SPEED_TOLERANCE and value <= self.cage.high:
+        if math.isfinite(value) and value > shaft + CAGE_SPEED_TOLERANCE \
+                and value <= self.cage.high:
+            reason = (f'cage speed: {value:.6g} rad/s is faster than the shaft '
+                      f'({shaft:.6g} rad/s)')
             self.cage.rejected += 1
-            self._rejected('cage speed', 'faster than the shaft',
-                           f'cage speed: {value:.6g} rad/s is faster than the shaft '
-                           f'({shaft:.6g} rad/s)', t, None)
+            self.cage.last_reason = reason
+            self._rejected('cage speed', 'faster than the shaft', reason, t, None)
             return
         before = self.cage.accepted
-        self._sample(self.cage, 'cage', event)
+        reason = self.cage.add(self._rel(t) if math.isfinite(t) else t, value)
+        if reason is not None:
+            self._rejected('cage', _reason_class(reason), reason, t, None)
         if self.cage.accepted > before:
             self.agreement.measured(t, value)
 
