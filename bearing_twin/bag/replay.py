@@ -43,6 +43,7 @@ from .rig import InputOptions, rig_setup
 from ..engine.runner import EVENT_KINDS, runner_from_parameters, TwinRunner
 from ..interface import topics as tp
 from ..interface.stamps import ns_of_seconds
+from ..progress import Progress
 
 __all__ = ['InputOptions', 'ReplayResult', 'TopicDiff', 'recorded_events', 'replay',
            'topic_map']
@@ -312,10 +313,15 @@ def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
         writer.connection(names.events, tp.STRING)
         for name, msgtype in outputs.values():
             writer.connection(name, msgtype)
+    # progress (stderr; bearing_twin.progress): model time replayed of the events' span
+    t_start = events[0][1].get('t', 0.0) if events else 0.0
+    bar = Progress('replay', max(events[-1][1].get('t', 0.0) - t_start, 0.0) if events else 0.0)
     for seq, (t_ns, event) in enumerate(events):
         c0 = clock()
         result = runner.apply(event)
         model_s += clock() - c0
+        if result is not None:
+            bar.update(min(max(result.t - t_start, 0.0), bar.total))
         if writer is not None:
             batch.append(dict(event, seq=seq))
             batch_ns = t_ns
@@ -342,6 +348,7 @@ def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
     if writer is not None and batch:
         writer.write(names.events, tp.STRING, batch_ns,
                      _string_cdr(dumps(batch).encode()))
+    bar.close()
     span = (t_last - t_first) if t_first is not None else 0.0
     return results, model_s, span
 
