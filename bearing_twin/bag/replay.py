@@ -272,7 +272,7 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
             own_qos[outputs[topic.name][0]] = [
                 rb.qos_profile(depth=1, durability='transient_local') if topic.latched
                 else rb.qos_profile()]
-        replayed: dict[str, list[np.ndarray]] = {rel: [] for rel in outputs}
+        replayed: dict[str, list[tuple[int, np.ndarray]]] = {rel: [] for rel in outputs}
         results, model_s, span = _run(runner, events, names, writer, keep_results,
                                       replayed if source == 'events' else None)
     except BaseException:
@@ -342,7 +342,7 @@ def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
         for row, fields in tp.result_messages(result):
             topic, msgtype = outputs[row.name]
             if replayed is not None:
-                replayed[row.name].append(row.numbers(fields))
+                replayed[row.name].append((out_ns, row.numbers(fields)))
             if writer is not None:
                 writer.write(topic, msgtype, out_ns, encode(msgtype, fields))
     if writer is not None and batch:
@@ -358,12 +358,28 @@ def _string_cdr(text: bytes) -> bytes:
 
 
 def recorded_diffs(rec: Recording, outputs: dict[str, tuple[str, str]],
-                   replayed: dict[str, list[np.ndarray]]) -> list[TopicDiff]:
-    """Compare the recorded outputs of a twin recording with the replayed ones."""
+                   replayed: dict[str, list[tuple[int, np.ndarray]]]) -> list[TopicDiff]:
+    """
+    Compare the recorded outputs of a twin recording with the replayed ones.
+
+    Both sides are stamped with the result's model time and paired in the order of
+    (stamp, values). After a clock jump back the outputs of a topic overlap in time; a bag
+    gives them in time order, not in the order they were made, so pairing by position alone
+    reported a mismatch although every value was reproduced.
+    """
     rows = {outputs[row.name][0]: row for row in tp.PUBLISHED}
-    recorded: dict[str, list[np.ndarray]] = {rel: [] for rel in outputs}
+    recorded: dict[str, list[tuple[int, np.ndarray]]] = {rel: [] for rel in outputs}
     present = [name for name in rows if name in rec.topics]
-    for topic, _, _, data in rec.messages(present):
-        recorded[rows[topic].name].append(codec.numbers(rows[topic], data, topic))
-    return [compare(recorded[row.name], replayed[row.name], name, row.unit)
+    for topic, _, t_ns, data in rec.messages(present):
+        recorded[rows[topic].name].append((t_ns, codec.numbers(rows[topic], data, topic)))
+    return [compare(_in_order(recorded[row.name]), _in_order(replayed[row.name]), name,
+                    row.unit)
             for name, row in rows.items() if name in rec.topics or replayed[row.name]]
+
+
+def _in_order(stamped: list[tuple[int, np.ndarray]]) -> list[np.ndarray]:
+    """Return the numbers of stamped messages, ordered by stamp, then by value (NaN as 0)."""
+    def key(item: tuple[int, np.ndarray]) -> tuple:
+        t_ns, numbers = item
+        return (t_ns, tuple(np.nan_to_num(np.asarray(numbers, dtype=float).ravel()).tolist()))
+    return [numbers for _, numbers in sorted(stamped, key=key)]
