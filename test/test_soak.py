@@ -33,3 +33,6 @@ def test_short_soak(tmp_path):
     assert len(f.samples) >= 4 and all(rss > 0 for _, rss, _ in f.samples)
     exact, line = _replays(f.recordings[0], tmp_path)
     assert exact, line
+    # bearing-twin replay itself matches, clock jumps back included (not only the soak's
+    # second comparison paired by time)
+    assert line.startswith('exactly in bag order'), line

@@ -57,10 +57,10 @@ def _replays(path: Path, tmp: Path) -> tuple[bool, str]:
     """
     Replay a recording: exact or not, and how.
 
-    ``bearing-twin replay`` pairs the recorded and the replayed messages in bag order. After
-    a backwards clock jump the recorded outputs overlap in time, the bag gives them in time
-    order, and the pairing is off although every value is reproduced; so a MISMATCH there is
-    checked again with the messages of both bags paired by time (then by value).
+    ``bearing-twin replay`` pairs the recorded and the replayed messages by (stamp, values),
+    which holds after a backwards clock jump too. Should it report a MISMATCH, the messages
+    of both bags are compared once more, paired by time (then by value), to say whether the
+    values or only the pairing differ.
     """
     from ..bag import open_bag
     from ..bag.recording import topic_map
