@@ -43,6 +43,18 @@ class Measurement:
     returncode: int
 
 
+def stop_process(proc: subprocess.Popen, sig: int, timeout: float) -> None:
+    """Send ``sig`` to a child node still running; kill it if it has not exited in timeout s."""
+    if proc.poll() is not None:
+        return
+    proc.send_signal(sig)
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 def _cpu_seconds(pid: int) -> float | None:
     """User + system CPU time of a process, s (None where /proc is not available)."""
     try:
@@ -130,13 +142,7 @@ def measure(bearing: str, dt: float, chunk: float, load: float, speed_a: float,
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        stop_process(proc, signal.SIGINT, 10.0)
     return Measurement(cpu0, cpu1, wall0, wall1, latencies, health, proc.returncode)
 
 
@@ -306,12 +312,6 @@ def measure_gearbox(path: str, speed_of_joint, load: float, duration: float, rat
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=20.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        stop_process(proc, signal.SIGINT, 20.0)
     return GearboxMeasurement(cpu0, cpu1, wall0, wall1, health, feed['speeds'],
                               feed['loads'], proc.returncode)

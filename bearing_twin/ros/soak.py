@@ -36,6 +36,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from .bench_node import stop_process
 from ..interface.stamps import NS_PER_S
 
 BATCH_PERIOD_S = 0.01
@@ -293,15 +294,8 @@ def soak(duration_s: float, out_dir: Path, fault_period_s: float = 20.0, seed: i
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        if proc.poll() is None:
-            # SIGTERM, as a service manager stops it (SIGINT can cut the last chunk's
-            # recording short: issue 10 case 3, the recorder's)
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout=60.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        # SIGTERM, as a service manager stops it
+        stop_process(proc, signal.SIGTERM, 60.0)
         returncodes.append(proc.returncode)
         logf.close()
     text = log.read_text(errors='replace')
