@@ -10,8 +10,8 @@ second; median, min and max over the repeats) with the kernel alone and with out
 case measured in the same run (the runs of all cases are interleaved, so a change of machine
 load hits all), also scaled to the machine the speed goals are stated for. Every automatic
 case runs again with the implicit integrator (ROS2, 1e-4 s; Harris at C0 and 5500 rpm is
-added), and a table puts both side by side, with the cost of one structured
-finite-difference Jacobian. ``--envelope`` prints the envelope grid of each preset instead
+added), and a table puts both side by side, with the cost of one analytic Jacobian.
+``--envelope`` prints the envelope grid of each preset instead
 (:mod:`bearing_twin.validation.envelope`; with ``--integrator implicit``: the implicit
 integrator against converged RK4).
 """
@@ -138,22 +138,22 @@ def _cache_misses() -> int:
                for f in K.ENTRY_POINTS + IM.ENTRY_POINTS + (K.rhs,))
 
 
-def _jacobian_loop_impl(s, p, A, B, C, D, E, n, law):
+def _jacobian_loop_impl(s, p, A, B, C, D, E, Jw, n, law):
     for _ in range(n):
-        IM._jacobian_at(s, 100.0, 1.0, p, A, B, C, D, E, law)
+        IM._jacobian_at(s, 100.0, 1.0, p, A, B, C, D, E, Jw, law)
 
 
 _jacobian_loop = nb.njit(cache=True)(_jacobian_loop_impl)
 
 
 def _jacobian_ns(twin: Twin, calls: int) -> float:
-    """Wall time of one structured finite-difference Jacobian (12 element passes), ns."""
+    """Wall time of one analytic Jacobian (one element pass), ns."""
     ws = IM.Workspace(twin.params.N_b)
     s = twin.state.copy()
     law = K._law(twin._p)
-    _jacobian_loop(s, twin._p, ws.A, ws.B, ws.C, ws.D, ws.E, 2, law)
+    _jacobian_loop(s, twin._p, ws.A, ws.B, ws.C, ws.D, ws.E, ws.vec[7], 2, law)
     t0 = time.perf_counter()
-    _jacobian_loop(s, twin._p, ws.A, ws.B, ws.C, ws.D, ws.E, calls, law)
+    _jacobian_loop(s, twin._p, ws.A, ws.B, ws.C, ws.D, ws.E, ws.vec[7], calls, law)
     return (time.perf_counter() - t0) / calls * 1e9
 
 
@@ -239,7 +239,7 @@ def run(args: argparse.Namespace) -> int:
         if case.integrator == 'implicit' and case.bearing not in jacobians:
             jacobians[case.bearing] = _jacobian_ns(twin, 200 if args.quick else 2000)
     print('\nSide by side: RK4 with its automatic step against the implicit integrator '
-          '(ROS2, fixed step 1e-4 s, a structured finite-difference Jacobian every step), '
+          '(ROS2, fixed step 1e-4 s, an analytic Jacobian every step), '
           'medians of the same interleaved runs, kernel alone')
     print(f'{"case":<58} {"RK4 [x]":>8} {"ns/step":>8} {"implicit [x]":>12} {"ns/step":>8} '
           f'{"refused":>7} {"ratio":>6}')
@@ -255,8 +255,8 @@ def run(args: argparse.Namespace) -> int:
               f'{w_rk4 / n_rk4 * 1e9:8.0f} {duration / w_imp:12.2f} {w_imp / n_imp * 1e9:8.0f} '
               f'{imp_twin.workspace.iws[IM.W_SPLITS] / repeats:7.0f} {w_rk4 / w_imp:6.2f}')
     for bearing, ns in jacobians.items():
-        print(f'  one structured finite-difference Jacobian, {preset(bearing).name}: '
-              f'{ns:8.0f} ns (12 element passes)')
+        print(f'  one analytic Jacobian, {preset(bearing).name}: '
+              f'{ns:8.0f} ns (one element pass)')
     print('  refused: steps per run refused by the error estimate and taken as shorter steps; '
           'ratio: implicit speed / RK4 speed')
     return 0

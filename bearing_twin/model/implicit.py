@@ -58,6 +58,8 @@ import numba as nb
 import numpy as np
 
 from . import kernel as K
+from .laws import (hertz_derivatives, hertz_q, pocket_friction_derivatives,
+                   traction_derivative)
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 """ROS2's gamma: L-stable (the other root of gamma^2 - 2 gamma + 1/2 = 0 is not A-stable)."""
@@ -233,9 +235,11 @@ def _stage(s, omega_i, W, p, ds, forces, rates, law, wide):
 
 
 @nb.njit(**_JIT)
-def _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, law):
+def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, law):
     """
     Structured finite-difference Jacobian at s (f0, hub0: its pass) into A, B, C, D.
+
+    The integrator takes the analytic one (:func:`_jacobian`); this one is kept to test it.
 
     A[j] (5 x 5) and C[j] (3 x 5, the hub contributions of element j) from 5 passes with one
     state of every element perturbed at once; B[j] (5 x 6) and D (6 x 6) from 6 passes with
@@ -281,6 +285,316 @@ def _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, law)
     _pass(s, omega_i + d_w, W, p, fp, hubp, law)
     for q in range(m):
         Jw[q] = (fp[q] - f0[q]) * inv
+
+
+@nb.njit(**_JIT)
+def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
+    """
+    Take the analytic Jacobian at s in one element pass; write f0, hub0 as :func:`_pass_law`.
+
+    Closed-form derivatives of each element's forces (docs/model.md, "Jacobian"): the Hertz
+    contacts (:func:`~.laws.hertz_derivatives`), the traction slope of Eq. 8
+    (:func:`~.laws.traction_derivative`), the pocket friction's smooth sign
+    (:func:`~.laws.pocket_friction_derivatives`), the centrifugal force, gravity and the
+    rotation of theta_j (d theta_j / d eps_j = d theta_j / d psi_c = 1). Writes A, B, C, D,
+    E and Jw (d f / d omega_i, all rows) as :func:`_jacobian_fd` does. Returns the number of
+    elements beyond the series range of the rotation (only with ``exact`` false).
+    """
+    n_b = int(p[K.P_NB])
+    psi_c = s[K.IPSIC]
+    omega_c = s[K.IWC]
+    x = s[K.IX]
+    y = s[K.IY]
+    xd = s[K.IXD]
+    yd = s[K.IYD]
+    g = K.shared_of(s, omega_i, psi_c, math.cos(psi_c), math.sin(psi_c))
+    c = K.params_of(p)
+    n = c.n
+    R_i, R_o, R_m, R_r = c.R_i, c.R_o, c.R_m, c.R_r
+    m_r = c.m_r
+    mR = m_r * R_m
+    Rj = R_r / c.J_r
+    fr = c.frame_term
+    G_r = c.G_r
+    r_ratio = R_r / R_m
+    o_r = K.HEAD + K.B_R * n_b
+    o_rd = o_r + n_b
+    o_eps = o_rd + n_b
+    o_psid = o_eps + n_b
+    o_wr = o_psid + n_b
+    o_ei = o_wr + n_b
+    o_eo = o_ei + n_b
+    o_ec = o_eo + n_b
+    sum_x = 0.0
+    sum_y = 0.0
+    sum_cage = 0.0
+    n_far = 0.0
+    # sums over the elements of d hx, d hy (hub columns x, y, xd, yd, psi_c; omega_i) and
+    # d hc / d omega_c
+    hx_x = hx_y = hx_xd = hx_yd = hx_pc = hx_wi = 0.0
+    hy_x = hy_y = hy_xd = hy_yd = hy_pc = hy_wi = 0.0
+    hc_wc = 0.0
+    for j in range(n_b):
+        r = s[o_r + j]
+        rd = s[o_rd + j]
+        eps = s[o_eps + j]
+        psid = s[o_psid + j]
+        omega_r = s[o_wr + j]
+        e = K._element(r, rd, eps, psid, omega_r, p[K.P_TABLE + j], p[K.P_TABLE + n_b + j], g,
+                       c, law, exact, False)
+        f0[o_r + j] = rd
+        f0[o_rd + j] = e.rdd
+        f0[o_eps + j] = psid - omega_c
+        f0[o_psid + j] = e.psidd
+        f0[o_wr + j] = e.omega_r_dot
+        f0[o_ei + j] = e.F_i * e.V_i
+        f0[o_eo + j] = e.F_o * e.V_o
+        f0[o_ec + j] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
+        ct = e.cos_t
+        st = e.sin_t
+        hx = e.N_i * ct - e.F_i * st
+        hy = e.N_i * st + e.F_i * ct
+        hc = (e.N_c1 - e.N_c2) - r_ratio * (e.F_c1 - e.F_c2)
+        hub0[j] = hx
+        hub0[n_b + j] = hy
+        hub0[2 * n_b + j] = hc
+        sum_x += hx
+        sum_y += hy
+        sum_cage += hc
+        n_far += 1.0 if e.eta_abs >= K.ETA_SERIES else 0.0
+
+        # Inner race contact: delta_i, its rate and their derivatives (theta: T1, T2).
+        t1 = -x * st + y * ct
+        delta_i = x * ct + y * st - r
+        ddot_i = xd * ct + yd * st + t1 * psid - rd
+        t2 = -xd * st + yd * ct - (x * ct + y * st) * psid
+        q_i = hertz_q(delta_i, ddot_i, c.K_i, c.cd_i, n, law, c.da)[1]
+        kn_i, cn_i = hertz_derivatives(delta_i, ddot_i, q_i, c.K_i, c.cd_i, n)
+        Ni_r = -kn_i
+        Ni_rd = -cn_i
+        Ni_th = kn_i * t1 + cn_i * t2
+        Ni_p = cn_i * t1
+        Ni_x = kn_i * ct - cn_i * st * psid
+        Ni_y = kn_i * st + cn_i * ct * psid
+        Ni_xd = cn_i * ct
+        Ni_yd = cn_i * st
+        # Outer race contact.
+        q_o = hertz_q(r, rd, c.K_o, c.cd_o, n, law, c.da)[1]
+        kn_o, cn_o = hertz_derivatives(r, rd, q_o, c.K_o, c.cd_o, n)
+        # Pocket contact (front: sg = 1, N_c1; rear: sg = -1, N_c2).
+        front = eps * R_m > 0.0
+        sg = 1.0 if front else -1.0
+        d_c = abs(eps * R_m)
+        dd_c = sg * (psid - omega_c) * R_m
+        q_c = hertz_q(d_c, dd_c, c.K_c, c.cd_c, n, law, c.da)[1]
+        kn_c, cn_c = hertz_derivatives(d_c, dd_c, q_c, c.K_c, c.cd_c, n)
+        N_c = e.N_c1 + e.N_c2
+        Nc_e = kn_c * sg * R_m
+        Nc_p = cn_c * sg * R_m
+        Nc_wc = -Nc_p
+        # Race traction (Eq. 8 slopes), F = mu N.
+        mu_i, mp_i = traction_derivative(e.V_i, c)
+        mu_o, mp_o = traction_derivative(e.V_o, c)
+        mu_i = mu_i if e.N_i > 0.0 else 0.0
+        mu_o = mu_o if e.N_o > 0.0 else 0.0
+        s_i = e.N_i * mp_i
+        s_o = e.N_o * mp_o
+        Fi_r = mu_i * Ni_r
+        Fi_rd = mu_i * Ni_rd
+        Fi_th = mu_i * Ni_th
+        Fi_p = mu_i * Ni_p - R_i * s_i
+        Fi_w = -R_r * s_i
+        Fi_wi = R_i * s_i
+        Fi_x = mu_i * Ni_x
+        Fi_y = mu_i * Ni_y
+        Fi_xd = mu_i * Ni_xd
+        Fi_yd = mu_i * Ni_yd
+        Fo_r = mu_o * kn_o
+        Fo_rd = mu_o * cn_o
+        Fo_p = R_o * s_o
+        Fo_w = -R_r * s_o
+        # Pocket friction F_cp = mu_c N_c sign_s(v_c), v_c = rd - sg Omega_c R_r.
+        v_c = e.v_c1 if front else e.v_c2
+        F_cp = e.F_c1 + e.F_c2
+        g_N, g_v = pocket_friction_derivatives(N_c, v_c, c)
+        g_N = g_N if N_c > 0.0 else 0.0
+        g_v = g_v if N_c > 0.0 else 0.0
+        sR = sg * R_r
+        Fc_e = g_N * Nc_e
+        Fc_p = g_N * Nc_p - sR * g_v
+        Fc_wc = g_N * Nc_wc + sR * g_v
+        Fc_rd = g_v
+        Fc_w = sR * g_v
+
+        # Eq. 15: rdd = (N_i - N_o - F_cp + m_r psid^2 R_m + G_r cos_t) / m_r
+        A[j, 0, 0] = 0.0
+        A[j, 0, 1] = 1.0
+        A[j, 0, 2] = 0.0
+        A[j, 0, 3] = 0.0
+        A[j, 0, 4] = 0.0
+        A[j, 1, 0] = (Ni_r - kn_o) / m_r
+        A[j, 1, 1] = (Ni_rd - cn_o - Fc_rd) / m_r
+        A[j, 1, 2] = (Ni_th - Fc_e - G_r * st) / m_r
+        A[j, 1, 3] = (Ni_p - Fc_p) / m_r + 2.0 * psid * R_m
+        A[j, 1, 4] = -Fc_w / m_r
+        A[j, 2, 0] = 0.0
+        A[j, 2, 1] = 0.0
+        A[j, 2, 2] = 0.0
+        A[j, 2, 3] = 1.0
+        A[j, 2, 4] = 0.0
+        # Eq. 16: psidd = (F_i - F_o - sg N_c - G_r sin_t - c_rd psid R_m) / (m_r R_m)
+        p_r = (Fi_r - Fo_r) / mR
+        p_rd = (Fi_rd - Fo_rd) / mR
+        p_e = (Fi_th - sg * Nc_e - G_r * ct) / mR
+        p_p = (Fi_p - Fo_p - sg * Nc_p - c.c_rd * R_m) / mR
+        p_w = (Fi_w - Fo_w) / mR
+        A[j, 3, 0] = p_r
+        A[j, 3, 1] = p_rd
+        A[j, 3, 2] = p_e
+        A[j, 3, 3] = p_p
+        A[j, 3, 4] = p_w
+        # Eq. 17: omega_r_dot = ((F_i + F_o) - sg F_cp) R_r / J_r + frame psidd
+        A[j, 4, 0] = (Fi_r + Fo_r) * Rj + fr * p_r
+        A[j, 4, 1] = (Fi_rd + Fo_rd - sg * Fc_rd) * Rj + fr * p_rd
+        A[j, 4, 2] = (Fi_th - sg * Fc_e) * Rj + fr * p_e
+        A[j, 4, 3] = (Fi_p + Fo_p - sg * Fc_p) * Rj + fr * p_p
+        A[j, 4, 4] = (Fi_w + Fo_w - sg * Fc_w) * Rj + fr * p_w
+        # B: on the hub states x, y, xd, yd, psi_c (theta), omega_c
+        for hcol in range(N_HUB):
+            B[j, 0, hcol] = 0.0
+            B[j, 2, hcol] = 0.0
+        B[j, 2, 5] = -1.0
+        B[j, 1, 0] = Ni_x / m_r
+        B[j, 1, 1] = Ni_y / m_r
+        B[j, 1, 2] = Ni_xd / m_r
+        B[j, 1, 3] = Ni_yd / m_r
+        B[j, 1, 4] = (Ni_th - G_r * st) / m_r
+        B[j, 1, 5] = -Fc_wc / m_r
+        b_x = Fi_x / mR
+        b_y = Fi_y / mR
+        b_xd = Fi_xd / mR
+        b_yd = Fi_yd / mR
+        b_pc = (Fi_th - G_r * ct) / mR
+        b_wc = -sg * Nc_wc / mR
+        B[j, 3, 0] = b_x
+        B[j, 3, 1] = b_y
+        B[j, 3, 2] = b_xd
+        B[j, 3, 3] = b_yd
+        B[j, 3, 4] = b_pc
+        B[j, 3, 5] = b_wc
+        B[j, 4, 0] = Fi_x * Rj + fr * b_x
+        B[j, 4, 1] = Fi_y * Rj + fr * b_y
+        B[j, 4, 2] = Fi_xd * Rj + fr * b_xd
+        B[j, 4, 3] = Fi_yd * Rj + fr * b_yd
+        B[j, 4, 4] = Fi_th * Rj + fr * b_pc
+        B[j, 4, 5] = -sg * Fc_wc * Rj + fr * b_wc
+        # C: hx = N_i cos_t - F_i sin_t, hy = N_i sin_t + F_i cos_t, hc = sg (N_c - r F_cp)
+        C[j, 0, 0] = ct * Ni_r - st * Fi_r
+        C[j, 0, 1] = ct * Ni_rd - st * Fi_rd
+        C[j, 0, 2] = ct * Ni_th - st * Fi_th - hy
+        C[j, 0, 3] = ct * Ni_p - st * Fi_p
+        C[j, 0, 4] = -st * Fi_w
+        C[j, 1, 0] = st * Ni_r + ct * Fi_r
+        C[j, 1, 1] = st * Ni_rd + ct * Fi_rd
+        C[j, 1, 2] = st * Ni_th + ct * Fi_th + hx
+        C[j, 1, 3] = st * Ni_p + ct * Fi_p
+        C[j, 1, 4] = ct * Fi_w
+        C[j, 2, 0] = 0.0
+        C[j, 2, 1] = -sg * r_ratio * Fc_rd
+        C[j, 2, 2] = sg * (Nc_e - r_ratio * Fc_e)
+        C[j, 2, 3] = sg * (Nc_p - r_ratio * Fc_p)
+        C[j, 2, 4] = -sg * r_ratio * Fc_w
+        hx_x += ct * Ni_x - st * Fi_x
+        hx_y += ct * Ni_y - st * Fi_y
+        hx_xd += ct * Ni_xd - st * Fi_xd
+        hx_yd += ct * Ni_yd - st * Fi_yd
+        hx_pc += ct * Ni_th - st * Fi_th - hy
+        hx_wi += -st * Fi_wi
+        hy_x += st * Ni_x + ct * Fi_x
+        hy_y += st * Ni_y + ct * Fi_y
+        hy_xd += st * Ni_xd + ct * Fi_xd
+        hy_yd += st * Ni_yd + ct * Fi_yd
+        hy_pc += st * Ni_th + ct * Fi_th + hx
+        hy_wi += ct * Fi_wi
+        hc_wc += sg * (Nc_wc - r_ratio * Fc_wc)
+        # E: P_i = F_i V_i, P_o = F_o V_o, P_c = F_cp v_c on the element, then hub states
+        V_i = e.V_i
+        V_o = e.V_o
+        F_i = e.F_i
+        F_o = e.F_o
+        E[j, 0, 0] = V_i * Fi_r
+        E[j, 0, 1] = V_i * Fi_rd
+        E[j, 0, 2] = V_i * Fi_th
+        E[j, 0, 3] = V_i * Fi_p - F_i * R_i
+        E[j, 0, 4] = V_i * Fi_w - F_i * R_r
+        E[j, 0, 5] = V_i * Fi_x
+        E[j, 0, 6] = V_i * Fi_y
+        E[j, 0, 7] = V_i * Fi_xd
+        E[j, 0, 8] = V_i * Fi_yd
+        E[j, 0, 9] = V_i * Fi_th
+        E[j, 0, 10] = 0.0
+        E[j, 1, 0] = V_o * Fo_r
+        E[j, 1, 1] = V_o * Fo_rd
+        E[j, 1, 2] = 0.0
+        E[j, 1, 3] = V_o * Fo_p + F_o * R_o
+        E[j, 1, 4] = V_o * Fo_w - F_o * R_r
+        for hcol in range(N_HUB):
+            E[j, 1, N_LOC + hcol] = 0.0
+        E[j, 2, 0] = 0.0
+        E[j, 2, 1] = v_c * Fc_rd + F_cp
+        E[j, 2, 2] = v_c * Fc_e
+        E[j, 2, 3] = v_c * Fc_p - sR * F_cp
+        E[j, 2, 4] = v_c * Fc_w + sR * F_cp
+        for hcol in range(N_HUB - 1):
+            E[j, 2, N_LOC + hcol] = 0.0
+        E[j, 2, N_LOC + 5] = v_c * Fc_wc + sR * F_cp
+        # d f / d omega_i (through V_i)
+        Jw[o_r + j] = 0.0
+        Jw[o_rd + j] = 0.0
+        Jw[o_eps + j] = 0.0
+        w_p = Fi_wi / mR
+        Jw[o_psid + j] = w_p
+        Jw[o_wr + j] = Fi_wi * Rj + fr * w_p
+        Jw[o_ei + j] = V_i * Fi_wi + F_i * R_i
+        Jw[o_eo + j] = 0.0
+        Jw[o_ec + j] = 0.0
+    K._shared_rates(s, W, p, f0, sum_x, sum_y, sum_cage)
+    # D: the hub rows (Eqs. 20, 22-23) on the hub states
+    inv_mi = 1.0 / p[K.P_MI]
+    for a in range(N_HUB):
+        for b in range(N_HUB):
+            D[a, b] = 0.0
+    D[K.IX, K.IXD] = 1.0
+    D[K.IY, K.IYD] = 1.0
+    D[K.IPSIC, K.IWC] = 1.0
+    D[K.IXD, K.IX] = -hx_x * inv_mi
+    D[K.IXD, K.IY] = -hx_y * inv_mi
+    D[K.IXD, K.IXD] = -hx_xd * inv_mi
+    D[K.IXD, K.IYD] = -hx_yd * inv_mi
+    D[K.IXD, K.IPSIC] = -hx_pc * inv_mi
+    D[K.IYD, K.IX] = -hy_x * inv_mi
+    D[K.IYD, K.IY] = -hy_y * inv_mi
+    D[K.IYD, K.IXD] = -hy_xd * inv_mi
+    D[K.IYD, K.IYD] = -hy_yd * inv_mi
+    D[K.IYD, K.IPSIC] = -hy_pc * inv_mi
+    D[K.IWC, K.IWC] = (R_m * hc_wc - p[K.P_CCD]) / p[K.P_JC]
+    for a in range(N_HUB):
+        Jw[a] = 0.0
+    Jw[K.IXD] = -hx_wi * inv_mi
+    Jw[K.IYD] = -hy_wi * inv_mi
+    return n_far
+
+
+@nb.njit(**_JIT)
+def _jacobian(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law):
+    """
+    Take the analytic Jacobian at s (:func:`_jacobian_law`, with the sin/cos fall-back).
+
+    One element pass in place of the 12 of :func:`_jacobian_fd`; it also writes f0 and hub0
+    (the pass at s, as :func:`_pass`).
+    """
+    if _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, False) > 0.0:
+        _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, True)
 
 
 @nb.njit(**_JIT)
@@ -518,12 +832,10 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
     tmp = vec[2]
     f1 = vec[3]
     k2 = vec[4]
-    fp = vec[5]
     fb = vec[6]
     Jw = vec[7]
     ft = vec[8]
     hub0 = hub[0]
-    hubp = hub[1]
     kh = np.empty(N_HUB)
     y = np.empty(N_LOC)
     forces = np.empty((9, 1))
@@ -558,9 +870,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             gh = GAMMA * h
             if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
-                _pass(s, omega_0, W_0, p, fb, hub0, law)
-                _jacobian(s, omega_0, W_0, p, fb, hub0, tmp, fp, hubp, A, B, C, D, E, Jw,
-                          law)
+                _jacobian(s, omega_0, W_0, p, fb, hub0, A, B, C, D, E, Jw, law)
                 iws[W_AGE] = 0
                 iws[W_STEPS] = 0
                 iws[W_JACS] += 1
@@ -669,8 +979,16 @@ def _implicit_general(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_
 
 
 @nb.njit(**_JIT)
-def _jacobian_at(s, omega_i, W, p, A, B, C, D, E, law):
-    """Take the structured Jacobian at s (scratch of its own; for tests and the bench)."""
+def _jacobian_at(s, omega_i, W, p, A, B, C, D, E, Jw, law):
+    """Take the integrator's (analytic) Jacobian at s (scratch of its own; tests, bench)."""
+    m = s.shape[0]
+    _jacobian(s, omega_i, W, p, np.empty(m), np.empty(3 * int(p[K.P_NB])), A, B, C, D, E, Jw,
+              law)
+
+
+@nb.njit(**_JIT)
+def _jacobian_fd_at(s, omega_i, W, p, A, B, C, D, E, Jw, law):
+    """Take the structured finite-difference Jacobian at s (scratch of its own; for tests)."""
     m = s.shape[0]
     f0 = np.empty(m)
     fp = np.empty(m)
@@ -678,21 +996,31 @@ def _jacobian_at(s, omega_i, W, p, A, B, C, D, E, law):
     hub0 = np.empty(3 * int(p[K.P_NB]))
     hubp = np.empty(3 * int(p[K.P_NB]))
     _pass(s, omega_i, W, p, f0, hub0, law)
-    _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, np.empty(m), law)
+    _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, law)
 
 
-def structured_jacobian(s, omega_i, W, p):
+def jacobian_blocks(s, omega_i, W, p, analytic: bool = True) -> Workspace:
     """
-    Return the dense Jacobian (dynamic states x dynamic states) that the integrator uses.
+    Return a :class:`Workspace` with the Jacobian's blocks at s (A, B, C, D, E) and d f/d omega_i.
 
-    Assembled from the blocks A_j, B_j, C_j and D of its structured finite differences, for
-    tests against a plain finite-difference Jacobian of the whole right-hand side. Rows and
-    columns are the first ``HEAD + 5 N_b`` states of the kernel's layout (energies left out).
+    ``analytic``: the integrator's closed-form Jacobian (:func:`_jacobian`), else the
+    structured finite differences (:func:`_jacobian_fd`). d f/d omega_i is in ``vec[7]``.
+    """
+    ws = Workspace(int(p[K.P_NB]))
+    take = _jacobian_at if analytic else _jacobian_fd_at
+    take(np.ascontiguousarray(s, dtype=float), float(omega_i), float(W), p, ws.A, ws.B, ws.C,
+         ws.D, ws.E, ws.vec[7], K._law(p))
+    return ws
+
+
+def dense_jacobian(ws: Workspace, p) -> np.ndarray:
+    """
+    Return the dense Jacobian (dynamic states x dynamic states) assembled from ws's blocks.
+
+    Rows and columns are the first ``HEAD + 5 N_b`` states of the kernel's layout (energies
+    left out).
     """
     n_b = int(p[K.P_NB])
-    ws = Workspace(n_b)
-    _jacobian_at(s, float(omega_i), float(W), p, ws.A, ws.B, ws.C, ws.D, ws.E,
-                 K._law(p))
     n = K.HEAD + N_LOC * n_b
     J = np.zeros((n, n))
     J[:N_HUB, :N_HUB] = ws.D
@@ -704,6 +1032,22 @@ def structured_jacobian(s, omega_i, W, p):
         for r in range(3):
             J[HUB_ROWS[r], rows] = scale[r] * ws.C[j, r]
     return J
+
+
+def structured_jacobian(s, omega_i, W, p):
+    """
+    Return the dense Jacobian of the structured finite differences (:func:`_jacobian_fd`).
+
+    Assembled from the blocks A_j, B_j, C_j and D, for tests against a plain
+    finite-difference Jacobian of the whole right-hand side and against the analytic one
+    (:func:`analytic_jacobian`). Rows and columns as :func:`dense_jacobian`.
+    """
+    return dense_jacobian(jacobian_blocks(s, omega_i, W, p, analytic=False), p)
+
+
+def analytic_jacobian(s, omega_i, W, p):
+    """Return the dense analytic Jacobian that the integrator uses (as :func:`dense_jacobian`)."""
+    return dense_jacobian(jacobian_blocks(s, omega_i, W, p), p)
 
 
 ENTRY_POINTS = (_implicit_ball_wide, _implicit_ball, _implicit_roller, _implicit_general)

@@ -78,6 +78,21 @@ def hertz(delta, delta_dot, k, c_fac, n, ball):
                    fm.root18_excess(n))[0]
 
 
+@nb.njit(inline='always', **JIT)
+def hertz_derivatives(delta, delta_dot, q, k, c_fac, n):
+    """
+    Return (dF/d delta, dF/d delta_dot) of :func:`hertz_q`'s force, N/m and N s/m.
+
+    q is hertz_q's (delta^((n-1)/2) in contact, 0 out of it or clipped): with
+    F = k delta q^2 + c_fac delta_dot q and dq/d delta = (n-1)/2 q / delta,
+    dF/d delta = n k q^2 + (n-1)/2 c_fac delta_dot q / delta and dF/d delta_dot = c_fac q;
+    both 0 where the force is 0.
+    """
+    inside = q > 0.0
+    ratio = q / delta if inside else 0.0
+    return (n * k * q * q + 0.5 * (n - 1.0) * c_fac * delta_dot * ratio), c_fac * q
+
+
 # ---- race traction (Eq. 8) ------------------------------------------------------------------
 TRACTION_PARAMETERS = ('mu_A', 'mu_B', 'mu_C', 'mu_D')
 """Kernel constants of the race traction law: A, B (s/m), C (s/m), D of Gupta's form."""
@@ -87,19 +102,32 @@ TractionConstants = namedtuple('TractionConstants', TRACTION_PARAMETERS)
 
 
 @nb.njit(inline='always', **JIT)
-def traction_slope(v, c):
+def traction_derivative(v, c):
     """
-    Return (mu(V), |d mu / dV|) of the race traction curve of Eq. 8; mu is -, the slope s/m.
+    Return (mu(V), d mu / dV) of the race traction curve of Eq. 8; mu is -, the slope s/m.
 
-    mu(V) = sign(V) [(A + B|V|) exp(-C|V|) + D] at slip velocity V (m/s);
-    d kappa / du = exp(-C u) (B - C (A + B u)). The slope times the normal load sets the
-    traction mode of the step-size control. ``c`` has the fields of TRACTION_PARAMETERS.
+    mu(V) = sign(V) [(A + B|V|) exp(-C|V|) + D] at slip velocity V (m/s); the slope is that
+    of kappa(u) = (A + B u) exp(-C u) + D at u = |V|, d kappa / du = exp(-C u) (B - C (A + B u))
+    (mu is odd, its slope even; the jump of mu at V = 0 is left out). ``c`` has the fields
+    of TRACTION_PARAMETERS.
     """
     u = abs(v)
     e = fm.exp(-c.mu_C * u)
     kappa = (c.mu_A + c.mu_B * u) * e + c.mu_D
     slope = e * (c.mu_B - c.mu_C * (c.mu_A + c.mu_B * u))
-    return (-kappa if v < 0.0 else kappa), abs(slope)
+    return (-kappa if v < 0.0 else kappa), slope
+
+
+@nb.njit(inline='always', **JIT)
+def traction_slope(v, c):
+    """
+    Return (mu(V), |d mu / dV|) of the race traction curve of Eq. 8; mu is -, the slope s/m.
+
+    :func:`traction_derivative` with the slope's magnitude: the slope times the normal load
+    sets the traction mode of the step-size control.
+    """
+    mu, slope = traction_derivative(v, c)
+    return mu, abs(slope)
 
 
 @nb.njit(**JIT)
@@ -143,3 +171,14 @@ def pocket_friction_slope(N_c, v, c):
     """Return |dF/dv| (N s/m) of :func:`pocket_friction`: it enters the traction mode."""
     w2 = v * v + c.v_reg * c.v_reg
     return c.mu_c * N_c * c.v_reg * c.v_reg / (w2 * math.sqrt(w2))
+
+
+@nb.njit(inline='always', **JIT)
+def pocket_friction_derivatives(N_c, v, c):
+    """
+    Return (dF/d N_c, dF/dv) of :func:`pocket_friction`, - and N s/m.
+
+    dF/d N_c = mu_c sign_s(v) (the smoothed sign); dF/dv is :func:`pocket_friction_slope`
+    (without its magnitude: it is positive).
+    """
+    return c.mu_c * smooth_sign(v, c.v_reg), pocket_friction_slope(N_c, v, c)

@@ -1,0 +1,162 @@
+"""
+The implicit integrator's analytic Jacobian (model/implicit.py, ``_jacobian``).
+
+Independent expectations: a dense central-difference Jacobian of the kernel's public
+right-hand side ``kernel.rhs`` (numpy, every state and the shaft speed perturbed one at a
+time), and the structured forward-difference Jacobian the integrator used before
+(``structured_jacobian``), on states across the envelope: loaded and unloaded race contacts,
+closed and open pocket contacts, the three power laws of the contacts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from bearing_twin.model import implicit as IM
+from bearing_twin.model import kernel as K
+from bearing_twin.model import preset, Profile, RPM, Twin, TwinConfig
+import numpy as np
+import pytest
+
+# (bearing, shaft speed rpm, load N, time s): a run-up from rest or a constant speed.
+CASES = {
+    'ball-C0': ('6304', 15000.0, 7880.0, 2e-3),
+    'ball-1N': ('6304', 3000.0, 1.0, 5e-3),
+    'roller-C0': ('harris1966', 5500.0, 409600.0, 1e-3),
+    'roller-1kN': ('harris1966', 2000.0, 1000.0, 3e-3),
+    'general-n1.25': ('general', 3000.0, 20000.0, 2e-3),
+}
+
+
+def _params(name):
+    if name == 'general':  # a power law of its own: neither 3/2 nor 10/9
+        return dataclasses.replace(preset('harris1966'), n=1.25)
+    return preset(name)
+
+
+def _state(case):
+    name, rpm, load, t = CASES[case]
+    params = _params(name)
+    twin = Twin(params, TwinConfig(dt=1e-6), omega_i=rpm * RPM, W=load)
+    twin.advance(t, Profile.constant(rpm * RPM), Profile.constant(load), record=False)
+    s = twin.state.copy()
+    p = twin._p
+    # Open some contacts of a state that has them closed: the pocket of element 0 separating
+    # fast enough that its damping cancels the force (clipped at 0), the inner race of
+    # element 1 lifted off.
+    n_b = params.N_b
+    forces = np.empty((9, n_b))
+    o_eps, o_psid = K.HEAD + K.B_EPS * n_b, K.HEAD + K.B_PSID * n_b
+    away = -math.copysign(1.0, s[o_eps])
+    step = 1e-3 * max(abs(s[o_psid]), 1.0)
+    for _ in range(60):
+        _rhs(s, rpm * RPM, load, p, forces)
+        if forces[2, 0] + forces[3, 0] == 0.0:
+            s[o_psid] += away * 2.0 * step  # clear of the kink, for the differences
+            break
+        s[o_psid] += away * step
+        step *= 1.5
+    delta_i = (s[K.IX] * math.cos(s[o_eps + 1] + s[K.IPSIC] + 2 * math.pi / n_b)
+               + s[K.IY] * math.sin(s[o_eps + 1] + s[K.IPSIC] + 2 * math.pi / n_b)
+               - s[K.HEAD + 1])
+    if delta_i > 0.0:
+        s[K.HEAD + 1] += 2.0 * delta_i
+    return s, rpm * RPM, load, p
+
+
+def _rhs(s, omega_i, W, p, forces=None):
+    ds = np.zeros_like(s)
+    out = np.empty((9, int(p[K.P_NB]))) if forces is None else forces
+    psi = s[K.IPSIC]
+    K.rhs(s, omega_i, W, p, ds, out, forces is not None, psi, math.cos(psi), math.sin(psi))
+    return ds
+
+
+REL = (1e-4, 1e-4, 1e-6, 1e-6, 1e-8, 1e-8, 1e-4, 1e-6, 1e-4, 1e-8, 1e-8)
+"""Relative steps of the central differences: x, y, xd, yd, psi_c, omega_c, then r, rd, eps,
+psi_dot, omega_r. Positions and eps: 1e-4 of themselves (eps_j can be 1e-7 rad, and the
+pocket force has a kink at eps_j = 0); speeds 1e-8 (of 10-1000 rad/s: the traction curve of
+Eq. 8 bends over slip velocities of 1e-3 m/s)."""
+FLOOR = (1e-11, 1e-11, 1e-5, 1e-5, 1e-8, 1e-3, 1e-11, 1e-5, 1e-13, 1e-3, 1e-3)
+"""Smallest steps: far below the deflections (1e-7 to 1e-4 m) and speeds that matter (m,
+m/s, rad, rad/s), far above the rounding of the states."""
+
+
+def _central(s, omega_i, W, p):
+    """Dense d f / d (dynamic states, omega_i) of rhs(), all rows (energies included)."""
+    n_b = int(p[K.P_NB])
+    n = K.HEAD + IM.N_LOC * n_b
+    J = np.empty((s.shape[0], n + 1))
+    for i in range(n + 1):
+        if i == n:
+            h = 1e-8 * max(abs(omega_i), 1e3)
+            J[:, i] = (_rhs(s, omega_i + h, W, p) - _rhs(s, omega_i - h, W, p)) / (2 * h)
+            continue
+        kind = i if i < K.HEAD else K.HEAD + (i - K.HEAD) // n_b
+        h = max(REL[kind] * abs(s[i]), FLOOR[kind])
+        sp, sm = s.copy(), s.copy()
+        sp[i] += h
+        sm[i] -= h
+        J[:, i] = (_rhs(sp, omega_i, W, p) - _rhs(sm, omega_i, W, p)) / (2 * h)
+    return J
+
+
+def _full(ws, p):
+    """Return the blocks of a workspace as the dense matrix of :func:`_central` (all rows)."""
+    n_b = int(p[K.P_NB])
+    n = K.HEAD + IM.N_LOC * n_b
+    J = np.zeros((K.state_size(n_b), n + 1))
+    J[:n, :n] = IM.dense_jacobian(ws, p)
+    for j in range(n_b):
+        cols = [K.HEAD + IM.LOC_BLOCKS[a] * n_b + j for a in range(IM.N_LOC)]
+        for a in range(3):
+            row = K.HEAD + (K.B_EI + a) * n_b + j
+            J[row, cols] = ws.E[j, a, :IM.N_LOC]
+            J[row, :IM.N_HUB] = ws.E[j, a, IM.N_LOC:]
+    J[:, n] = ws.vec[7]
+    return J
+
+
+def _misfit(ours, ref):
+    """Largest difference, each column against its own largest entry (entries span decades)."""
+    scale = np.max(np.abs(ref), axis=0)
+    scale = np.where(scale > 0.0, scale, 1.0)
+    return float(np.max(np.abs(ours - ref) / scale))
+
+
+@pytest.mark.parametrize('case', list(CASES))
+def test_analytic_jacobian_equals_central_and_structured_differences(case):
+    s, omega_i, W, p = _state(case)
+    n_b = int(p[K.P_NB])
+    forces = np.empty((9, n_b))
+    _rhs(s, omega_i, W, p, forces)
+    N_i, N_c = forces[0], forces[2] + forces[3]
+    assert np.any(N_c > 0.0) and N_c[0] == 0.0, N_c  # closed and open pockets
+    assert np.any(N_i > 0.0) and N_i[1] == 0.0, N_i  # loaded and unloaded elements
+    ours = _full(IM.jacobian_blocks(s, omega_i, W, p), p)
+    central = _central(s, omega_i, W, p)
+    structured = _full(IM.jacobian_blocks(s, omega_i, W, p, analytic=False), p)
+    assert np.all(np.isfinite(ours))
+    # Against the central differences (their own error: 1e-6 to 4e-5 of a column's largest
+    # entry here, from the curvature of the traction curve and the contact laws) within 1e-4;
+    # the structured forward differences are first order (up to 4e-3 off at a pocket
+    # deflection of 2e-7 rad): the analytic Jacobian is the closer of the two.
+    miss_central = _misfit(ours, central)
+    assert miss_central < 1e-4
+    assert _misfit(ours, structured) < 1e-2
+    assert miss_central <= _misfit(structured, central) + 1e-5
+
+
+def test_analytic_jacobian_writes_the_pass_at_the_state():
+    """The Jacobian's own pass is the right-hand side at the state (the integrator uses it)."""
+    s, omega_i, W, p = _state('ball-C0')
+    m = s.shape[0]
+    n_b = int(p[K.P_NB])
+    f0 = np.empty(m)
+    hub0 = np.empty(3 * n_b)
+    ws = IM.Workspace(n_b)
+    IM._jacobian(s, omega_i, W, p, f0, hub0, ws.A, ws.B, ws.C, ws.D, ws.E, ws.vec[7],
+                 K._law(p))
+    ref = _rhs(s, omega_i, W, p)
+    np.testing.assert_allclose(f0, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
