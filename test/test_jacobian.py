@@ -160,3 +160,32 @@ def test_analytic_jacobian_writes_the_pass_at_the_state():
                  K._law(p))
     ref = _rhs(s, omega_i, W, p)
     np.testing.assert_allclose(f0, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
+
+
+@pytest.mark.parametrize('case', ['ball-C0', 'roller-C0', 'roller-1kN'])
+@pytest.mark.parametrize('h', [1e-4, 1e-7])
+def test_factor_and_solve_equal_a_dense_solve(case, h):
+    """W k = f by the reduced blocks and the Schur complement equals numpy's dense solve."""
+    s, omega_i, W, p = _state(case)
+    n_b = int(p[K.P_NB])
+    m = s.shape[0]
+    ws = IM.jacobian_blocks(s, omega_i, W, p)
+    full = _full(ws, p)[:, :-1]  # d f / d (dynamic states), all rows
+    J = np.zeros((m, m))
+    J[:, :full.shape[1]] = full
+    gh = IM.GAMMA * h
+    IM._factor(p, gh, ws.A, ws.B, ws.C, ws.D, ws.lu, ws.piv, ws.G, ws.S, ws.piv_s,
+               np.empty(IM.N_LOC))
+    rng = np.random.default_rng(7)
+    f = rng.standard_normal(m) * np.abs(_rhs(s, omega_i, W, p)) + rng.standard_normal(m)
+    k = np.empty(m)
+    IM._solve(p, gh, f, k, ws.lu, ws.piv, ws.C, ws.G, ws.S, ws.piv_s, ws.E, np.empty(IM.N_HUB),
+              np.empty(IM.N_LOC))
+    Wm = np.eye(m) - gh * J
+    dense = np.linalg.solve(Wm, f)
+    # residual of the dense system, against the sizes of its terms (W's rows span decades)
+    resid = np.abs(Wm @ k - f) / (np.abs(Wm) @ np.abs(k) + np.abs(f))
+    assert np.max(resid) < 1e-12, np.max(resid)
+    scale = np.maximum(np.abs(dense), 1e-9 * np.max(np.abs(dense)))
+    assert np.max(np.abs(k - dense) / scale) < 1e-6
+    assert n_b == ws.lu.shape[1]

@@ -23,24 +23,28 @@ resolved. The right-hand side is the kernel's own, element by element
 y and their rates; cage angle and speed), so J is an arrow matrix: a 5 x 5 block A_j per
 element (r, rd, eps, psi_dot, omega_r), its columns B_j (5 x 6) on the hub states, rows
 C_j (3 x 5: the inner race's two force sums and the cage torque) and the hub block D
-(6 x 6). It is taken by structured finite differences: one pass over all elements with the
-same state of every element perturbed at once (elements do not couple to each other, and
-each element's hub contributions are kept apart), 5 passes, then one pass per hub state, 6
-passes, and one with the shaft speed perturbed (for f_t): 12 evaluations of the
-right-hand side per Jacobian. The sliding energies do not act back on anything, but their
-rows of J (on the element and hub states) are kept: left zero, which a W-method allows, the
-energies were integrated at the first stage's point, which for the stiff components is not
-on the slow manifold (the 1 N run-up's sliding energy was 4.5 % off; with the rows 0.01 %).
+(6 x 6). It is analytic (:func:`_jacobian`), formed in one pass over the elements beside
+the right-hand side itself: closed-form derivatives of the Hertz contacts and their damping,
+the traction slope of Eq. 8, the pocket friction's smooth sign, the centrifugal force,
+gravity and the rotation of theta_j, and the column of the shaft speed (for f_t). The
+structured finite differences of before (:func:`_jacobian_fd`: 12 passes, one state of every
+element perturbed at once) are kept to test it. The sliding energies do not act back on
+anything, but their rows of J (on the element and hub states) are kept: left zero, which a
+W-method allows, the energies were integrated at the first stage's point, which for the
+stiff components is not on the slow manifold (the 1 N run-up's sliding energy was 4.5 % off;
+with the rows 0.01 %).
 
 **Refused steps.** A step whose error estimate (ROS2 less the first-order y + h k1) is
 beyond its tolerance is taken again as 2, 4, ... shorter steps, each with a new Jacobian: a
 contact that closes inside a step has no stiffness in J, and the linear prediction can
 overshoot it by orders of magnitude.
 
-**Linear solve, O(N_b).** W k = f is solved by a Schur complement on the hub states:
-k_j = M_j^-1 f_j + G_j k_H with M_j = I - gamma h A_j (5 x 5, LU with partial pivoting) and
-G_j = gamma h M_j^-1 B_j; then S k_H = f_H + gamma h sum_j C_j M_j^-1 f_j with the 6 x 6
-S = I - gamma h D - gamma h sum_j C_j G_j.
+**Linear solve, O(N_b).** W k = f is solved by a Schur complement on the hub states. The
+rows of r and eps are kinematic (r' = rd, eps' = psi_dot - omega_c), so k_r and k_eps are
+put into the other three rows: per element a 3 x 3 block M_j on (rd, psi_dot, omega_r),
+LU-factored without pivoting (its pivots were checked over the envelope grid), and
+k_j = M_j^-1 f'_j + G_j k_H with G_j = gamma h M_j^-1 B'_j; then S k_H = f_H + gamma h
+sum_j C_j k_j(f) with the 6 x 6 S = I - gamma h D - gamma h sum_j C_j G_j.
 
 **Time.** Model time is a count of the kernel's ticks (1e-8 s) as with RK4; the step is a
 whole number of ticks, shortened to land on each output time, and a step that would cross
@@ -58,8 +62,7 @@ import numba as nb
 import numpy as np
 
 from . import kernel as K
-from .laws import (hertz_derivatives, hertz_q, pocket_friction_derivatives,
-                   traction_derivative)
+from .laws import hertz_derivatives, pocket_friction_derivatives
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 """ROS2's gamma: L-stable (the other root of gamma^2 - 2 gamma + 1/2 = 0 is not A-stable)."""
@@ -69,6 +72,9 @@ N_LOC = 5
 LOC_BLOCKS = (K.B_R, K.B_RD, K.B_EPS, K.B_PSID, K.B_WR)
 N_HUB = K.HEAD
 """Hub states: x, y, xd, yd, psi_c, omega_c."""
+N_LU = 15
+"""Slots per element of the reduced factors (:func:`_factor`): l10, l20, l21, u01, u02, u12,
+1/u00, 1/u11, 1/u22, then gh A_j[a, 0] and gh A_j[a, 2] for the rows a = 1, 3, 4."""
 HUB_ROWS = (K.IXD, K.IYD, K.IWC)
 """Hub rows that depend on the elements (the inner race force sums and the cage torque)."""
 
@@ -116,9 +122,9 @@ class Workspace:
         self.C = np.zeros((n_b, 3, N_LOC))
         self.D = np.zeros((N_HUB, N_HUB))
         self.E = np.zeros((n_b, 3, N_LOC + N_HUB))  # energy rows on the element, hub states
-        self.lu = np.zeros((n_b, N_LOC, N_LOC))
-        self.piv = np.zeros((n_b, N_LOC), dtype=np.int64)
-        self.G = np.zeros((n_b, N_LOC, N_HUB))
+        self.lu = np.zeros((N_LU, n_b))  # reduced factors, one row per slot (_factor)
+        self.piv = np.zeros((n_b, N_LOC), dtype=np.int64)  # not used
+        self.G = np.zeros((3 * N_HUB, n_b))
         self.S = np.zeros((N_HUB, N_HUB))
         self.piv_s = np.zeros(N_HUB, dtype=np.int64)
         # f0, k1, stage state, f1, k2, perturbed f, base f, d f / d omega_i, f_t
@@ -368,8 +374,7 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
         delta_i = x * ct + y * st - r
         ddot_i = xd * ct + yd * st + t1 * psid - rd
         t2 = -xd * st + yd * ct - (x * ct + y * st) * psid
-        q_i = hertz_q(delta_i, ddot_i, c.K_i, c.cd_i, n, law, c.da)[1]
-        kn_i, cn_i = hertz_derivatives(delta_i, ddot_i, q_i, c.K_i, c.cd_i, n)
+        kn_i, cn_i = hertz_derivatives(delta_i, ddot_i, e.q_i, c.K_i, c.cd_i, n)
         Ni_r = -kn_i
         Ni_rd = -cn_i
         Ni_th = kn_i * t1 + cn_i * t2
@@ -379,24 +384,22 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
         Ni_xd = cn_i * ct
         Ni_yd = cn_i * st
         # Outer race contact.
-        q_o = hertz_q(r, rd, c.K_o, c.cd_o, n, law, c.da)[1]
-        kn_o, cn_o = hertz_derivatives(r, rd, q_o, c.K_o, c.cd_o, n)
+        kn_o, cn_o = hertz_derivatives(r, rd, e.q_o, c.K_o, c.cd_o, n)
         # Pocket contact (front: sg = 1, N_c1; rear: sg = -1, N_c2).
         front = eps * R_m > 0.0
         sg = 1.0 if front else -1.0
         d_c = abs(eps * R_m)
         dd_c = sg * (psid - omega_c) * R_m
-        q_c = hertz_q(d_c, dd_c, c.K_c, c.cd_c, n, law, c.da)[1]
-        kn_c, cn_c = hertz_derivatives(d_c, dd_c, q_c, c.K_c, c.cd_c, n)
+        kn_c, cn_c = hertz_derivatives(d_c, dd_c, e.q_c, c.K_c, c.cd_c, n)
         N_c = e.N_c1 + e.N_c2
         Nc_e = kn_c * sg * R_m
         Nc_p = cn_c * sg * R_m
         Nc_wc = -Nc_p
         # Race traction (Eq. 8 slopes), F = mu N.
-        mu_i, mp_i = traction_derivative(e.V_i, c)
-        mu_o, mp_o = traction_derivative(e.V_o, c)
-        mu_i = mu_i if e.N_i > 0.0 else 0.0
-        mu_o = mu_o if e.N_o > 0.0 else 0.0
+        mp_i = e.dmu_i
+        mp_o = e.dmu_o
+        mu_i = e.mu_i if e.N_i > 0.0 else 0.0
+        mu_o = e.mu_o if e.N_o > 0.0 else 0.0
         s_i = e.N_i * mp_i
         s_o = e.N_o * mp_o
         Fi_r = mu_i * Ni_r
@@ -643,81 +646,87 @@ def _lu_solve(a, piv, x, n):
         x[r] = acc / a[r, r]
 
 
-@nb.njit(inline='always', **_JIT)
-def _lu_j(a, j, piv):
-    """:func:`_lu` of block a[j] (N_LOC x N_LOC) in place, without a view of it."""
-    for col in range(N_LOC):
-        best = col
-        big = abs(a[j, col, col])
-        for r in range(col + 1, N_LOC):
-            v = abs(a[j, r, col])
-            if v > big:
-                big = v
-                best = r
-        piv[j, col] = best
-        if best != col:
-            for q in range(N_LOC):
-                t = a[j, col, q]
-                a[j, col, q] = a[j, best, q]
-                a[j, best, q] = t
-        inv = 1.0 / a[j, col, col]
-        for r in range(col + 1, N_LOC):
-            f = a[j, r, col] * inv
-            a[j, r, col] = f
-            for q in range(col + 1, N_LOC):
-                a[j, r, q] -= f * a[j, col, q]
-
-
-@nb.njit(inline='always', **_JIT)
-def _lu_solve_j(a, j, piv, x):
-    """:func:`_lu_solve` with the factors of block a[j] (:func:`_lu_j`)."""
-    for col in range(N_LOC):
-        r = piv[j, col]
-        if r != col:
-            t = x[col]
-            x[col] = x[r]
-            x[r] = t
-    for r in range(1, N_LOC):
-        acc = x[r]
-        for q in range(r):
-            acc -= a[j, r, q] * x[q]
-        x[r] = acc
-    for r in range(N_LOC - 1, -1, -1):
-        acc = x[r]
-        for q in range(r + 1, N_LOC):
-            acc -= a[j, r, q] * x[q]
-        x[r] = acc / a[j, r, r]
-
-
 @nb.njit(**_JIT)
 def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     """
-    Factors of W = I - gh J for gh = gamma h: the M_j, G_j = gh M_j^-1 B_j and the Schur S.
+    Factors of W = I - gh J for gh = gamma h: the reduced M_j, G_j and the Schur S.
 
-    The rows of C act on the hub rows IXD, IYD (minus the sums over m_i) and IWC (R_m / J_c
-    times the torque sum).
+    The rows r and eps of J are kinematic, r' = rd and eps' = psi_dot - omega_c (rows 0 and 2
+    of A_j and B_j are those of :func:`_jacobian`, whatever else changes A_j), so
+    k_r = f_r + gh k_rd and k_eps = f_eps + gh (k_psid - k_omega_c) are put into the other
+    three rows. Per element that leaves the 3 x 3 block M_j on (rd, psi_dot, omega_r),
+    LU-factored without pivoting (its pivots were checked over the envelope grid:
+    docs/performance.md), into ``lu`` (N_LU x N_b: one row per slot, unit strides over the
+    elements), and G_j = gh M_j^-1 B'_j into ``G`` (3 N_HUB x N_b). The rows of C act on the
+    hub rows IXD, IYD (minus the sums over m_i) and IWC (R_m / J_c times the torque sum).
+    ``piv`` and ``col`` are not used (the 5 x 5 blocks of before needed them).
     """
     n_b = int(p[K.P_NB])
-    hub_scale = (-1.0 / p[K.P_MI], -1.0 / p[K.P_MI], p[K.P_RM] / p[K.P_JC])
+    sc0 = -gh / p[K.P_MI]
+    sc2 = gh * p[K.P_RM] / p[K.P_JC]
     for a in range(N_HUB):
         for b in range(N_HUB):
             S[a, b] = (1.0 if a == b else 0.0) - gh * D[a, b]
+    g2 = gh * gh
     for j in range(n_b):
-        for a in range(N_LOC):
-            for b in range(N_LOC):
-                lu[j, a, b] = (1.0 if a == b else 0.0) - gh * A[j, a, b]
-        _lu_j(lu, j, piv)
+        # M_j on (rd, psid, omega_r): rows 1, 3, 4 of I - gh A with r and eps put in
+        m00 = 1.0 - gh * A[j, 1, 1] - g2 * A[j, 1, 0]
+        m01 = -gh * A[j, 1, 3] - g2 * A[j, 1, 2]
+        m02 = -gh * A[j, 1, 4]
+        m10 = -gh * A[j, 3, 1] - g2 * A[j, 3, 0]
+        m11 = 1.0 - gh * A[j, 3, 3] - g2 * A[j, 3, 2]
+        m12 = -gh * A[j, 3, 4]
+        m20 = -gh * A[j, 4, 1] - g2 * A[j, 4, 0]
+        m21 = -gh * A[j, 4, 3] - g2 * A[j, 4, 2]
+        m22 = 1.0 - gh * A[j, 4, 4]
+        d0 = 1.0 / m00
+        l10 = m10 * d0
+        l20 = m20 * d0
+        u12 = m12 - l10 * m02
+        d1 = 1.0 / (m11 - l10 * m01)
+        l21 = (m21 - l20 * m01) * d1
+        d2 = 1.0 / (m22 - l20 * m02 - l21 * u12)
+        lu[0, j] = l10
+        lu[1, j] = l20
+        lu[2, j] = l21
+        lu[3, j] = m01
+        lu[4, j] = m02
+        lu[5, j] = u12
+        lu[6, j] = d0
+        lu[7, j] = d1
+        lu[8, j] = d2
+        lu[9, j] = gh * A[j, 1, 0]
+        lu[10, j] = gh * A[j, 3, 0]
+        lu[11, j] = gh * A[j, 4, 0]
+        lu[12, j] = gh * A[j, 1, 2]
+        lu[13, j] = gh * A[j, 3, 2]
+        lu[14, j] = gh * A[j, 4, 2]
+        # C_j on the reduced states (r and eps put in), per hub row
+        c0r = C[j, 0, 1] + gh * C[j, 0, 0]
+        c0p = C[j, 0, 3] + gh * C[j, 0, 2]
+        c1r = C[j, 1, 1] + gh * C[j, 1, 0]
+        c1p = C[j, 1, 3] + gh * C[j, 1, 2]
+        c2r = C[j, 2, 1] + gh * C[j, 2, 0]
+        c2p = C[j, 2, 3] + gh * C[j, 2, 2]
         for hcol in range(N_HUB):
-            for a in range(N_LOC):
-                col[a] = gh * B[j, a, hcol]
-            _lu_solve_j(lu, j, piv, col)
-            for a in range(N_LOC):
-                G[j, a, hcol] = col[a]
-            for r in range(3):
-                acc = 0.0
-                for a in range(N_LOC):
-                    acc += C[j, r, a] * col[a]
-                S[HUB_ROWS[r], hcol] -= gh * hub_scale[r] * acc
+            # gh B'_j: the hub columns of rows 1, 3, 4, with k_eps's -gh k_omega_c put in
+            wc = 1.0 if hcol == K.IWC else 0.0
+            y0 = gh * (B[j, 1, hcol] - gh * A[j, 1, 2] * wc)
+            y1 = gh * (B[j, 3, hcol] - gh * A[j, 3, 2] * wc)
+            y2 = gh * (B[j, 4, hcol] - gh * A[j, 4, 2] * wc)
+            y1 -= l10 * y0
+            y2 -= l20 * y0 + l21 * y1
+            x2 = y2 * d2
+            x1 = (y1 - u12 * x2) * d1
+            x0 = (y0 - m01 * x1 - m02 * x2) * d0
+            G[hcol, j] = x0
+            G[N_HUB + hcol, j] = x1
+            G[2 * N_HUB + hcol, j] = x2
+            # C_j G_j, G_j's eps row being gh (x1 - [hcol = omega_c])
+            wg = gh * wc
+            S[K.IXD, hcol] -= sc0 * (c0r * x0 + c0p * x1 + C[j, 0, 4] * x2 - C[j, 0, 2] * wg)
+            S[K.IYD, hcol] -= sc0 * (c1r * x0 + c1p * x1 + C[j, 1, 4] * x2 - C[j, 1, 2] * wg)
+            S[K.IWC, hcol] -= sc2 * (c2r * x0 + c2p * x1 + C[j, 2, 4] * x2 - C[j, 2, 2] * wg)
     _lu(S, piv_s, N_HUB)
 
 
@@ -726,35 +735,67 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
     """
     Solve W k = f (factors of :func:`_factor`).
 
-    The energies do not act back: their rows of W are (-gh E_j, I), so k_E = f_E + gh E_j k
-    once the dynamic states' k is known.
+    Per element the reduced 3 x 3 solve and the r and eps parts from the kinematic rows;
+    then the hub by S, and each element's share G_j k_H. The energies do not act back: their
+    rows of W are (-gh E_j, I), so k_E = f_E + gh E_j k once the dynamic states' k is known.
 
-    kh (N_HUB) and y (N_LOC) are scratch.
+    kh (N_HUB) is scratch; ``piv`` and ``y`` are not used.
     """
     n_b = int(p[K.P_NB])
-    hub_scale = (-1.0 / p[K.P_MI], -1.0 / p[K.P_MI], p[K.P_RM] / p[K.P_JC])
+    sc0 = -gh / p[K.P_MI]
+    sc2 = gh * p[K.P_RM] / p[K.P_JC]
+    o_r = K.HEAD + K.B_R * n_b
+    o_rd = K.HEAD + K.B_RD * n_b
+    o_eps = K.HEAD + K.B_EPS * n_b
+    o_psid = K.HEAD + K.B_PSID * n_b
+    o_wr = K.HEAD + K.B_WR * n_b
+    h0 = 0.0
+    h1 = 0.0
+    h2 = 0.0
+    for j in range(n_b):
+        f_r = f[o_r + j]
+        f_e = f[o_eps + j]
+        y0 = f[o_rd + j] + lu[9, j] * f_r + lu[12, j] * f_e
+        y1 = f[o_psid + j] + lu[10, j] * f_r + lu[13, j] * f_e
+        y2 = f[o_wr + j] + lu[11, j] * f_r + lu[14, j] * f_e
+        y1 -= lu[0, j] * y0
+        y2 -= lu[1, j] * y0 + lu[2, j] * y1
+        x2 = y2 * lu[8, j]
+        x1 = (y1 - lu[5, j] * x2) * lu[7, j]
+        x0 = (y0 - lu[3, j] * x1 - lu[4, j] * x2) * lu[6, j]
+        u_r = f_r + gh * x0
+        u_e = f_e + gh * x1
+        k[o_rd + j] = x0
+        k[o_psid + j] = x1
+        k[o_wr + j] = x2
+        h0 += (C[j, 0, 0] * u_r + C[j, 0, 1] * x0 + C[j, 0, 2] * u_e + C[j, 0, 3] * x1
+               + C[j, 0, 4] * x2)
+        h1 += (C[j, 1, 0] * u_r + C[j, 1, 1] * x0 + C[j, 1, 2] * u_e + C[j, 1, 3] * x1
+               + C[j, 1, 4] * x2)
+        h2 += (C[j, 2, 0] * u_r + C[j, 2, 1] * x0 + C[j, 2, 2] * u_e + C[j, 2, 3] * x1
+               + C[j, 2, 4] * x2)
     for a in range(N_HUB):
         kh[a] = f[a]
-    for j in range(n_b):
-        for a in range(N_LOC):
-            y[a] = f[K.HEAD + LOC_BLOCKS[a] * n_b + j]
-        _lu_solve_j(lu, j, piv, y)
-        for a in range(N_LOC):
-            k[K.HEAD + LOC_BLOCKS[a] * n_b + j] = y[a]
-        for r in range(3):
-            acc = 0.0
-            for a in range(N_LOC):
-                acc += C[j, r, a] * y[a]
-            kh[HUB_ROWS[r]] += gh * hub_scale[r] * acc
+    kh[K.IXD] += sc0 * h0
+    kh[K.IYD] += sc0 * h1
+    kh[K.IWC] += sc2 * h2
     _lu_solve(S, piv_s, kh, N_HUB)
     for a in range(N_HUB):
         k[a] = kh[a]
+    kwc = kh[K.IWC]
     for j in range(n_b):
-        for a in range(N_LOC):
-            acc = 0.0
-            for hcol in range(N_HUB):
-                acc += G[j, a, hcol] * kh[hcol]
-            k[K.HEAD + LOC_BLOCKS[a] * n_b + j] += acc
+        a0 = k[o_rd + j]
+        a1 = k[o_psid + j]
+        a2 = k[o_wr + j]
+        for hcol in range(N_HUB):
+            a0 += G[hcol, j] * kh[hcol]
+            a1 += G[N_HUB + hcol, j] * kh[hcol]
+            a2 += G[2 * N_HUB + hcol, j] * kh[hcol]
+        k[o_rd + j] = a0
+        k[o_psid + j] = a1
+        k[o_wr + j] = a2
+        k[o_r + j] = f[o_r + j] + gh * a0
+        k[o_eps + j] = f[o_eps + j] + gh * (a1 - kwc)
     for j in range(n_b):
         for a in range(3):
             o_e = K.HEAD + (K.B_EI + a) * n_b + j
@@ -832,7 +873,6 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
     tmp = vec[2]
     f1 = vec[3]
     k2 = vec[4]
-    fb = vec[6]
     Jw = vec[7]
     ft = vec[8]
     hub0 = hub[0]
@@ -867,13 +907,15 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             t1 = (kk + sub) * tick
             omega_0, i_w = K._input_from(t0, knots_ts, knots_w, i_w)
             W_0, i_W = K._input_from(t0, knots_tl, knots_W, i_W)
-            _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             gh = GAMMA * h
             if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
-                _jacobian(s, omega_0, W_0, p, fb, hub0, A, B, C, D, E, Jw, law)
+                # the Jacobian's pass is the first stage's f (no _stage of its own)
+                _jacobian(s, omega_0, W_0, p, f0, hub0, A, B, C, D, E, Jw, law)
                 iws[W_AGE] = 0
                 iws[W_STEPS] = 0
                 iws[W_JACS] += 1
+            else:
+                _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             if iws[W_STEPS] != sub:
                 _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, y)
                 iws[W_STEPS] = sub

@@ -46,7 +46,7 @@ from . import fastmath as fm
 from .fastmath import JIT as _JIT
 from .laws import (CONTACT_PARAMETERS, hertz_q, LAW_BALL, LAW_GENERAL, LAW_ROLLER,
                    pocket_friction, pocket_friction_slope, POCKET_PARAMETERS, power_law,
-                   TRACTION_PARAMETERS, traction_slope)
+                   traction_derivative, TRACTION_PARAMETERS)
 
 # ---- state layout ------------------------------------------------------------------------
 IX, IY, IXD, IYD, IPSIC, IWC = 0, 1, 2, 3, 4, 5
@@ -118,12 +118,14 @@ def shared_of(s, omega_i, psi_ref, cos_ref, sin_ref):
 Element = namedtuple('Element', (
     'rdd', 'psidd', 'omega_r_dot', 'N_i', 'N_o', 'N_c1', 'N_c2', 'F_i', 'F_o', 'V_i', 'V_o',
     'F_c1', 'F_c2', 'v_c1', 'v_c2', 'cos_t', 'sin_t', 'eta_abs', 'lam', 'lam_n', 'k_i', 'c_i',
-    'k_c', 'c_c'))
+    'k_c', 'c_c', 'q_i', 'q_o', 'q_c', 'mu_i', 'mu_o', 'dmu_i', 'dmu_o'))
 """What :func:`_element` returns for one element: its accelerations (m/s^2, rad/s^2),
 contact loads N (N), friction forces F (N), slip velocities V and pocket sliding v (m/s),
 cos and sin of its angle theta_j, |eta| (rad), and for the step-size control its rates
 lam, lam_n (squares, 1/s^2) and the inner-race and pocket stiffness k (N/m) and damping c
-(N s/m) it adds to the hub modes."""
+(N s/m) it adds to the hub modes; for the implicit integrator's Jacobian the powers q of its
+three contacts (:func:`~.laws.hertz_q`, -), the traction coefficients mu at V_i, V_o (-) and
+their slopes d mu / dV (s/m)."""
 
 Sums = namedtuple('Sums', ('x', 'y', 'cage', 'n_far', 'k_i', 'c_i', 'k_c', 'c_c'))
 """What an element pass returns: the force sums on the inner race (Eqs. 22-23, N) and the
@@ -268,8 +270,8 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
     V_o = psid * R_o - omega_r * R_r
 
     # Eqs. 11-12: race friction, traction curve of Eq. 8 (zero out of contact).
-    mu_i, slope_i = traction_slope(V_i, c)
-    mu_o, slope_o = traction_slope(V_o, c)
+    mu_i, dmu_i = traction_derivative(V_i, c)
+    mu_o, dmu_o = traction_derivative(V_o, c)
     F_i = mu_i * N_i if N_i > 0.0 else 0.0
     F_o = mu_o * N_o if N_o > 0.0 else 0.0
 
@@ -317,8 +319,8 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
         # Traction mode: the Jacobian of (psi_dot_j, omega_r_j) through the slopes of Eq. 8
         # (dV_i = -R_i dpsid - R_r domega_r, dV_o = R_o dpsid - R_r domega_r), the pocket
         # friction's slope on the spin, and the frame term of Eq. 17.
-        s_i = slope_i * N_i
-        s_o = slope_o * N_o
+        s_i = abs(dmu_i) * N_i  # traction_slope's |d mu / dV|
+        s_o = abs(dmu_o) * N_o
         s_c = pocket_friction_slope(N_c, v_c, c)
         frame = c.frame_term
         a11 = -(s_i * R_i + s_o * R_o) / (m_r * R_m)
@@ -336,7 +338,8 @@ def _element(r, rd, eps, psid, omega_r, cos_0, sin_0, g, c, law, exact, est):
     return Element(rdd=rdd, psidd=psidd, omega_r_dot=omega_r_dot, N_i=N_i, N_o=N_o, N_c1=N_c1,
                    N_c2=N_c2, F_i=F_i, F_o=F_o, V_i=V_i, V_o=V_o, F_c1=F_c1, F_c2=F_c2,
                    v_c1=v_c1, v_c2=v_c2, cos_t=cos_t, sin_t=sin_t, eta_abs=abs(eta), lam=lam,
-                   lam_n=lam_n, k_i=k_i, c_i=c_i, k_c=k_c, c_c=c_c)
+                   lam_n=lam_n, k_i=k_i, c_i=c_i, k_c=k_c, c_c=c_c, q_i=q_i, q_o=q_o, q_c=q_c,
+                   mu_i=mu_i, mu_o=mu_o, dmu_i=dmu_i, dmu_o=dmu_o)
 
 
 @nb.njit(**_JIT)
