@@ -189,3 +189,25 @@ def test_factor_and_solve_equal_a_dense_solve(case, h):
     scale = np.maximum(np.abs(dense), 1e-9 * np.max(np.abs(dense)))
     assert np.max(np.abs(k - dense) / scale) < 1e-6
     assert n_b == ws.lu.shape[1]
+
+
+def test_a_pocket_exactly_at_touch_gets_the_secant_stiffness():
+    """
+    The static start puts the pockets of the elements at theta 0 and pi exactly at touch.
+
+    There n K delta^(n-1) is 0, but for the roller law it rises to 2 % of K within 1e-15 m:
+    J takes the secant over IM.TOUCH (the perturbation of eps the structured finite
+    differences had), so it equals theirs in those elements' eps columns.
+    """
+    params = preset('harris1966')
+    twin = Twin(params, TwinConfig(integrator='implicit'), omega_i=0.0, W=1e3)
+    s, p, n_b = twin.state.copy(), twin._p, params.N_b
+    at_touch = np.flatnonzero(s[K.HEAD + K.B_EPS * n_b:K.HEAD + (K.B_EPS + 1) * n_b] == 0.0)
+    assert at_touch.size > 0
+    ours = IM.jacobian_blocks(s, 0.0, 1e3, p)
+    theirs = IM.jacobian_blocks(s, 0.0, 1e3, p, analytic=False)
+    for j in at_touch:
+        eps_col = ours.A[j][:, 2]
+        assert abs(eps_col[3]) > 1e3  # the pocket's stiffness on psi_dot, 1/s^2
+        np.testing.assert_allclose(eps_col, theirs.A[j][:, 2], rtol=1e-6,
+                                   atol=1e-9 * np.max(np.abs(eps_col)))

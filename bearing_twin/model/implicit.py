@@ -62,7 +62,7 @@ import numba as nb
 import numpy as np
 
 from . import kernel as K
-from .laws import hertz_derivatives, pocket_friction_derivatives
+from .laws import hertz_derivatives, hertz_q, pocket_friction_derivatives
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 """ROS2's gamma: L-stable (the other root of gamma^2 - 2 gamma + 1/2 = 0 is not A-stable)."""
@@ -110,6 +110,14 @@ ERR_ABS_LOC = (1e-6, 1e-1, 1e-4, 1.0, 1.0)
 """Absolute tolerances on the element states r, rd, eps, psi_dot, omega_r (m, m/s, rad, rad/s)."""
 
 STALE = 1 << 60
+
+TOUCH = 1e-13
+"""A pocket contact exactly at touch (eps_j = 0: the static start gives it to the elements at
+theta_j = 0 and pi) gets in J the secant stiffness of the Hertz law over a deflection of
+TOUCH R_m (m), rad: n K delta^(n-1) is 0 there but rises steeply (for n = 10/9, 2 % of K
+at 1e-15 m). The structured finite differences had it from their perturbation of eps
+(1e-13 rad); without it the Harris 1 kN run-up from rest was 1.6 % off RK4's cage speed at
+1 ms (0.9 % with it, as before)."""
 
 
 class Workspace:
@@ -386,11 +394,14 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
         # Outer race contact.
         kn_o, cn_o = hertz_derivatives(r, rd, e.q_o, c.K_o, c.cd_o, n)
         # Pocket contact (front: sg = 1, N_c1; rear: sg = -1, N_c2).
-        front = eps * R_m > 0.0
+        touch = eps == 0.0  # at touch: as a front contact, with TOUCH's secant (below)
+        front = eps * R_m > 0.0 or touch
         sg = 1.0 if front else -1.0
         d_c = abs(eps * R_m)
         dd_c = sg * (psid - omega_c) * R_m
         kn_c, cn_c = hertz_derivatives(d_c, dd_c, e.q_c, c.K_c, c.cd_c, n)
+        d_t = TOUCH * R_m
+        kn_c = hertz_q(d_t, 0.0, c.K_c, c.cd_c, n, law, c.da)[0] / d_t if touch else kn_c
         N_c = e.N_c1 + e.N_c2
         Nc_e = kn_c * sg * R_m
         Nc_p = cn_c * sg * R_m
@@ -420,7 +431,7 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
         v_c = e.v_c1 if front else e.v_c2
         F_cp = e.F_c1 + e.F_c2
         g_N, g_v = pocket_friction_derivatives(N_c, v_c, c)
-        g_N = g_N if N_c > 0.0 else 0.0
+        g_N = g_N if (N_c > 0.0 or touch) else 0.0
         g_v = g_v if N_c > 0.0 else 0.0
         sR = sg * R_r
         Fc_e = g_N * Nc_e
