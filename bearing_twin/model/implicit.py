@@ -131,11 +131,13 @@ class Workspace:
         self.D = np.zeros((N_HUB, N_HUB))
         self.E = np.zeros((n_b, 3, N_LOC + N_HUB))  # energy rows on the element, hub states
         self.lu = np.zeros((N_LU, n_b))  # reduced factors, one row per slot (_factor)
-        self.piv = np.zeros((n_b, N_LOC), dtype=np.int64)  # not used
-        self.G = np.zeros((3 * N_HUB, n_b))
+        # not used since the reduced blocks need no pivoting; kept for _factor's signature
+        self.piv = np.zeros((n_b, N_LOC), dtype=np.int64)
+        self.G = np.zeros((3 * N_HUB, n_b))  # G_j = gh M_j^-1 B'_j, row (state, hub column)
         self.S = np.zeros((N_HUB, N_HUB))
         self.piv_s = np.zeros(N_HUB, dtype=np.int64)
-        # f0, k1, stage state, f1, k2, perturbed f, base f, d f / d omega_i, f_t
+        # f0, k1, stage state, f1, k2, (perturbed f, base f: not used by the analytic
+        # Jacobian), d f / d omega_i, f_t
         self.vec = np.zeros((9, m))
         self.hub = np.zeros((2, 3 * n_b))  # per-element hub contributions: base, perturbed
         self.iws = np.zeros(N_IWS, dtype=np.int64)
