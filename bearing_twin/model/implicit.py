@@ -88,7 +88,9 @@ W_SPLITS = 3
 """steps refused by the error estimate (each taken again as shorter steps) so far"""
 W_WHY = 4
 """state index with the largest error of the last refused step"""
-N_IWS = 5
+W_RETAKES = 5
+"""steps taken again with the blocks of the elements whose contact closes re-taken (so far)"""
+N_IWS = 6
 
 MAX_LEVEL = 8
 """A step is split into at most 2^MAX_LEVEL shorter steps."""
@@ -452,6 +454,137 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
             k[o_e] = f[o_e] + gh * acc
 
 
+@nb.njit(inline='always', **_JIT)
+def _element_row(hub, loc, j, omega_i, p, c, law, out):
+    """
+    One element's rates, hub contributions and energy rates at hub and local states, in out.
+
+    out[0:5]: the rates of r, rd, eps, psi_dot, omega_r; out[5:8]: its terms of the inner
+    race's force sums and the cage torque sum (as :func:`_pass_law`); out[8:11]: the rates of
+    its sliding energies. theta_j is referred to the cage angle of ``hub``.
+    """
+    n_b = int(p[K.P_NB])
+    psi_c = hub[K.IPSIC]
+    g = K.shared_of(hub, omega_i, psi_c, math.cos(psi_c), math.sin(psi_c))
+    e = K._element(loc[0], loc[1], loc[2], loc[3], loc[4], p[K.P_TABLE + j],
+                   p[K.P_TABLE + n_b + j], g, c, law, True, False)
+    out[0] = loc[1]
+    out[1] = e.rdd
+    out[2] = loc[3] - hub[K.IWC]
+    out[3] = e.psidd
+    out[4] = e.omega_r_dot
+    out[5] = e.N_i * e.cos_t - e.F_i * e.sin_t
+    out[6] = e.N_i * e.sin_t + e.F_i * e.cos_t
+    out[7] = (e.N_c1 - e.N_c2) - p[K.P_RR] / p[K.P_RM] * (e.F_c1 - e.F_c2)
+    out[8] = e.F_i * e.V_i
+    out[9] = e.F_o * e.V_o
+    out[10] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
+
+
+N_ROW = 11
+"""Length of :func:`_element_row`'s output."""
+
+
+@nb.njit(**_JIT)
+def _closing(s, sp, p, flags):
+    """
+    Flag the elements with a race contact open at state s and closed at state sp.
+
+    sp is the step's first-order prediction y + h k1. Returns the number flagged.
+    """
+    n_b = int(p[K.P_NB])
+    n = 0
+    for j in range(n_b):
+        o_r = K.HEAD + K.B_R * n_b + j
+        o_e = K.HEAD + K.B_EPS * n_b + j
+        closes = False
+        open_i = False
+        open_o = False
+        for which in range(2):
+            st = s if which == 0 else sp
+            psi = st[K.IPSIC] + st[o_e]
+            cos_t = p[K.P_TABLE + j] * math.cos(psi) - p[K.P_TABLE + n_b + j] * math.sin(psi)
+            sin_t = p[K.P_TABLE + n_b + j] * math.cos(psi) + p[K.P_TABLE + j] * math.sin(psi)
+            r = st[o_r]
+            delta_i = st[K.IX] * cos_t + st[K.IY] * sin_t - r
+            if which == 0:
+                open_i = delta_i <= 0.0
+                open_o = r <= 0.0
+            else:
+                closes = (open_i and delta_i > 0.0) or (open_o and r > 0.0)
+        flags[j] = closes
+        n += 1 if closes else 0
+    return n
+
+
+@nb.njit(**_JIT)
+def _contact_blocks(s, omega_s, sp, omega_p, p, flags, A, B, C, D, E, law):
+    """
+    Re-take the blocks A_j, B_j, C_j, E_j of the flagged elements at state sp; correct D.
+
+    A flagged element's race contact closes inside the step (:func:`_closing`): at the step's
+    start it has no stiffness in J, and the linear prediction overshoots the contact by far.
+    Its blocks are taken again, by finite differences of that element alone, at sp (the
+    prediction, where the contact is closed), so that J holds the stiffness, damping and
+    traction slopes the element will have in the step; its share of the hub block D (its
+    hub contributions' derivatives on the hub states) is swapped from s to sp. J stays a
+    valid matrix of a W-method (any J keeps order 2). Returns nothing.
+    """
+    n_b = int(p[K.P_NB])
+    c = K.params_of(p)
+    hub = np.empty(N_HUB)
+    loc = np.empty(N_LOC)
+    f0 = np.empty(N_ROW)
+    fp = np.empty(N_ROW)
+    old = np.empty((3, N_HUB))
+    hub_scale = (-1.0 / p[K.P_MI], -1.0 / p[K.P_MI], p[K.P_RM] / p[K.P_JC])
+    for j in range(n_b):
+        if not flags[j]:
+            continue
+        # the element's share of D at s, to take out
+        for q in range(N_HUB):
+            hub[q] = s[q]
+        for b in range(N_LOC):
+            loc[b] = s[K.HEAD + LOC_BLOCKS[b] * n_b + j]
+        _element_row(hub, loc, j, omega_s, p, c, law, f0)
+        for hcol in range(N_HUB):
+            hub[hcol] = s[hcol] + (_REL * abs(s[hcol]) + _ABS_HUB[hcol])
+            inv = 1.0 / (hub[hcol] - s[hcol])
+            _element_row(hub, loc, j, omega_s, p, c, law, fp)
+            for a in range(3):
+                old[a, hcol] = (fp[5 + a] - f0[5 + a]) * inv
+            hub[hcol] = s[hcol]
+        # its blocks at sp
+        for q in range(N_HUB):
+            hub[q] = sp[q]
+        for b in range(N_LOC):
+            loc[b] = sp[K.HEAD + LOC_BLOCKS[b] * n_b + j]
+        _element_row(hub, loc, j, omega_p, p, c, law, f0)
+        for b in range(N_LOC):
+            x0 = loc[b]
+            loc[b] = x0 + (_REL * abs(x0) + _ABS_LOC[b])
+            inv = 1.0 / (loc[b] - x0)
+            _element_row(hub, loc, j, omega_p, p, c, law, fp)
+            for a in range(N_LOC):
+                A[j, a, b] = (fp[a] - f0[a]) * inv
+            for a in range(3):
+                C[j, a, b] = (fp[5 + a] - f0[5 + a]) * inv
+                E[j, a, b] = (fp[8 + a] - f0[8 + a]) * inv
+            loc[b] = x0
+        for hcol in range(N_HUB):
+            x0 = hub[hcol]
+            hub[hcol] = x0 + (_REL * abs(x0) + _ABS_HUB[hcol])
+            inv = 1.0 / (hub[hcol] - x0)
+            _element_row(hub, loc, j, omega_p, p, c, law, fp)
+            for a in range(N_LOC):
+                B[j, a, hcol] = (fp[a] - f0[a]) * inv
+            for a in range(3):
+                E[j, a, N_LOC + hcol] = (fp[8 + a] - f0[8 + a]) * inv
+                D[HUB_ROWS[a], hcol] += hub_scale[a] * ((fp[5 + a] - f0[5 + a]) * inv
+                                                        - old[a, hcol])
+            hub[hcol] = x0
+
+
 @nb.njit(**_JIT)
 def _error(s, k1, k2, h, n_b, n_dyn):
     """
@@ -526,6 +659,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
     hubp = hub[1]
     kh = np.empty(N_HUB)
     y = np.empty(N_LOC)
+    flags = np.zeros(n_b, dtype=np.bool_)
     forces = np.empty((9, 1))
     rates = K.new_rates(n_b)
     i_w = 0
@@ -547,6 +681,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
         # on how the run is cut into calls, since a step never crosses k_end).
         rem = steps
         level = 0
+        retaken = False
         while rem > 0:
             parts = 1 << level
             sub = (rem + parts - 1) // parts
@@ -557,7 +692,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             W_0, i_W = K._input_from(t0, knots_tl, knots_W, i_W)
             _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             gh = GAMMA * h
-            if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
+            if not retaken and (iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0)):
                 _pass(s, omega_0, W_0, p, fb, hub0, law)
                 _jacobian(s, omega_0, W_0, p, fb, hub0, tmp, fp, hubp, A, B, C, D, E, Jw,
                           law)
@@ -586,6 +721,17 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             _solve(p, gh, f1, k2, lu, piv, C, G, S, piv_s, E, kh, y)
             # Error estimate: the difference from the first-order solution y + h k1.
             err, at = _error(s, k1, k2, h, n_b, n_dyn)
+            # A refused step whose prediction closes a race contact is taken again, once, at
+            # the same length, with the closing elements' blocks of J taken where the
+            # contact is closed (tmp holds the prediction y + h k1).
+            if (not (err <= 1.0) and not retaken and sub > MIN_TICKS
+                    and _closing(s, tmp, p, flags) > 0):
+                _contact_blocks(s, omega_0, tmp, omega_1, p, flags, A, B, C, D, E, law)
+                iws[W_STEPS] = 0
+                iws[W_RETAKES] += 1
+                retaken = True
+                continue
+            retaken = False
             if not (err <= 1.0) and sub > MIN_TICKS and level < MAX_LEVEL:
                 level += 1
                 iws[W_SPLITS] += 1
