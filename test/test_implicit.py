@@ -112,6 +112,52 @@ def test_paper_run_up_matches_rk4():
     assert np.nanmax(b.S_c) > 10.0  # a real skid to follow, not a rolling bearing
 
 
+def _refusals_and_accuracy(bearing, speed, load, w0, W, span):
+    """Run a span with both integrators: (refused steps per step, worst criterion, twin)."""
+    params = preset(bearing)
+    twin = Twin(params, IMPLICIT, omega_i=w0, W=W)
+    a = twin.advance(span, speed, load)
+    b = Twin(params, E.REFERENCE, omega_i=w0, W=W).advance(span, speed, load)
+    worst = E.compare_integrators(a, b)
+    steps = span / IMPLICIT.implicit_step
+    return twin.workspace.iws[IM.W_SPLITS] / steps, worst, twin
+
+
+def test_roller_run_up_from_rest_refuses_few_steps_and_matches_rk4():
+    """
+    Harris 1966 at 1 kN, 0 -> 5000 rpm in 1 s (the bench's run-up), first 0.03 s.
+
+    At low speed the rollers of the unloaded zone rattle in gaps of nanometres between the
+    races: a contact that closes inside a step has no stiffness in J, and the linear
+    prediction overshoots it by microns (a roller driven into the inner race with 700 N).
+    Before the closing elements' blocks were re-taken, 0.77 of the steps of this span were
+    refused (measured with this test) and the element slip ratios were 4.6 times their 2
+    points off RK4 at 5e-6 s (the same loop in a script); the bound of 0.1 per step leaves
+    room for a few refusals of other kinds, an eighth of that rate.
+    """
+    rate, worst, twin = _refusals_and_accuracy(
+        'harris1966', Profile.ramp(0.0, 5000 * RPM, 1.0), Profile.constant(1e3), 0.0, 1e3,
+        0.03)
+    assert rate <= 0.1, rate
+    assert twin.workspace.iws[IM.W_RETAKES] > 0  # the case exercises the re-taken blocks
+    assert max(worst.values()) <= 1.0, worst
+
+
+def test_roller_bearing_at_c0_refuses_few_steps_and_matches_rk4():
+    """
+    Harris 1966 at C0 (409.6 kN) and its limiting speed 5500 rpm, 0.01 s.
+
+    Rollers entering the load zone closed their contacts inside a step: 1.18 refusals per
+    step before the re-taken blocks (measured with this test), 0.02 after.
+    """
+    env = preset('harris1966').limits
+    w = env.speed_limit
+    rate, worst, _ = _refusals_and_accuracy('harris1966', Profile.constant(w),
+                                            Profile.constant(env.C0), w, env.C0, 0.01)
+    assert rate <= 0.1, rate
+    assert max(worst.values()) <= 1.0, worst
+
+
 def test_chunking_invariance_and_refused_steps():
     """One call and 41 uneven calls give the same state to the bit, refused steps included."""
     env = preset('6304').limits
