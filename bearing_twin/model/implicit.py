@@ -32,10 +32,15 @@ rows of J (on the element and hub states) are kept: left zero, which a W-method 
 energies were integrated at the first stage's point, which for the stiff components is not
 on the slow manifold (the 1 N run-up's sliding energy was 4.5 % off; with the rows 0.01 %).
 
-**Refused steps.** A step whose error estimate (ROS2 less the first-order y + h k1) is
-beyond its tolerance is taken again as 2, 4, ... shorter steps, each with a new Jacobian: a
-contact that closes inside a step has no stiffness in J, and the linear prediction can
-overshoot it by orders of magnitude.
+**Refused steps.** A contact that closes inside a step has no stiffness in J, and the linear
+prediction can overshoot it by orders of magnitude (a roller of the unloaded zone, in a gap of
+nanometres, driven microns into the inner race). So a step whose error estimate (ROS2 less
+the first-order y + h k1) is beyond its tolerance, and whose prediction y + h k1 closes a race
+contact that is open at the step's start, is first taken again at the same length with the
+blocks A_j, B_j, C_j, E_j of the closing elements taken at the prediction, where the contact
+is closed, by finite differences of those elements alone, and their share of D swapped
+(:func:`_contact_blocks`; any J keeps a W-method's order). A step still beyond tolerance is
+taken again as 2, 4, ... shorter steps, each with a new Jacobian.
 
 **Linear solve, O(N_b).** W k = f is solved by a Schur complement on the hub states:
 k_j = M_j^-1 f_j + G_j k_H with M_j = I - gamma h A_j (5 x 5, LU with partial pivoting) and
