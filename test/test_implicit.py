@@ -148,7 +148,7 @@ def test_roller_bearing_at_c0_refuses_few_steps_and_matches_rk4():
     Harris 1966 at C0 (409.6 kN) and its limiting speed 5500 rpm, 0.01 s.
 
     Rollers entering the load zone closed their contacts inside a step: 1.18 refusals per
-    step before the re-taken blocks (measured with this test), 0.02 after.
+    step before the re-taken blocks (measured with this test), none after.
     """
     env = preset('harris1966').limits
     w = env.speed_limit
@@ -159,19 +159,26 @@ def test_roller_bearing_at_c0_refuses_few_steps_and_matches_rk4():
 
 
 def test_chunking_invariance_and_refused_steps():
-    """One call and 41 uneven calls give the same state to the bit, refused steps included."""
+    """
+    One call and 41 uneven calls give the same state to the bit, refused steps included.
+
+    The 6304 run up from rest under C0 at the envelope's largest acceleration: balls enter
+    the load zone, so the span holds steps taken again with re-taken blocks and refused
+    steps taken as shorter ones.
+    """
     env = preset('6304').limits
-    speed = Profile.constant(env.speed_limit)
+    speed = Profile.ramp(0.0, env.accel_max * 0.02, 0.02)
     load = Profile.constant(env.C0)
-    one = Twin(preset('6304'), IMPLICIT, omega_i=env.speed_limit, W=env.C0)
+    one = Twin(preset('6304'), IMPLICIT, omega_i=0.0, W=env.C0)
     out_one = one.advance(0.02, speed, load)
-    many = Twin(preset('6304'), IMPLICIT, omega_i=env.speed_limit, W=env.C0)
+    many = Twin(preset('6304'), IMPLICIT, omega_i=0.0, W=env.C0)
     parts = []
     for t in np.cumsum(np.r_[np.full(40, 0.02 / 47), 0.02 - 40 * 0.02 / 47]):
         parts.append(many.advance(float(t), speed, load))
     assert many.k == one.k
     assert np.array_equal(many.state, one.state)
     assert one.workspace.iws[IM.W_SPLITS] > 0  # the case exercises refused steps
+    assert one.workspace.iws[IM.W_RETAKES] > 0  # and re-taken blocks
     joined = type(out_one).concat(parts)
     np.testing.assert_array_equal(joined.omega_c, out_one.omega_c)
     np.testing.assert_array_equal(joined.E_i, out_one.E_i)

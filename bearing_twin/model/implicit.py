@@ -490,35 +490,51 @@ N_ROW = 11
 """Length of :func:`_element_row`'s output."""
 
 
-@nb.njit(**_JIT)
-def _closing(s, sp, p, flags):
-    """
-    Flag the elements with a race contact open at state s and closed at state sp.
+STIFFENING = 2.0
+"""A race contact whose tangent stiffness at the step's prediction is beyond this many times
+that at its start (0 when open or clipped) gets its element's blocks re-taken, -."""
 
-    sp is the step's first-order prediction y + h k1. Returns the number flagged.
+
+@nb.njit(**_JIT)
+def _stiffening(s, sp, p, flags, law):
+    """
+    Flag the elements with a race contact far stiffer at state sp than at state s.
+
+    sp is the step's first-order prediction y + h k1. A contact open at s (or touching with
+    its force clipped at 0) and loaded at sp, or one whose tangent stiffness n K
+    delta^(n-1) at sp is beyond :data:`STIFFENING` times that at s, is one that J at s
+    does not know. ``law`` is the power law (LAW_ code). Returns the number flagged.
     """
     n_b = int(p[K.P_NB])
+    c = K.params_of(p)
     n = 0
     for j in range(n_b):
         o_r = K.HEAD + K.B_R * n_b + j
+        o_rd = K.HEAD + K.B_RD * n_b + j
         o_e = K.HEAD + K.B_EPS * n_b + j
-        closes = False
-        open_i = False
-        open_o = False
+        o_p = K.HEAD + K.B_PSID * n_b + j
+        q2_i = 0.0
+        q2_o = 0.0
+        stiffer = False
         for which in range(2):
             st = s if which == 0 else sp
             psi = st[K.IPSIC] + st[o_e]
             cos_t = p[K.P_TABLE + j] * math.cos(psi) - p[K.P_TABLE + n_b + j] * math.sin(psi)
             sin_t = p[K.P_TABLE + n_b + j] * math.cos(psi) + p[K.P_TABLE + j] * math.sin(psi)
             r = st[o_r]
+            rd = st[o_rd]
             delta_i = st[K.IX] * cos_t + st[K.IY] * sin_t - r
+            delta_i_dot = (st[K.IXD] * cos_t + st[K.IYD] * sin_t
+                           + (-st[K.IX] * sin_t + st[K.IY] * cos_t) * st[o_p] - rd)
+            q_i = K.hertz_q(delta_i, delta_i_dot, c.K_i, c.cd_i, c.n, law, c.da)[1]
+            q_o = K.hertz_q(r, rd, c.K_o, c.cd_o, c.n, law, c.da)[1]
             if which == 0:
-                open_i = delta_i <= 0.0
-                open_o = r <= 0.0
+                q2_i = q_i * q_i
+                q2_o = q_o * q_o
             else:
-                closes = (open_i and delta_i > 0.0) or (open_o and r > 0.0)
-        flags[j] = closes
-        n += 1 if closes else 0
+                stiffer = (q_i * q_i > STIFFENING * q2_i) or (q_o * q_o > STIFFENING * q2_o)
+        flags[j] = stiffer
+        n += 1 if stiffer else 0
     return n
 
 
@@ -527,8 +543,9 @@ def _contact_blocks(s, omega_s, sp, omega_p, p, flags, A, B, C, D, E, law):
     """
     Re-take the blocks A_j, B_j, C_j, E_j of the flagged elements at state sp; correct D.
 
-    A flagged element's race contact closes inside the step (:func:`_closing`): at the step's
-    start it has no stiffness in J, and the linear prediction overshoots the contact by far.
+    A flagged element's race contact closes (or stiffens) inside the step
+    (:func:`_stiffening`): at the step's start it has no stiffness in J (or far too little),
+    and the linear prediction overshoots the contact by far.
     Its blocks are taken again, by finite differences of that element alone, at sp (the
     prediction, where the contact is closed), so that J holds the stiffness, damping and
     traction slopes the element will have in the step; its share of the hub block D (its
@@ -726,11 +743,11 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             _solve(p, gh, f1, k2, lu, piv, C, G, S, piv_s, E, kh, y)
             # Error estimate: the difference from the first-order solution y + h k1.
             err, at = _error(s, k1, k2, h, n_b, n_dyn)
-            # A refused step whose prediction closes a race contact is taken again, once, at
-            # the same length, with the closing elements' blocks of J taken where the
-            # contact is closed (tmp holds the prediction y + h k1).
+            # A refused step whose prediction closes (or stiffens) a race contact is taken
+            # again, once, at the same length, with those elements' blocks of J taken where
+            # the contact is closed (tmp holds the prediction y + h k1).
             if (not (err <= 1.0) and not retaken and sub > MIN_TICKS
-                    and _closing(s, tmp, p, flags) > 0):
+                    and _stiffening(s, tmp, p, flags, law) > 0):
                 _contact_blocks(s, omega_0, tmp, omega_1, p, flags, A, B, C, D, E, law)
                 iws[W_STEPS] = 0
                 iws[W_RETAKES] += 1
