@@ -712,7 +712,8 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             t1 = (kk + sub) * tick
             omega_0, i_w = K._input_from(t0, knots_ts, knots_w, i_w)
             W_0, i_W = K._input_from(t0, knots_tl, knots_W, i_W)
-            _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
+            if not retaken:  # (a step taken again keeps its f0 + gamma h f_t)
+                _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             gh = GAMMA * h
             if not retaken and (iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0)):
                 _pass(s, omega_0, W_0, p, fb, hub0, law)
@@ -728,12 +729,13 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             # piecewise linear inputs inside a segment): ROS2's gamma h f_t terms.
             omega_1, i_w = K._input_from(t1, knots_ts, knots_w, i_w)
             W_1, i_W = K._input_from(t1, knots_tl, knots_W, i_W)
-            w_dot = (omega_1 - omega_0) / h
-            for q in range(m):
-                ft[q] = gh * Jw[q] * w_dot
-            ft[K.IXD] += gh * (W_1 - W_0) / (h * p[K.P_MI])
-            for q in range(m):
-                f0[q] += ft[q]
+            if not retaken:
+                w_dot = (omega_1 - omega_0) / h
+                for q in range(m):
+                    ft[q] = gh * Jw[q] * w_dot
+                ft[K.IXD] += gh * (W_1 - W_0) / (h * p[K.P_MI])
+                for q in range(m):
+                    f0[q] += ft[q]
             _solve(p, gh, f0, k1, lu, piv, C, G, S, piv_s, E, kh, y)
             for q in range(m):
                 tmp[q] = s[q] + h * k1[q]
