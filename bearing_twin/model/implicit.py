@@ -36,9 +36,10 @@ on the slow manifold (the 1 N run-up's sliding energy was 4.5 % off; with the ro
 prediction can overshoot it by orders of magnitude (a roller of the unloaded zone, in a gap of
 nanometres, driven microns into the inner race). So a step whose error estimate (ROS2 less
 the first-order y + h k1) is beyond its tolerance, and whose prediction y + h k1 closes a race
-contact that is open at the step's start, is first taken again at the same length with the
-blocks A_j, B_j, C_j, E_j of the closing elements taken at the prediction, where the contact
-is closed, by finite differences of those elements alone, and their share of D swapped
+contact that is open (or clipped at 0 force) at the step's start, or makes it far stiffer
+(:func:`_stiffening`), is first taken again, once, at the same length with the blocks A_j,
+B_j, C_j, E_j of those elements taken at the prediction, where the contact is closed, by
+finite differences of those elements alone, and their share of D swapped
 (:func:`_contact_blocks`; any J keeps a W-method's order). A step still beyond tolerance is
 taken again as 2, 4, ... shorter steps, each with a new Jacobian.
 
@@ -94,7 +95,7 @@ W_SPLITS = 3
 W_WHY = 4
 """state index with the largest error of the last refused step"""
 W_RETAKES = 5
-"""steps taken again with the blocks of the elements whose contact closes re-taken (so far)"""
+"""steps taken again with re-taken blocks of the elements whose contact closes (so far)"""
 N_IWS = 6
 
 MAX_LEVEL = 8
