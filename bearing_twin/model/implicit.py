@@ -496,6 +496,40 @@ STIFFENING = 2.0
 that at its start (0 when open or clipped) gets its element's blocks re-taken, -."""
 
 
+@nb.njit(inline='always', **_JIT)
+def _race_q2(st, j, n_b, cos_c, sin_c, p, c, law):
+    """
+    Return q^2 of the inner and the outer race contact of element j at state st (0: open).
+
+    The tangent stiffness of a contact is n K q^2 (:func:`~.laws.hertz_q`); cos_c, sin_c
+    are those of st's cage angle, and theta_j is rotated from it by eps_j as in the kernel
+    (a series below :data:`~.kernel.ETA_SERIES`).
+    """
+    r = st[K.HEAD + K.B_R * n_b + j]
+    rd = st[K.HEAD + K.B_RD * n_b + j]
+    eps = st[K.HEAD + K.B_EPS * n_b + j]
+    psid = st[K.HEAD + K.B_PSID * n_b + j]
+    cos_0 = p[K.P_TABLE + j]
+    sin_0 = p[K.P_TABLE + n_b + j]
+    cos_b = cos_0 * cos_c - sin_0 * sin_c
+    sin_b = sin_0 * cos_c + cos_0 * sin_c
+    e2 = eps * eps
+    cos_e = 1.0 - 0.5 * e2 + e2 * e2 / 24.0
+    sin_e = eps * (1.0 - e2 / 6.0 + e2 * e2 / 120.0)
+    if abs(eps) >= K.ETA_SERIES:
+        cos_e = math.cos(eps)
+        sin_e = math.sin(eps)
+    cos_t = cos_b * cos_e - sin_b * sin_e
+    sin_t = sin_b * cos_e + cos_b * sin_e
+    x = st[K.IX]
+    y = st[K.IY]
+    delta_i = x * cos_t + y * sin_t - r
+    delta_i_dot = st[K.IXD] * cos_t + st[K.IYD] * sin_t + (-x * sin_t + y * cos_t) * psid - rd
+    q_i = K.hertz_q(delta_i, delta_i_dot, c.K_i, c.cd_i, c.n, law, c.da)[1]
+    q_o = K.hertz_q(r, rd, c.K_o, c.cd_o, c.n, law, c.da)[1]
+    return q_i * q_i, q_o * q_o
+
+
 @nb.njit(**_JIT)
 def _stiffening(s, sp, p, flags, law):
     """
@@ -508,32 +542,15 @@ def _stiffening(s, sp, p, flags, law):
     """
     n_b = int(p[K.P_NB])
     c = K.params_of(p)
+    cos_s = math.cos(s[K.IPSIC])
+    sin_s = math.sin(s[K.IPSIC])
+    cos_p = math.cos(sp[K.IPSIC])
+    sin_p = math.sin(sp[K.IPSIC])
     n = 0
     for j in range(n_b):
-        o_r = K.HEAD + K.B_R * n_b + j
-        o_rd = K.HEAD + K.B_RD * n_b + j
-        o_e = K.HEAD + K.B_EPS * n_b + j
-        o_p = K.HEAD + K.B_PSID * n_b + j
-        q2_i = 0.0
-        q2_o = 0.0
-        stiffer = False
-        for which in range(2):
-            st = s if which == 0 else sp
-            psi = st[K.IPSIC] + st[o_e]
-            cos_t = p[K.P_TABLE + j] * math.cos(psi) - p[K.P_TABLE + n_b + j] * math.sin(psi)
-            sin_t = p[K.P_TABLE + n_b + j] * math.cos(psi) + p[K.P_TABLE + j] * math.sin(psi)
-            r = st[o_r]
-            rd = st[o_rd]
-            delta_i = st[K.IX] * cos_t + st[K.IY] * sin_t - r
-            delta_i_dot = (st[K.IXD] * cos_t + st[K.IYD] * sin_t
-                           + (-st[K.IX] * sin_t + st[K.IY] * cos_t) * st[o_p] - rd)
-            q_i = K.hertz_q(delta_i, delta_i_dot, c.K_i, c.cd_i, c.n, law, c.da)[1]
-            q_o = K.hertz_q(r, rd, c.K_o, c.cd_o, c.n, law, c.da)[1]
-            if which == 0:
-                q2_i = q_i * q_i
-                q2_o = q_o * q_o
-            else:
-                stiffer = (q_i * q_i > STIFFENING * q2_i) or (q_o * q_o > STIFFENING * q2_o)
+        q2_i, q2_o = _race_q2(s, j, n_b, cos_s, sin_s, p, c, law)
+        p2_i, p2_o = _race_q2(sp, j, n_b, cos_p, sin_p, p, c, law)
+        stiffer = (p2_i > STIFFENING * q2_i) or (p2_o > STIFFENING * q2_o)
         flags[j] = stiffer
         n += 1 if stiffer else 0
     return n
