@@ -5,8 +5,8 @@ The element loop of :mod:`.kernel` evaluates all rolling elements in one loop th
 compiles to SIMD code. It can do so only if the loop body holds nothing but arithmetic,
 selects, sqrt and fabs: the libm exp and log are scalar calls (numba has no SVML here) and a
 branch around a call stops it too. :func:`exp`, :func:`log` and :func:`root18` are
-plain-arithmetic versions, accurate to about 1 ulp. The intrinsics reinterpret bits, keep a
-function out of line, set its vector width, or give it a buffer on the stack.
+plain-arithmetic versions, accurate to about 1 ulp. The intrinsics reinterpret bits, inline a
+function into its callers, set its vector width, or give it a buffer on the stack.
 
 Nothing here knows about bearings; :mod:`.laws` and :mod:`.kernel` use it.
 """
@@ -179,39 +179,44 @@ def root18_excess(n):
 
 
 @intrinsic
-def out_of_line(typingctx):
+def inline_into_callers(typingctx):
     """
-    Keep the calling function out of line (LLVM noinline).
+    Make LLVM inline the calling function into every compiled function that calls it.
 
-    The integrator calls each element pass from several places (with and without the rates
-    of the step-size control, and the sin/cos fall-back); inlined into each, the passes made
-    the integrator's compilation several times longer for no speed.
+    numba links each compiled function's callees into its own module as weak
+    (``linkonce_odr``) definitions, and its JIT binds a call to a function left out of line
+    to the FIRST definition loaded in the process. The copies are optimised again in each
+    module (with 'reassoc'), so they need not round alike: with the element passes out of
+    line, a process that compiled the kernel ran the callee's own copy and a process that
+    loaded the kernel from numba's cache ran its caller's copy, and their states differed
+    by 6e-11 relative after 0.05 s of the 6304, so that a replay in another process than
+    the live run's could take other automatic steps. Inlined, each compiled entry point runs
+    only its own code, the same whether it was compiled or loaded.
     """
     def codegen(context, builder, signature, args):
-        builder.function.attributes.add('noinline')
+        builder.function.attributes.add('alwaysinline')
         return context.get_dummy_value()
     return types.none(), codegen
 
 
 @intrinsic(prefer_literal=True)
-def prefer_wide_vectors(typingctx, law, wide_law):
+def prefer_wide_vectors(typingctx, wide):
     """
-    Let LLVM use 512-bit vectors in the calling function if ``law`` is literally ``wide_law``.
+    Let LLVM use 512-bit vectors in the calling function if ``wide`` is literally True.
 
-    The target prefers 256 bits (a function attribute overrides it), and the function is
-    kept out of line (noinline) so that its loop keeps the attribute and its caller does not
-    get it (the attributes of the function a loop ends up in decide its width).
+    The target prefers 256 bits; this function attribute overrides it. The attributes of the
+    function a loop ends up in decide its width, so the integrator that inlines the wide
+    element pass sets it (measured on an AVX-512 machine: the same time as with the
+    attribute on the element pass alone, 0.996; docs/performance.md).
     """
-    wide = (isinstance(law, types.IntegerLiteral) and isinstance(wide_law, types.IntegerLiteral)
-            and law.literal_value == wide_law.literal_value)
+    on = isinstance(wide, types.BooleanLiteral) and wide.literal_value
 
     def codegen(context, builder, signature, args):
-        if wide:
+        if on:
             # A string attribute, which llvmlite's checked add() does not know.
             set.add(builder.function.attributes, '"prefer-vector-width"="512"')
-            builder.function.attributes.add('noinline')
         return context.get_dummy_value()
-    return types.none(law, wide_law), codegen
+    return types.none(wide), codegen
 
 
 @intrinsic(prefer_literal=True)

@@ -352,7 +352,7 @@ def _elements(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, want_
     power law ``law``, each with only its own power); with either true
     (evaluate(), or the rare fall-back to sin/cos) it runs element by element.
     """
-    fm.out_of_line()
+    fm.inline_into_callers()
     n_b = int(p[P_NB])
     omega_c = s[IWC]
     g = shared_of(s, omega_i, psi_ref, cos_ref, sin_ref)
@@ -454,7 +454,7 @@ def _elements_wide(s, omega_i, p, ds, rates, psi_ref, cos_ref, sin_ref, law, est
     before, or over ds[:HEAD]; see the last loop. The caller must write ds[:HEAD] after
     (:func:`_shared_rates`). ``law`` is LAW_BALL (other laws compile, but are not used).
     """
-    fm.prefer_wide_vectors(law, LAW_BALL)
+    fm.inline_into_callers()
     n_b = int(p[P_NB])
     omega_c = s[IWC]
     g = shared_of(s, omega_i, psi_ref, cos_ref, sin_ref)
@@ -532,6 +532,7 @@ def _elements_wide(s, omega_i, p, ds, rates, psi_ref, cos_ref, sin_ref, law, est
 @nb.njit(**_JIT)
 def _shared_rates(s, W, p, ds, sum_x, sum_y, sum_cage):
     """Rates of the inner race (Eqs. 22-23) and the cage (Eq. 20) from the element sums."""
+    fm.inline_into_callers()
     omega_c = s[IWC]
     ds[IX] = s[IXD]
     ds[IY] = s[IYD]
@@ -544,6 +545,7 @@ def _shared_rates(s, W, p, ds, sum_x, sum_y, sum_cage):
 @nb.njit(**_JIT)
 def _law(p):
     """Power law (LAW_ code) of the contacts of parameter vector p."""
+    fm.inline_into_callers()
     return power_law(p[P_N], p[P_BALL] > 0.5)
 
 
@@ -551,6 +553,7 @@ def _law(p):
 def _element_sums(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, want_forces,
                   law):
     """:func:`_elements` for :func:`rhs`: the SIMD pass, with the sin/cos fall-back if needed."""
+    fm.inline_into_callers()
     if want_forces:
         return _elements(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, True,
                          True, law, False)
@@ -570,12 +573,14 @@ def new_rates(n_b):
     Per element lambda^2 (1/s^2), then (lambda / R)^2 (1/s^2, R: RK4's stability radius in
     the mode's direction); each half WIDE long at least.
     """
+    fm.inline_into_callers()
     return np.zeros(2 * max(n_b, WIDE))
 
 
 @nb.njit(**_JIT)
 def _rhs_law(s, omega_i, W, p, ds, forces, rates, want_forces, psi_ref, cos_ref, sin_ref, law):
     """:func:`rhs` for one power law, with a rate buffer (:func:`new_rates`); element sums."""
+    fm.inline_into_callers()
     sums = _element_sums(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref,
                          want_forces, law)
     _shared_rates(s, W, p, ds, sums.x, sums.y, sums.cage)
@@ -585,6 +590,7 @@ def _rhs_law(s, omega_i, W, p, ds, forces, rates, want_forces, psi_ref, cos_ref,
 @nb.njit(**_JIT)
 def _rhs(s, omega_i, W, p, ds, forces, rates, want_forces, psi_ref, cos_ref, sin_ref):
     """:func:`rhs` with a rate buffer (:func:`new_rates`); returns the element sums."""
+    fm.inline_into_callers()
     law = _law(p)
     if law == LAW_BALL:
         return _rhs_law(s, omega_i, W, p, ds, forces, rates, want_forces, psi_ref, cos_ref,
@@ -616,6 +622,7 @@ def rhs(s, omega_i, W, p, ds, forces, want_forces, psi_ref, cos_ref, sin_ref):
 @nb.njit(**_JIT)
 def _runaway(s, total, n_b, limit_disp, limit_speed):
     """Error code for a state that is non-finite (``total``: the sum of s) or out of range."""
+    fm.inline_into_callers()
     if not math.isfinite(total):
         return NONFINITE
     if abs(s[IX]) > limit_disp or abs(s[IY]) > limit_disp or abs(s[IWC]) > limit_speed:
@@ -695,6 +702,7 @@ def _rate(sums, rates, p):
     lambda / R, the largest over the modes of the rate over RK4's stability radius in its
     direction (:func:`rk4_radius_sq`), sets the step: h lambda / R <= margin.
     """
+    fm.inline_into_callers()
     half = rates.shape[0] // 2
     lam_sq = 0.0
     lam_n_sq = 0.0
@@ -792,6 +800,8 @@ def _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
     Calls that pass arrays from inside a compiled function cost reference counting
     (atomic operations, some 10 ns each), so the stages call the element pass themselves.
     """
+    fm.inline_into_callers()
+    fm.prefer_wide_vectors(wide)
     m = s.shape[0]
     n_b = int(p[P_NB])
     n_dyn = HEAD + B_EI * n_b  # the dynamic states; the energies follow them
@@ -963,6 +973,7 @@ def evaluate(states, inputs, p, forces_out, derivs_out):
 
 @nb.njit(**_JIT)
 def _evaluate(states, inputs, p, forces_out, derivs_out, law):
+    fm.inline_into_callers()
     rates = new_rates(int(p[P_NB]))
     for k in range(states.shape[0]):
         psi_c = states[k, IPSIC]

@@ -1,0 +1,71 @@
+"""
+The compiled kernel computes the same bits whether numba compiled it or loaded it from cache.
+
+A replay reproduces a live run exactly only if both processes run the same machine code.
+One process that compiles the kernel (a cold numba cache: a fresh machine, a changed source)
+and one that loads it from the cache (every later process) must therefore give bit-identical
+states. With the element passes left out of line they did not: numba's JIT binds calls to a
+function left out of line to the first copy of it loaded in the process, and the copies
+round differently (bearing_twin.model.fastmath.inline_into_callers).
+
+Each case runs in two fresh interpreters on one empty cache directory: the first compiles
+(asserted: cache misses, no hits), the second loads (asserted: hits, no misses).
+"""
+
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+
+CASE = r"""
+import hashlib, json, sys
+from bearing_twin.model import kernel as K
+from bearing_twin.model import implicit as IM
+from bearing_twin.model.inputs import Profile
+from bearing_twin.model.params import preset
+from bearing_twin.model.twin import Twin, TwinConfig
+
+bearing, integrator, load, speed, span = sys.argv[1:6]
+twin = Twin(preset(bearing), TwinConfig(integrator=integrator))
+twin.reset(0.0, float(load), 0.0)
+# a run-up from rest: contacts close and open, the automatic step changes
+ramp = Profile.ramp(0.0, float(speed), float(span))
+for i in range(1, 11):
+    twin.advance(i * float(span) / 10, ramp, Profile.constant(float(load)), record=False)
+entries = IM.ENTRY_POINTS if integrator == 'implicit' else (
+    K._rk4_ball_wide, K._rk4_ball, K._rk4_roller, K._rk4_general)
+print(json.dumps({
+    'state': hashlib.sha256(twin.state.tobytes()).hexdigest(), 'k': int(twin.k),
+    'hits': sum(sum(e.stats.cache_hits.values()) for e in entries),
+    'misses': sum(sum(e.stats.cache_misses.values()) for e in entries)}))
+"""
+
+
+def _run(args, cache_dir):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir),
+               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')]))
+    run = subprocess.run([sys.executable, '-c', CASE, *args], env=env, cwd=ROOT,
+                         capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-3000:]
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize('args', [
+    ('6304', 'rk4', '5', '500', '0.02'),          # balls: the 8-lane element pass
+    ('harris1966', 'rk4', '1000', '500', '0.01'),  # rollers: the 4-lane element pass
+], ids=['6304-rk4', 'harris-rk4'])
+def test_a_compiled_and_a_cached_kernel_compute_the_same_bits(tmp_path, args):
+    compiled = _run(args, tmp_path)
+    assert compiled['misses'] > 0 and compiled['hits'] == 0, compiled
+    loaded = _run(args, tmp_path)
+    assert loaded['hits'] > 0 and loaded['misses'] == 0, loaded
+    assert loaded['k'] == compiled['k']
+    assert loaded['state'] == compiled['state'], \
+        "the kernel loaded from numba's cache computes other bits than the one compiled"
