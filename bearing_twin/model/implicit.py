@@ -540,6 +540,7 @@ def _stiffening(s, sp, p, flags, law):
     delta^(n-1) at sp is beyond :data:`STIFFENING` times that at s, is one that J at s
     does not know. ``law`` is the power law (LAW_ code). Returns the number flagged.
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     n_b = int(p[K.P_NB])
     c = K.params_of(p)
     cos_s = math.cos(s[K.IPSIC])
@@ -570,6 +571,7 @@ def _contact_blocks(s, omega_s, sp, omega_p, p, flags, A, B, C, D, E, law):
     hub contributions' derivatives on the hub states) is swapped from s to sp. J stays a
     valid matrix of a W-method (any J keeps order 2). Returns nothing.
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     n_b = int(p[K.P_NB])
     c = K.params_of(p)
     hub = np.empty(N_HUB)
