@@ -113,21 +113,14 @@ def test_recording_is_complete_after_a_signal_and_replays_exactly(domain, tmp_pa
     """
     Issue 10 case 3: the chunk running at the signal was recorded only in part.
 
-    Known open defect (closing note of 2026-12-17): in about 1 run of 6 the replay in
-    another process than the live node's takes other automatic steps from the first chunks
-    on (the outputs' stamps differ by some 10 us, the values by 1e-3 relative), although the
-    recording is complete (equal counts). Until that is found, a second live run is made
-    when the first does not replay; a recording cut by the signal fails both.
+    The replay runs in this process, the live run in the node's: in a fresh clone this one
+    compiled the kernel and the node loaded it from numba's cache, which computed other
+    bits until the element passes were inlined (test_compiled_kernel.py); about 1 run in 6
+    then took other automatic steps.
     """
     from bearing_twin.cli import main
-    failures = []
-    for attempt in range(2):
-        rec = tmp_path / f'rec{attempt}'
-        code, out = run_and_stop(domain, sig, f'rec{int(sig)}_{attempt}',
-                                 extra=('-p', f'record_dir:={rec}', '-p',
-                                        'record_segment_s:=0.5'))
-        assert code == 0, out
-        if main(['replay', str(rec), '--out', str(tmp_path / f'replayed{attempt}')]) == 0:
-            return
-        failures.append(attempt)
-    pytest.fail(f'no recording of {len(failures)} replayed exactly (see the MISMATCH lines)')
+    rec = tmp_path / 'rec'
+    code, out = run_and_stop(domain, sig, f'rec{int(sig)}',
+                             extra=('-p', f'record_dir:={rec}', '-p', 'record_segment_s:=0.5'))
+    assert code == 0, out
+    assert main(['replay', str(rec), '--out', str(tmp_path / 'replayed')]) == 0
