@@ -10,6 +10,7 @@ fills the message's ``header``.
 
 from __future__ import annotations
 
+import math
 import struct
 from typing import Any, Callable
 
@@ -316,3 +317,92 @@ def _decoded(topic: tp.Topic, data: bytes, name: str) -> Any:
     if topic.msgtype == tp.FLOAT64:  # fast path: the hottest output type
         return {'data': decode_float64(data)}
     return decode(data, topic.msgtype, name)
+
+
+# ----------------------------------------------------------------------------------------
+# The model output topics of a result, encoded straight from its Outputs row
+# ----------------------------------------------------------------------------------------
+_DIRECT = {tp.CAGE_SPEED.name: ('scalar', 'omega_c'), tp.CAGE_SLIP.name: ('finite', 'S_c'),
+           tp.ELEMENT_SPIN.name: ('joints', 'omega_r'),
+           tp.ELEMENT_ORBIT.name: ('joints', 'psi_dot'),
+           tp.ELEMENT_SLIP.name: ('elements', 'S_r'),
+           tp.FRICTION_POWER.name: ('elements', 'power'),
+           tp.SLIDING_ENERGY.name: ('scalar', 'energy_total')}
+"""How each model output topic's message is made from the Outputs row (interface/topics.py)."""
+
+_DOUBLE = struct.Struct('<d').pack
+
+
+class OutputEncoder:
+    """
+    CDR bytes of the model output topics of results, without their field dicts.
+
+    The bytes equal :func:`encode` of the topic row's fields (``topic.fill(result)``); this
+    is checked on the first result and every :data:`CHECK_EVERY` th, and on a mismatch the
+    encoder hands every later result to the generic path. For the offline replay, which
+    encodes thousands of results.
+    """
+
+    CHECK_EVERY = 1000
+
+    def __init__(self) -> None:
+        self.direct = True
+        self.count = 0
+        self._prefix: dict[tuple, tuple[bytes, int]] = {}
+
+    def messages(self, result: Any) -> list[tuple[tp.Topic, bytes]]:
+        """(topic row, CDR bytes) of everything the node publishes for one result."""
+        rows = [topic for topic in tp.PUBLISHED if topic.is_due(result)]
+        self.count += 1
+        if not self.direct:
+            return [(row, encode(row.msgtype, row.fill(result))) for row in rows]
+        out = [(row, self._direct(row, result) if row.name in _DIRECT
+                else encode(row.msgtype, row.fill(result))) for row in rows]
+        if self.count == 1 or self.count % self.CHECK_EVERY == 0:
+            generic = [(row, encode(row.msgtype, row.fill(result))) for row in rows]
+            if generic != out:
+                self.direct = False
+                return generic
+        return out
+
+    def _direct(self, row: tp.Topic, result: Any) -> bytes:
+        kind, field = _DIRECT[row.name]
+        out = result.outputs
+        value = getattr(out, field)[0]
+        if kind == 'scalar':
+            return _LE + _DOUBLE(float(value))
+        if kind == 'finite':
+            value = float(value)
+            return _LE + _DOUBLE(value if math.isfinite(value) else math.nan)
+        n_b = int(out.n_b)
+        if kind == 'joints':
+            prefix, pos = self._joints_prefix(n_b)
+            parts = [_LE, _stamp_bytes({'stamp': float(out.t[0])}), prefix]
+            _tail(parts, pos, [(), value.tolist(), ()])
+            return b''.join(parts)
+        prefix, pos = self._elements_prefix(n_b)
+        parts = [_LE, prefix]
+        _tail(parts, pos - 8, [value.tolist()])
+        return b''.join(parts)
+
+    def _joints_prefix(self, n_b: int) -> tuple[bytes, int]:
+        names = tp.element_names(n_b)
+
+        def build_prefix(cdr: '_Cdr') -> None:
+            cdr.string('')
+            cdr.u32(len(names))
+            for name in names:
+                cdr.string(name)
+        return _prefix(('js', '', names), build_prefix)
+
+    def _elements_prefix(self, n_b: int) -> tuple[bytes, int]:
+        dims = (('element', n_b, n_b),)
+
+        def build_prefix(cdr: '_Cdr') -> None:
+            cdr.u32(len(dims))
+            for label, size, stride in dims:
+                cdr.string(label)
+                cdr.u32(size)
+                cdr.u32(stride)
+            cdr.u32(0)
+        return _prefix(('fma', dims, 0), build_prefix)

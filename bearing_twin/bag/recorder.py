@@ -21,6 +21,7 @@ why and :meth:`SegmentedRecorder.write` raises :class:`~bearing_twin.bag.errors.
 from __future__ import annotations
 
 import atexit
+from collections import defaultdict
 import functools
 from io import BytesIO
 import json
@@ -29,6 +30,7 @@ import os
 from pathlib import Path
 import queue
 import shutil
+import struct
 import threading
 import time
 from typing import Any, Callable
@@ -36,7 +38,7 @@ import weakref
 
 from rosbags.interfaces import (Connection, ConnectionExtRosbag2, MessageDefinition,
                                 MessageDefinitionFormat)
-from rosbags.rosbag2 import storage_mcap, StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionMode, storage_mcap, StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 
 from . import rosbag2 as rb
@@ -85,6 +87,78 @@ class McapStorage(storage_mcap.McapWriter):
             connection.ext.serialization_format, metadata.getvalue()))
         self.channel_stats[connection.id] = 0
         storage_mcap.write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+    def write_many(self, ids: list[int], stamps: list[int], datas: list[bytes]) -> None:
+        """
+        Write messages (channel ids, log times in ns, CDR bytes) in one go.
+
+        The records, message index and chunking of :meth:`write` (a chunk is closed once it
+        holds more than 1 MiB), with one ``join`` per chunk instead of a BytesIO per
+        message.
+        """
+        chunk = self.chunk
+        pos = chunk.bio.tell()
+        parts: list[bytes] = []
+        pack = _MESSAGE_HEAD.pack
+        for cid, t_ns, data in zip(ids, stamps, datas):
+            if t_ns < chunk.message_start_time:
+                chunk.message_start_time = t_ns
+            if t_ns > chunk.message_end_time:
+                chunk.message_end_time = t_ns
+            chunk.msgs[cid].append((t_ns, pos))
+            head = pack(0x05, 22 + len(data), cid, 0, t_ns, t_ns)
+            parts.append(head)
+            parts.append(data)
+            pos += 31 + len(data)
+            self.channel_stats[cid] += 1
+            if pos > 2**20:
+                chunk.bio.write(b''.join(parts))
+                parts = []
+                self.close_chunk()
+                chunk = self.chunk
+                pos = chunk.bio.tell()
+        if parts:
+            chunk.bio.write(b''.join(parts))
+        if stamps:
+            self.message_start_time = min(self.message_start_time, min(stamps))
+            self.message_end_time = max(self.message_end_time, max(stamps))
+
+    def close_chunk(self) -> None:
+        """Close the pending chunk as rosbags does, with the message index packed at once."""
+        chunk = self.chunk
+        body = chunk.bio.getvalue()
+        compressed = self.compressor(body)
+        head = struct.pack('<QQQI', chunk.message_start_time, chunk.message_end_time,
+                           len(body), 0)
+        comp = self.compression.encode()
+        record = b''.join([head, struct.pack('<I', len(comp)), comp,
+                           struct.pack('<Q', len(compressed)), compressed])
+        bio = self.bio
+        chunk_start = bio.tell()
+        bio.write(struct.pack('<BQ', 0x06, len(record)))
+        bio.write(record)
+        chunk_end = bio.tell()
+        offsets: list[tuple[int, int]] = []
+        for cid, msgs in chunk.msgs.items():
+            offsets.append((cid, bio.tell()))
+            flat = [v for pair in msgs for v in pair]
+            index = struct.pack(f'<HI{len(flat)}Q', cid, 8 * len(flat), *flat)
+            bio.write(struct.pack('<BQ', 0x07, len(index)))
+            bio.write(index)
+        rec = BytesIO()
+        rec.write(struct.pack('<QQQQI', chunk.message_start_time, chunk.message_end_time,
+                              chunk_start, chunk_end - chunk_start, 10 * len(offsets)))
+        for cid, offset in offsets:
+            rec.write(struct.pack('<HQ', cid, offset))
+        rec.write(struct.pack('<Q', bio.tell() - chunk_end))
+        storage_mcap.write_string(rec, self.compression)
+        rec.write(struct.pack('<QQ', len(compressed), len(body)))
+        self.chunks.append(rec)
+        self.chunk = storage_mcap.PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+
+
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
+"""An MCAP message record up to its data: opcode, length, channel, sequence, two times."""
 
 
 class TwinWriter(Writer):
@@ -224,6 +298,43 @@ class BagWriter:
             self.start_ns = min(self.start_ns, t_ns)
             self.end_ns = max(self.end_ns, t_ns)
         self.count += 1
+
+    def write_many(self, items: list[tuple[str, str, int, bytes]]) -> None:
+        """
+        Write messages given as (topic, type, t_ns, CDR bytes), in order, as :meth:`write`.
+
+        With MCAP they go to the storage in one call (:meth:`McapStorage.write_many`);
+        sqlite3 takes them one by one.
+        """
+        if not items:
+            return
+        storage = getattr(self._writer, 'storage', None)
+        if not isinstance(storage, McapStorage) or self._writer.compression_mode \
+                == CompressionMode.MESSAGE:
+            for topic, msgtype, t_ns, data in items:
+                self.write(topic, msgtype, t_ns, data)
+            return
+        conns = self._connections
+        ids, stamps, datas = [], [], []
+        counts: dict[str, int] = {}
+        for topic, msgtype, t_ns, data in items:
+            conn = conns.get((topic, msgtype)) or self.connection(topic, msgtype)
+            ids.append(conn.id)
+            stamps.append(int(t_ns))
+            datas.append(data)
+            counts[topic] = counts.get(topic, 0) + 1
+        storage.write_many(ids, stamps, datas)
+        writer = self._writer
+        for cid in ids:
+            writer.counts[cid] += 1
+        low, high = min(stamps), max(stamps)
+        writer.min_timestamp = min(writer.min_timestamp, low)
+        writer.max_timestamp = max(writer.max_timestamp, high)
+        for topic, n in counts.items():
+            self.topics[topic].count += n
+        self.start_ns = low if not self.count else min(self.start_ns, low)
+        self.end_ns = high if not self.count else max(self.end_ns, high)
+        self.count += len(items)
 
     def abort(self) -> None:
         """Drop the bag: close its storage and delete its directory."""

@@ -39,7 +39,7 @@ from .reader import open_bag, Recording
 from .recorder import BagWriter
 from .recording import (is_twin_metadata, recorded_bearing, recording_metadata,
                         runner_from_metadata, topic_map, TopicMap)
-from .rig import InputOptions, rig_setup
+from .rig import CHUNK, InputOptions, KINDS, LOAD, rig_inputs, SPEED, Timeline
 from ..engine.runner import EVENT_KINDS, runner_from_parameters, TwinRunner
 from ..interface import topics as tp
 from ..interface.stamps import ns_of_seconds
@@ -169,6 +169,10 @@ class ReplayResult:
         metadata: metadata of the output bag.
         inputs: input topics of the replay (copied to the output bag if asked for).
         model_s: wall time spent in the runner (the model), s.
+        read_s: wall time reading the input bag (opening, reading, decoding, the timeline).
+        write_s: wall time encoding and writing the output bag (closing it included), s.
+        setup_s: wall time building the runner (the kernel loaded from numba's cache), s.
+        integrator: the runner's integrator ('rk4' or 'implicit').
 
     """
 
@@ -182,6 +186,15 @@ class ReplayResult:
     metadata: dict
     inputs: list[str] = dataclasses.field(default_factory=list)
     model_s: float = 0.0
+    read_s: float = 0.0
+    write_s: float = 0.0
+    setup_s: float = 0.0
+    integrator: str = ''
+
+    @property
+    def other_s(self) -> float:
+        """Return the wall time not in the model, reading, writing or set-up, s."""
+        return max(self.wall_s - self.model_s - self.read_s - self.write_s - self.setup_s, 0.0)
 
     @property
     def real_time_factor(self) -> float:
@@ -191,18 +204,26 @@ class ReplayResult:
 
 def build_runner(rec: Recording, follow_events: bool, opts: InputOptions,
                  bearing: Any, overrides: dict[str, Any], note: Callable[[str], None],
-                 copy: Callable | None = None):
+                 copy: Callable | None = None, times: dict | None = None):
     """
-    Runner, (t_ns, event) timeline, topic map, input topics, metadata, source.
+    Runner, timeline, topic map, input topics, metadata, source.
 
-    ``copy(topic, type, t_ns, data)`` receives every input message as it is read.
+    The timeline is a list of (t_ns, event) for a twin recording (``copy(topic, type, t_ns,
+    data)`` receives every input message as it is read) and a :class:`.rig.Timeline` for a
+    rig bag (``copy(items)`` receives the input messages as one list). ``times`` gets the
+    wall time of reading (``read_s``) and of building the runner (``setup_s``), s.
     """
+    times = {} if times is None else times
+    clock = time.perf_counter
+    c0 = clock()
     if follow_events and is_twin_recording(rec):
         names = topic_map(rec.metadata)
         own = {names.events} | {n for n, _ in names.outputs.values()}
         inputs = [t for t in sorted(rec.topics) if t not in own]
         events = recorded_events(rec, names, inputs if copy else (), copy)
+        c1 = clock()
         runner = runner_from_metadata(rec.metadata)
+        times.update(read_s=c1 - c0, setup_s=clock() - c1)
         return runner, events, names, inputs, rec.metadata, 'events'
     if is_twin_recording(rec):
         params = dict((rec.metadata.get('parameters') or {}))
@@ -210,12 +231,14 @@ def build_runner(rec: Recording, follow_events: bool, opts: InputOptions,
             bearing = recorded_bearing(rec.metadata)
     else:
         params = {}
-    rig_params, events, inputs = rig_setup(rec, opts, note, copy)
+    rig_params, events, inputs = rig_inputs(rec, opts, note, copy)
+    c1 = clock()
     params.update(rig_params)
     params.update(overrides)
     params['record_dir'] = ''
     runner = runner_from_parameters(params, bearing)
     metadata = recording_metadata(params, runner.params)
+    times.update(read_s=c1 - c0, setup_s=clock() - c1)
     return runner, events, topic_map(metadata), inputs, metadata, 'inputs'
 
 
@@ -249,7 +272,9 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
         if warn is not None:
             warn(line)
 
+    clock = time.perf_counter
     rec = open_bag(path, warn=note)
+    times = {'open_s': clock() - wall0}
     writer = None
     own_qos: dict[str, list] = {}
 
@@ -261,10 +286,16 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
 
     try:
         if out is not None:
+            c0 = clock()
             writer = BagWriter(out, storage, {'format': FORMAT}, qos=offered)
+            times['create_s'] = clock() - c0
+        copy = None
+        if writer is not None and copy_inputs:
+            copy = writer.write if follow_events and is_twin_recording(rec) else writer.write_many
+        c0 = clock()
         runner, events, names, inputs, metadata, source = build_runner(
-            rec, follow_events, opts or InputOptions(), bearing, overrides or {}, note,
-            writer.write if writer is not None and copy_inputs else None)
+            rec, follow_events, opts or InputOptions(), bearing, overrides or {}, note, copy,
+            times)
         if writer is not None:
             writer.set_custom_data(META_KEY, json.dumps(metadata, sort_keys=True))
         outputs = names.outputs
@@ -273,38 +304,45 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
                 rb.qos_profile(depth=1, durability='transient_local') if topic.latched
                 else rb.qos_profile()]
         replayed: dict[str, list[tuple[int, np.ndarray]]] = {rel: [] for rel in outputs}
-        results, model_s, span = _run(runner, events, names, writer, keep_results,
-                                      replayed if source == 'events' else None)
+        run = _run_timeline if isinstance(events, Timeline) else _run
+        results, model_s, span, write_s = run(runner, events, names, writer, keep_results,
+                                              replayed if source == 'events' else None)
     except BaseException:
         rec.close()
         if writer is not None:
             writer.abort()  # no half-written output bag
         raise
+    c0 = clock()
     if writer is not None:
         writer.close()
+    write_s += clock() - c0 + times.get('create_s', 0.0)
     diffs = []
     if source == 'events':
+        c0 = clock()
         diffs = recorded_diffs(rec, outputs, replayed)
+        times['read_s'] = times.get('read_s', 0.0) + clock() - c0
     rec.close()
     return ReplayResult(source, results, diffs, span, time.perf_counter() - wall0,
                         writer.count if writer is not None else 0, notes, metadata, inputs,
-                        model_s)
+                        model_s, times.get('read_s', 0.0) + times['open_s'], write_s,
+                        times.get('setup_s', 0.0), runner.config.integrator)
 
 
 def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
          writer: BagWriter | None, keep: bool, replayed: dict | None
-         ) -> tuple[list, float, float]:
+         ) -> tuple[list, float, float, float]:
     """
     Apply the events; write outputs and the event log (one JSON list per chunk).
 
-    Returns the results (if ``keep``), the wall time spent in the runner (s) and the model
-    time covered (s). ``replayed`` collects the numbers of every output for comparisons.
+    Returns the results (if ``keep``), the wall time spent in the runner (s), the model
+    time covered (s) and the wall time encoding and writing (s). ``replayed`` collects the
+    numbers of every output for comparisons.
     """
     outputs = names.outputs
     results = []
     t_first = t_last = None
     clock = time.perf_counter
-    model_s = 0.0
+    model_s = write_s = 0.0
     batch: list[dict] = []
     batch_ns = 0
     dumps = _EVENT_LOG.encode
@@ -316,10 +354,12 @@ def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
     # progress (stderr; bearing_twin.progress): model time replayed of the events' span
     t_start = events[0][1].get('t', 0.0) if events else 0.0
     bar = Progress('replay', max(events[-1][1].get('t', 0.0) - t_start, 0.0) if events else 0.0)
+    pending: list[tuple[str, str, int, bytes]] = []
     for seq, (t_ns, event) in enumerate(events):
         c0 = clock()
         result = runner.apply(event)
-        model_s += clock() - c0
+        c1 = clock()
+        model_s += c1 - c0
         if result is not None:
             bar.update(min(max(result.t - t_start, 0.0), bar.total))
         if writer is not None:
@@ -328,8 +368,8 @@ def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
         if result is None:
             continue
         if writer is not None:
-            writer.write(names.events, tp.STRING, batch_ns,
-                         _string_cdr(dumps(batch).encode()))
+            pending.append((names.events, tp.STRING, batch_ns,
+                            _string_cdr(dumps(batch).encode())))
             batch = []
         if t_first is None:
             t_first = result.t
@@ -344,13 +384,144 @@ def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
             if replayed is not None:
                 replayed[row.name].append((out_ns, row.numbers(fields)))
             if writer is not None:
-                writer.write(topic, msgtype, out_ns, encode(msgtype, fields))
-    if writer is not None and batch:
-        writer.write(names.events, tp.STRING, batch_ns,
-                     _string_cdr(dumps(batch).encode()))
+                pending.append((topic, msgtype, out_ns, encode(msgtype, fields)))
+        if len(pending) >= FLUSH:
+            writer.write_many(pending)
+            pending = []
+        write_s += clock() - c1
+    c1 = clock()
+    if writer is not None:
+        if batch:
+            pending.append((names.events, tp.STRING, batch_ns,
+                            _string_cdr(dumps(batch).encode())))
+        writer.write_many(pending)
+    write_s += clock() - c1
     bar.close()
     span = (t_last - t_first) if t_first is not None else 0.0
-    return results, model_s, span
+    return results, model_s, span, write_s
+
+
+FLUSH = 4096
+"""Output messages gathered before they are written (:meth:`BagWriter.write_many`)."""
+
+
+def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
+                  writer: BagWriter | None, keep: bool, replayed: dict | None
+                  ) -> tuple[list, float, float, float]:
+    """
+    :func:`_run` for the columns of a rig bag's timeline: the same events, results and bag.
+
+    The samples between two chunks go to the runner at once where it can take them
+    (:meth:`TwinRunner.apply_samples`), else one by one; the event log is formatted from
+    the columns (the text of ``json.dumps`` of the events, checked in the tests).
+    """
+    outputs = names.outputs
+    results = []
+    t_first = t_last = None
+    clock = time.perf_counter
+    model_s = write_s = 0.0
+    encode = codec.encode
+    encoder = codec.OutputEncoder()
+    if writer is not None:
+        writer.connection(names.events, tp.STRING)
+        for name, msgtype in outputs.values():
+            writer.connection(name, msgtype)
+    kinds = tl.kind.tolist()
+    t_s = tl.t.tolist()
+    t_ns_list = tl.t_ns.tolist()
+    values = tl.value.tolist()
+    finite = np.isfinite(tl.value) | (tl.kind == CHUNK)
+    chunk_at = np.flatnonzero(tl.kind == CHUNK).tolist()
+    bar = Progress('replay', max(t_s[-1] - t_s[0], 0.0) if t_s else 0.0)
+    pending: list[tuple[str, str, int, bytes]] = []
+    logged = 0  # first event not in the event log yet
+    prev = 0  # first event not applied yet
+    for c in chunk_at:
+        c0 = clock()
+        _apply_window(runner, kinds, t_s, values, prev, c)
+        result = runner.apply({'kind': 'chunk', 't': t_s[c]})
+        c1 = clock()
+        model_s += c1 - c0
+        prev = c + 1
+        if result is None:
+            continue
+        bar.update(min(max(result.t - t_s[0], 0.0), bar.total))
+        if writer is not None:
+            text = _event_log(kinds, t_s, values, logged, c + 1,
+                              bool(finite[logged:c + 1].all()))
+            pending.append((names.events, tp.STRING, t_ns_list[c], _string_cdr(text)))
+            logged = c + 1
+        if t_first is None:
+            t_first = result.t
+        t_last = result.t
+        if keep:
+            results.append(result)
+        if writer is None and replayed is None:
+            continue
+        out_ns = ns_of_seconds(result.t)
+        if replayed is None:
+            for row, data in encoder.messages(result):
+                topic, msgtype = outputs[row.name]
+                pending.append((topic, msgtype, out_ns, data))
+        else:
+            for row, fields in tp.result_messages(result):
+                topic, msgtype = outputs[row.name]
+                replayed[row.name].append((out_ns, row.numbers(fields)))
+                if writer is not None:
+                    pending.append((topic, msgtype, out_ns, encode(msgtype, fields)))
+        if len(pending) >= FLUSH:
+            writer.write_many(pending)
+            pending = []
+        write_s += clock() - c1
+    c0 = clock()
+    _apply_window(runner, kinds, t_s, values, prev, len(kinds))  # samples after the last chunk
+    model_s += clock() - c0
+    c1 = clock()
+    if writer is not None:
+        if logged < len(kinds):
+            pending.append((names.events, tp.STRING, t_ns_list[-1], _string_cdr(
+                _event_log(kinds, t_s, values, logged, len(kinds),
+                           bool(finite[logged:].all())))))
+        writer.write_many(pending)
+    write_s += clock() - c1
+    bar.close()
+    span = (t_last - t_first) if t_first is not None else 0.0
+    return results, model_s, span, write_s
+
+
+def _apply_window(runner: TwinRunner, kinds: list[int], t_s: list[float],
+                  values: list[float], lo: int, hi: int) -> None:
+    """Apply the sample events lo..hi-1 of a timeline, as :meth:`TwinRunner.apply` each."""
+    if hi <= lo:
+        return
+    if runner.epoch is None:  # the first timed event sets the runner's epoch
+        runner.apply({'kind': KINDS[kinds[lo]], 't': t_s[lo], 'value': values[lo]})
+        lo += 1
+    window = kinds[lo:hi]
+    speed = [k for k, kind in zip(range(lo, hi), window) if kind == SPEED]
+    load = [k for k, kind in zip(range(lo, hi), window) if kind == LOAD]
+    if runner.apply_samples('speed', [t_s[k] for k in speed], [values[k] for k in speed]):
+        if runner.apply_samples('load', [t_s[k] for k in load], [values[k] for k in load]):
+            return
+        rest = load  # the speed samples are in; no refusal among them
+    else:
+        rest = list(range(lo, hi))
+    for k in rest:
+        runner.apply({'kind': KINDS[kinds[k]], 't': t_s[k], 'value': values[k]})
+
+
+def _event_log(kinds: list[int], t_s: list[float], values: list[float], lo: int, hi: int,
+               finite: bool) -> bytes:
+    """JSON text of events lo..hi-1 with their ``seq``, as ``json.dumps(sort_keys=True)``."""
+    if not finite:  # NaN or inf: json's spelling
+        return _EVENT_LOG.encode([
+            {'kind': 'chunk', 'seq': k, 't': t_s[k]} if kinds[k] == CHUNK else
+            {'kind': KINDS[kinds[k]], 'seq': k, 't': t_s[k], 'value': values[k]}
+            for k in range(lo, hi)]).encode()
+    return ('[' + ', '.join([
+        f'{{"kind": "chunk", "seq": {k}, "t": {t_s[k]!r}}}' if kinds[k] == CHUNK else
+        f'{{"kind": "{KINDS[kinds[k]]}", "seq": {k}, "t": {t_s[k]!r}, "value": {values[k]!r}}}'
+        for k in range(lo, hi)]) + ']').encode()
 
 
 def _string_cdr(text: bytes) -> bytes:

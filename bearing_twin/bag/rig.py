@@ -14,7 +14,9 @@ import math
 from operator import itemgetter
 from typing import Any, Callable
 
-from . import codec
+import numpy as np
+
+from . import cdr, codec
 from .errors import ReaderError
 from .reader import Recording
 from .recording import DEFAULT_NODE
@@ -112,10 +114,9 @@ def input_samples(rec: Recording, wanted: dict[str, ip.InputAdapter],
     return samples
 
 
-def rig_setup(rec: Recording, opts: InputOptions, note: Callable[[str], None],
-              copy: Callable | None = None
-              ) -> tuple[dict[str, Any], list[tuple[int, dict]], list[str]]:
-    """Node parameters, synthesised (t_ns, event) timeline and input topics of a rig bag."""
+def rig_parameters(rec: Recording, opts: InputOptions
+                   ) -> tuple[dict[str, Any], dict[str, ip.InputAdapter]]:
+    """Node parameters of a rig bag and its input topics with their adapters (speed first)."""
     if not (math.isfinite(opts.chunk) and 0.001 <= opts.chunk <= 1.0):
         raise ReaderError(f'--chunk must be between 0.001 and 1 s, got {opts.chunk}')
     axes = PARAMETER_SPECS['load_axes'].choices
@@ -139,14 +140,23 @@ def rig_setup(rec: Recording, opts: InputOptions, note: Callable[[str], None],
                                                  load_axes=opts.load_axes)
     for topic, adapter in wanted.items():
         adapter.name = topic
-    samples = input_samples(rec, wanted, note, copy)
-    speed = samples[speed_topic]
-    load = samples[load_topic] if load_topic else []
     params = {'chunk_period': float(opts.chunk), 'node_name': DEFAULT_NODE,
               'joint_name': joint, 'load_axes': opts.load_axes}
     params.update(ip.source_parameters(rec.topics[speed_topic],
                                        rec.topics[load_topic] if load_topic else None))
-    return params, synthesise(speed, load, opts), list(wanted)
+    return params, wanted
+
+
+def rig_setup(rec: Recording, opts: InputOptions, note: Callable[[str], None],
+              copy: Callable | None = None
+              ) -> tuple[dict[str, Any], list[tuple[int, dict]], list[str]]:
+    """Node parameters, synthesised (t_ns, event) timeline and input topics of a rig bag."""
+    params, wanted = rig_parameters(rec, opts)
+    samples = input_samples(rec, wanted, note, copy)
+    topics = list(wanted)
+    speed = samples[topics[0]]
+    load = samples[topics[1]] if len(topics) > 1 else []
+    return params, synthesise(speed, load, opts), topics
 
 
 def synthesise(speed: list[tuple[int, float]], load: list[tuple[int, float]],
@@ -177,3 +187,226 @@ def synthesise(speed: list[tuple[int, float]], load: list[tuple[int, float]],
     events = [event for stream in streams for event in stream]
     events.sort(key=itemgetter(0))
     return events
+
+
+# ----------------------------------------------------------------------------------------
+# Columns: the same samples and timeline with numpy, for long bags
+# ----------------------------------------------------------------------------------------
+SPEED, LOAD, CHUNK = 0, 1, 2
+"""Kind codes of :class:`Timeline` events."""
+
+KINDS = ('speed', 'load', 'chunk')
+
+
+@dataclasses.dataclass
+class Timeline:
+    """
+    The synthesised (t_ns, event) timeline of :func:`synthesise`, as columns.
+
+    Fields: ``kind`` (int8 codes :data:`SPEED`, :data:`LOAD`, :data:`CHUNK`), ``t_ns``
+    (int64), ``t`` (float64 seconds: :func:`~bearing_twin.interface.stamps.seconds_of_ns` of
+    t_ns) and ``value`` (float64; NaN for chunks), in the order the events are applied.
+    """
+
+    kind: np.ndarray
+    t_ns: np.ndarray
+    t: np.ndarray
+    value: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.kind.size)
+
+    def events(self) -> list[tuple[int, dict]]:
+        """Return the timeline as (t_ns, event dict) pairs, as :func:`synthesise` gives it."""
+        out = []
+        for kind, t_ns, t, value in zip(self.kind.tolist(), self.t_ns.tolist(),
+                                        self.t.tolist(), self.value.tolist()):
+            if kind == CHUNK:
+                out.append((t_ns, {'kind': 'chunk', 't': t}))
+            else:
+                out.append((t_ns, {'kind': KINDS[kind], 't': t, 'value': value}))
+        return out
+
+
+def seconds(t_ns: np.ndarray) -> np.ndarray:
+    """Return :func:`~bearing_twin.interface.stamps.seconds_of_ns` of every element."""
+    return np.asarray(t_ns, dtype=np.int64).astype(np.float64) * 1e-9
+
+
+def timeline(speed: tuple[np.ndarray, np.ndarray], load: tuple[np.ndarray, np.ndarray] | None,
+             opts: InputOptions) -> Timeline:
+    """Merge sample columns (t_ns, value) into a :class:`Timeline`, as :func:`synthesise`."""
+    st, sv = speed
+    lt, lv = load if load is not None else (np.zeros(0, np.int64), np.zeros(0))
+    has_load = lt.size > 0
+    start = int(st[0]) if not has_load else max(int(st[0]), int(lt[0]))
+    end = int(st[-1]) if not has_load else max(int(st[-1]), int(lt[-1]))
+    period = int(round(opts.chunk * 1e9))
+    n_chunks = (end - start) // period + 1
+    chunks = start + np.arange(n_chunks, dtype=np.int64) * period
+    if chunks[-1] < end:
+        chunks = np.append(chunks, np.int64(end))
+    # stream order at equal times: samples, then the constant load, then the chunk
+    kinds = [np.full(st.size, SPEED, np.int8), np.full(lt.size, LOAD, np.int8)]
+    times = [st, lt]
+    values = [sv, lv]
+    if opts.load_value is not None:
+        kinds.append(np.full(chunks.size, LOAD, np.int8))
+        times.append(chunks)
+        values.append(np.full(chunks.size, float(opts.load_value)))
+    kinds.append(np.full(chunks.size, CHUNK, np.int8))
+    times.append(chunks)
+    values.append(np.full(chunks.size, np.nan))
+    t_ns = np.concatenate(times).astype(np.int64)
+    order = np.argsort(t_ns, kind='stable')
+    t_ns = t_ns[order]
+    return Timeline(np.concatenate(kinds)[order], t_ns, seconds(t_ns),
+                    np.concatenate(values).astype(np.float64)[order])
+
+
+def _same(got: Any, t_ns: int, value: float) -> bool:
+    """Tell whether an adapter's sample is (t_ns, value), NaN equal to NaN."""
+    if isinstance(got, str):
+        return False
+    return got[0] == t_ns and (got[1] == value or (math.isnan(got[1]) and math.isnan(value)))
+
+
+def _group_samples(adapter: ip.InputAdapter, group: cdr.Group, arrival: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, str] | list:
+    """
+    Return the samples of one decoded group: (t_ns, values, '') or (None, None, reason).
+
+    JointState and Float64 take their values by selection, checked against the adapter on
+    the first, middle and last message; anything else (the wrench norm, whose arithmetic is
+    the adapter's own) returns the adapter's per-message results as a list.
+    """
+    stamps = group.stamps
+    m = stamps.size
+    if isinstance(adapter, ip.JointStateSpeed):
+        names = list(group.layout.names)
+        velocity = group.arrays['velocity']
+
+        def parts(i: int) -> tuple:
+            return int(stamps[i]), names, velocity[i].tolist()
+        got = adapter.sample(parts(0), int(arrival[0]))
+        if isinstance(got, str):
+            return None, None, got
+        values = velocity[:, adapter.index(names)]
+        times = np.where(stamps > 0, stamps, arrival)
+    elif isinstance(adapter, ip.Float64Input):
+        values = group.arrays['data'][:, 0]
+        times = arrival.copy()
+
+        def parts(i: int) -> float:
+            return float(values[i])
+    else:
+        forces = group.arrays['wrench'][:, :3].tolist()
+        return [adapter.sample((s, f), a) for s, f, a in
+                zip(stamps.tolist(), forces, arrival.tolist())]
+    for i in sorted({0, m // 2, m - 1}):
+        if not _same(adapter.sample(parts(i), int(arrival[i])), int(times[i]),
+                     float(values[i])):
+            return [adapter.sample(parts(k), int(arrival[k])) for k in range(m)]
+    return times.astype(np.int64), np.asarray(values, dtype=np.float64), ''
+
+
+def input_columns(rec: Recording, wanted: dict[str, ip.InputAdapter],
+                  note: Callable[[str], None], copy: Callable | None = None
+                  ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """
+    Return the samples of :func:`input_samples` as columns: topic -> (t_ns, values).
+
+    The same samples, refusals, notes and errors; the messages are read at once
+    (:meth:`Recording.columns`) and decoded in batches (:mod:`.cdr`). ``copy(items)``
+    receives every message read, as a list of (topic, type, t_ns, CDR bytes) in time order.
+    """
+    cols = rec.columns(list(wanted))
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    whys: dict[str, dict[int, str]] = {}
+    first_bad: list[tuple[int, str]] = []
+    for topic, adapter in wanted.items():
+        arrival, datas = cols[topic]
+        n = len(datas)
+        times = np.zeros(n, dtype=np.int64)
+        values = np.zeros(n, dtype=np.float64)
+        ok = np.zeros(n, dtype=bool)
+        why: dict[int, str] = {}
+        groups, rest = (cdr.decode(adapter.msgtype, datas) if adapter.msgtype in cdr.TYPES
+                        else ([], np.arange(n)))
+        singles: list[tuple[int, Any]] = []
+        for group in groups:
+            got = _group_samples(adapter, group, arrival[group.rows])
+            if isinstance(got, list):
+                if any(isinstance(g, str) for g in got):
+                    singles.extend(zip(group.rows.tolist(), got))
+                    continue
+                t_list, v_list = zip(*got) if got else ((), ())
+                got = (np.array(t_list, dtype=np.int64), np.array(v_list, dtype=np.float64),
+                       '')
+            t_g, v_g, reason = got
+            if reason:
+                why.update(dict.fromkeys(group.rows.tolist(), reason))
+                continue
+            times[group.rows] = t_g
+            values[group.rows] = v_g
+            ok[group.rows] = True
+        for i in rest.tolist():
+            singles.append((i, adapter.sample(codec.input_parts(adapter, datas[i], topic),
+                                              int(arrival[i]))))
+        for i, got in singles:
+            if isinstance(got, str):
+                why[i] = got
+            else:
+                times[i], values[i] = got
+                ok[i] = True
+        rows = np.flatnonzero(ok)
+        acc = times[rows]
+        if acc.size:
+            before = np.concatenate(([-1], acc[:-1]))
+            back = np.flatnonzero(acc < before)
+            if back.size:
+                j = int(back[0])
+                i = int(rows[j])
+                first_bad.append((int(arrival[i]), f'stamps go backwards on {topic}: '
+                                  f'{int(acc[j]) * 1e-9:.9f} s after {int(before[j]) * 1e-9:.9f}'
+                                  f' s (message {i + 1})'))
+        out[topic] = (acc, values[rows])
+        whys[topic] = why
+    if first_bad:
+        raise ReaderError(min(first_bad)[1])
+    if copy is not None:
+        _copy_in_order(cols, wanted, rec, copy)
+    for topic, adapter in wanted.items():
+        why = whys[topic]
+        reason = why[max(why)] if why else ''
+        what = 'shaft speed' if adapter.kind == ip.SPEED else 'radial load'
+        if not out[topic][0].size:
+            raise ReaderError(reason or f'no {what} samples on {topic}')
+        if why:
+            note(f'{topic}: {len(why)} message(s) ignored ({reason})')
+    return out
+
+
+def _copy_in_order(cols: dict, wanted: dict, rec: Recording, copy: Callable) -> None:
+    topics = list(wanted)
+    t = np.concatenate([cols[topic][0] for topic in topics])
+    which = np.concatenate([np.full(cols[topic][0].size, k) for k, topic in enumerate(topics)])
+    pos = np.concatenate([np.arange(cols[topic][0].size) for topic in topics])
+    order = np.argsort(t, kind='stable')
+    copy([(topics[k], rec.topics[topics[k]], t_ns, cols[topics[k]][1][p]) for k, t_ns, p in
+          zip(which[order].tolist(), t[order].tolist(), pos[order].tolist())])
+
+
+def rig_inputs(rec: Recording, opts: InputOptions, note: Callable[[str], None],
+               copy: Callable | None = None) -> tuple[dict[str, Any], Timeline, list[str]]:
+    """
+    Node parameters, the :class:`Timeline` and the input topics of a rig bag (columns).
+
+    As :func:`rig_setup`; ``copy(items)`` receives the input messages as a list.
+    """
+    params, wanted = rig_parameters(rec, opts)
+    cols = input_columns(rec, wanted, note, copy)
+    topics = list(wanted)
+    speed = cols[topics[0]]
+    load = cols[topics[1]] if len(topics) > 1 else None
+    return params, timeline(speed, load, opts), topics

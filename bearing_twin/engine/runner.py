@@ -289,6 +289,24 @@ class TwinRunner:
             return self._reset(t, str(event.get('reason') or 'reset requested'))
         return self._chunk(t, event)
 
+    def apply_samples(self, kind: str, times: list[float], values: list[float]) -> bool:
+        """
+        Apply sample events ``{'kind': kind, 't': t, 'value': v}`` at once, if all are good.
+
+        For the offline replay of long bags. The samples (no ``arrival``; ``kind`` 'speed'
+        or 'load') go to the input buffer in one call when the epoch is set and every one is
+        accepted; the runner is then as after :meth:`apply` of each. Otherwise nothing is
+        applied and False is returned: the caller applies the events one by one (which
+        gives the reasons and counts of the refused ones).
+        """
+        if not times:
+            return True
+        epoch = self.epoch
+        if epoch is None:
+            return False
+        buffer = self.speed if kind == 'speed' else self.load
+        return buffer.extend([t - epoch for t in times], values)
+
     def check_params(self, values: dict[str, Any]) -> str | None:
         """Reason to refuse a run-time change of these parameters, or None to accept."""
         return check_parameters(values, runtime_only=True, base=self.parameter_values())

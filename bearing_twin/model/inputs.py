@@ -135,6 +135,37 @@ class SampleBuffer:
         self._start = start
         return None
 
+    def extend(self, times: list[float], values: list[float]) -> bool:
+        """
+        Offer samples in order, all or none: False (and nothing taken) if one would be refused.
+
+        The buffer is then as after :meth:`add` of each (the caller adds them one by one
+        when False, for the reasons); for the offline replay, which applies thousands.
+        """
+        last = self._t[-1] if len(self._t) > self._start else -math.inf
+        low, high = self.low, self.high
+        for t, value in zip(times, values):
+            if not (math.isfinite(t) and math.isfinite(value) and low <= value <= high
+                    and t > last):
+                return False
+            last = t
+        if not times:
+            return True
+        self._t.extend([float(t) for t in times])
+        self._v.extend([float(v) for v in values])
+        self.accepted += len(times)
+        # the pruning of add(), once: its result depends only on the newest time
+        oldest = self._t[-1] - self.keep
+        start, end = self._start, len(self._t) - 2
+        while start < end and self._t[start + 1] < oldest:
+            start += 1
+        if start > 4096:
+            del self._t[:start]
+            del self._v[:start]
+            start = 0
+        self._start = start
+        return True
+
     def check(self, t: float, value: float) -> str | None:
         if not math.isfinite(t):
             return f'{self.name}: sample time is not finite'
