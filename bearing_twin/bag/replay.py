@@ -173,6 +173,8 @@ class ReplayResult:
         write_s: wall time encoding and writing the output bag (closing it included), s.
         setup_s: wall time building the runner (the kernel loaded from numba's cache), s.
         integrator: the runner's integrator ('rk4' or 'implicit').
+        cpu_s: CPU time of the process during the replay, s (below wall_s on a shared
+            machine: the time the other jobs took).
 
     """
 
@@ -190,6 +192,7 @@ class ReplayResult:
     write_s: float = 0.0
     setup_s: float = 0.0
     integrator: str = ''
+    cpu_s: float = 0.0
 
     @property
     def other_s(self) -> float:
@@ -265,6 +268,7 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
 
     """
     wall0 = time.perf_counter()
+    cpu0 = time.process_time()
     notes: list[str] = []
 
     def note(line: str) -> None:
@@ -325,7 +329,8 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
     return ReplayResult(source, results, diffs, span, time.perf_counter() - wall0,
                         writer.count if writer is not None else 0, notes, metadata, inputs,
                         model_s, times.get('read_s', 0.0) + times['open_s'], write_s,
-                        times.get('setup_s', 0.0), runner.config.integrator)
+                        times.get('setup_s', 0.0), runner.config.integrator,
+                        time.process_time() - cpu0)
 
 
 def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
@@ -431,6 +436,7 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
     t_ns_list = tl.t_ns.tolist()
     values = tl.value.tolist()
     finite = np.isfinite(tl.value) | (tl.kind == CHUNK)
+    texts = _event_texts(kinds, t_s, values)
     chunk_at = np.flatnonzero(tl.kind == CHUNK).tolist()
     bar = Progress('replay', max(t_s[-1] - t_s[0], 0.0) if t_s else 0.0)
     pending: list[tuple[str, str, int, bytes]] = []
@@ -447,7 +453,7 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
             continue
         bar.update(min(max(result.t - t_s[0], 0.0), bar.total))
         if writer is not None:
-            text = _event_log(kinds, t_s, values, logged, c + 1,
+            text = _event_log(texts, kinds, t_s, values, logged, c + 1,
                               bool(finite[logged:c + 1].all()))
             pending.append((names.events, tp.STRING, t_ns_list[c], _string_cdr(text)))
             logged = c + 1
@@ -480,7 +486,7 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
     if writer is not None:
         if logged < len(kinds):
             pending.append((names.events, tp.STRING, t_ns_list[-1], _string_cdr(
-                _event_log(kinds, t_s, values, logged, len(kinds),
+                _event_log(texts, kinds, t_s, values, logged, len(kinds),
                            bool(finite[logged:].all())))))
         writer.write_many(pending)
     write_s += clock() - c1
@@ -510,18 +516,23 @@ def _apply_window(runner: TwinRunner, kinds: list[int], t_s: list[float],
         runner.apply({'kind': KINDS[kinds[k]], 't': t_s[k], 'value': values[k]})
 
 
-def _event_log(kinds: list[int], t_s: list[float], values: list[float], lo: int, hi: int,
-               finite: bool) -> bytes:
+def _event_texts(kinds: list[int], t_s: list[float], values: list[float]) -> list[str]:
+    """JSON text of each event of a timeline with its ``seq`` (finite values; see below)."""
+    names = [f'{{"kind": "{kind}", "seq": ' for kind in KINDS]
+    return [f'{names[kind]}{k}, "t": {t!r}}}' if kind == CHUNK else
+            f'{names[kind]}{k}, "t": {t!r}, "value": {v!r}}}'
+            for k, (kind, t, v) in enumerate(zip(kinds, t_s, values))]
+
+
+def _event_log(texts: list[str], kinds: list[int], t_s: list[float], values: list[float],
+               lo: int, hi: int, finite: bool) -> bytes:
     """JSON text of events lo..hi-1 with their ``seq``, as ``json.dumps(sort_keys=True)``."""
-    if not finite:  # NaN or inf: json's spelling
+    if not finite:  # NaN or inf: json's spelling, not repr's
         return _EVENT_LOG.encode([
             {'kind': 'chunk', 'seq': k, 't': t_s[k]} if kinds[k] == CHUNK else
             {'kind': KINDS[kinds[k]], 'seq': k, 't': t_s[k], 'value': values[k]}
             for k in range(lo, hi)]).encode()
-    return ('[' + ', '.join([
-        f'{{"kind": "chunk", "seq": {k}, "t": {t_s[k]!r}}}' if kinds[k] == CHUNK else
-        f'{{"kind": "{KINDS[kinds[k]]}", "seq": {k}, "t": {t_s[k]!r}, "value": {values[k]!r}}}'
-        for k in range(lo, hi)]) + ']').encode()
+    return ('[' + ', '.join(texts[lo:hi]) + ']').encode()
 
 
 def _string_cdr(text: bytes) -> bytes:

@@ -122,9 +122,10 @@ def run(args: argparse.Namespace) -> int:
     say(f'simulated {res.simulated_s:.3f} s in {res.wall_s:.3f} s wall: '
         f'{res.real_time_factor:.1f} x real time end to end with {res.integrator} (model '
         f'{res.model_s:.3f} s, bag reading, writing and set-up {res.wall_s - res.model_s:.3f} s)')
-    say(f'split: model {res.model_s:.3f} s, reading {res.read_s:.3f} s, writing '
+    say(f'split (wall): model {res.model_s:.3f} s, bag reading {res.read_s:.3f} s, writing '
         f'{res.write_s:.3f} s, set-up {res.setup_s:.3f} s, other {res.other_s:.3f} s; '
-        f'{res.real_time_factor:.1f} x real time')
+        f'{res.real_time_factor:.1f} x real time with {res.integrator}; CPU {res.cpu_s:.3f} s '
+        f'of {res.wall_s:.3f} s wall')
     if bad:
         for d in bad:
             why = (f'{d.replayed} messages replayed, {d.recorded} recorded'
