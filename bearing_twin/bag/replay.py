@@ -175,6 +175,7 @@ class ReplayResult:
         integrator: the runner's integrator ('rk4' or 'implicit').
         cpu_s: CPU time of the process during the replay, s (below wall_s on a shared
             machine: the time the other jobs took).
+        model_cpu_s: CPU time spent in the runner, s.
 
     """
 
@@ -193,6 +194,7 @@ class ReplayResult:
     setup_s: float = 0.0
     integrator: str = ''
     cpu_s: float = 0.0
+    model_cpu_s: float = 0.0
 
     @property
     def other_s(self) -> float:
@@ -309,8 +311,9 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
                 else rb.qos_profile()]
         replayed: dict[str, list[tuple[int, np.ndarray]]] = {rel: [] for rel in outputs}
         run = _run_timeline if isinstance(events, Timeline) else _run
-        results, model_s, span, write_s = run(runner, events, names, writer, keep_results,
-                                              replayed if source == 'events' else None)
+        results, model_s, span, write_s, model_cpu = run(
+            runner, events, names, writer, keep_results,
+            replayed if source == 'events' else None)
     except BaseException:
         rec.close()
         if writer is not None:
@@ -330,24 +333,25 @@ def replay(path: str | Path, out: str | Path | None = None, *, follow_events: bo
                         writer.count if writer is not None else 0, notes, metadata, inputs,
                         model_s, times.get('read_s', 0.0) + times['open_s'], write_s,
                         times.get('setup_s', 0.0), runner.config.integrator,
-                        time.process_time() - cpu0)
+                        time.process_time() - cpu0, model_cpu)
 
 
 def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
          writer: BagWriter | None, keep: bool, replayed: dict | None
-         ) -> tuple[list, float, float, float]:
+         ) -> tuple[list, float, float, float, float]:
     """
     Apply the events; write outputs and the event log (one JSON list per chunk).
 
     Returns the results (if ``keep``), the wall time spent in the runner (s), the model
-    time covered (s) and the wall time encoding and writing (s). ``replayed`` collects the
-    numbers of every output for comparisons.
+    time covered (s), the wall time encoding and writing (s) and the CPU time in the runner
+    (s). ``replayed`` collects the numbers of every output for comparisons.
     """
     outputs = names.outputs
     results = []
     t_first = t_last = None
     clock = time.perf_counter
-    model_s = write_s = 0.0
+    model_s = write_s = model_cpu = 0.0
+    cpu = time.process_time
     batch: list[dict] = []
     batch_ns = 0
     dumps = _EVENT_LOG.encode
@@ -361,10 +365,11 @@ def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
     bar = Progress('replay', max(events[-1][1].get('t', 0.0) - t_start, 0.0) if events else 0.0)
     pending: list[tuple[str, str, int, bytes]] = []
     for seq, (t_ns, event) in enumerate(events):
-        c0 = clock()
+        c0, p0 = clock(), cpu()
         result = runner.apply(event)
         c1 = clock()
         model_s += c1 - c0
+        model_cpu += cpu() - p0
         if result is not None:
             bar.update(min(max(result.t - t_start, 0.0), bar.total))
         if writer is not None:
@@ -403,7 +408,7 @@ def _run(runner: TwinRunner, events: list[tuple[int, dict]], names: TopicMap,
     write_s += clock() - c1
     bar.close()
     span = (t_last - t_first) if t_first is not None else 0.0
-    return results, model_s, span, write_s
+    return results, model_s, span, write_s, model_cpu
 
 
 FLUSH = 4096
@@ -412,7 +417,7 @@ FLUSH = 4096
 
 def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
                   writer: BagWriter | None, keep: bool, replayed: dict | None
-                  ) -> tuple[list, float, float, float]:
+                  ) -> tuple[list, float, float, float, float]:
     """
     :func:`_run` for the columns of a rig bag's timeline: the same events, results and bag.
 
@@ -424,7 +429,8 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
     results = []
     t_first = t_last = None
     clock = time.perf_counter
-    model_s = write_s = 0.0
+    model_s = write_s = model_cpu = 0.0
+    cpu = time.process_time
     encode = codec.encode
     encoder = codec.OutputEncoder()
     if writer is not None:
@@ -436,18 +442,21 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
     t_ns_list = tl.t_ns.tolist()
     values = tl.value.tolist()
     finite = np.isfinite(tl.value) | (tl.kind == CHUNK)
-    texts = _event_texts(kinds, t_s, values)
+    c0 = clock()
+    texts = _event_texts(kinds, t_s, values) if writer is not None else []
+    write_s += clock() - c0
     chunk_at = np.flatnonzero(tl.kind == CHUNK).tolist()
     bar = Progress('replay', max(t_s[-1] - t_s[0], 0.0) if t_s else 0.0)
     pending: list[tuple[str, str, int, bytes]] = []
     logged = 0  # first event not in the event log yet
     prev = 0  # first event not applied yet
     for c in chunk_at:
-        c0 = clock()
+        c0, p0 = clock(), cpu()
         _apply_window(runner, kinds, t_s, values, prev, c)
         result = runner.apply({'kind': 'chunk', 't': t_s[c]})
         c1 = clock()
         model_s += c1 - c0
+        model_cpu += cpu() - p0
         prev = c + 1
         if result is None:
             continue
@@ -479,9 +488,10 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
             writer.write_many(pending)
             pending = []
         write_s += clock() - c1
-    c0 = clock()
+    c0, p0 = clock(), cpu()
     _apply_window(runner, kinds, t_s, values, prev, len(kinds))  # samples after the last chunk
     model_s += clock() - c0
+    model_cpu += cpu() - p0
     c1 = clock()
     if writer is not None:
         if logged < len(kinds):
@@ -492,7 +502,7 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
     write_s += clock() - c1
     bar.close()
     span = (t_last - t_first) if t_first is not None else 0.0
-    return results, model_s, span, write_s
+    return results, model_s, span, write_s, model_cpu
 
 
 def _apply_window(runner: TwinRunner, kinds: list[int], t_s: list[float],

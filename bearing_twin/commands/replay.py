@@ -10,6 +10,7 @@ replayed from its shaft speed and load messages on a fixed chunk period.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from ..bag.replay import InputOptions, replay
@@ -124,8 +125,11 @@ def run(args: argparse.Namespace) -> int:
         f'{res.model_s:.3f} s, bag reading, writing and set-up {res.wall_s - res.model_s:.3f} s)')
     say(f'split (wall): model {res.model_s:.3f} s, bag reading {res.read_s:.3f} s, writing '
         f'{res.write_s:.3f} s, set-up {res.setup_s:.3f} s, other {res.other_s:.3f} s; '
-        f'{res.real_time_factor:.1f} x real time with {res.integrator}; CPU {res.cpu_s:.3f} s '
-        f'of {res.wall_s:.3f} s wall')
+        f'{res.real_time_factor:.1f} x real time with {res.integrator}')
+    say(f'CPU: {res.cpu_s:.3f} s of {res.wall_s:.3f} s wall, model {res.model_cpu_s:.3f} s, '
+        f'bag I/O and set-up {res.cpu_s - res.model_cpu_s:.3f} s: '
+        f'{res.simulated_s / res.cpu_s if res.cpu_s > 0 else math.inf:.1f} x real time per '
+        'CPU second')
     if bad:
         for d in bad:
             why = (f'{d.replayed} messages replayed, {d.recorded} recorded'
