@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import cdr
 from .errors import DecodeError, EncodeError
 from .typestore import decode, typestore
 from ..interface import topics as tp
@@ -406,3 +407,65 @@ class OutputEncoder:
                 cdr.u32(stride)
             cdr.u32(0)
         return _prefix(('fma', dims, 0), build_prefix)
+
+    def block(self, results: list) -> list[list[tuple[tp.Topic, bytes]]]:
+        """
+        Return :meth:`messages` of several results, the model outputs encoded with numpy.
+
+        Each model output message is the bytes of the first result's message with its
+        stamp and numbers replaced (:mod:`.cdr` finds where they are); the first result of
+        each block is checked against the generic path as in :meth:`messages`.
+        """
+        if not self.direct or len(results) < 2:
+            return [self.messages(r) for r in results]
+        outs = [r.outputs for r in results]
+        try:
+            encoded = {name: self._column(name, outs, results[0])
+                       for name in _DIRECT}
+        except (ValueError, cdr.LayoutError):
+            encoded = None
+        if encoded is None:
+            self.direct = False
+            return [self.messages(r) for r in results]
+        blocks = []
+        for i, result in enumerate(results):
+            blocks.append([(row, encoded[row.name][i] if row.name in encoded
+                            else encode(row.msgtype, row.fill(result)))
+                           for row in tp.PUBLISHED if row.is_due(result)])
+        self.count += len(results)
+        generic = [(row, encode(row.msgtype, row.fill(results[0])))
+                   for row in tp.PUBLISHED if row.is_due(results[0])]
+        if generic != blocks[0]:
+            self.direct = False
+            return [self.messages(r) for r in results]
+        return blocks
+
+    def _column(self, name: str, outs: list, first: Any) -> list[bytes]:
+        """Return the messages of one model output topic for every Outputs row."""
+        kind, field = _DIRECT[name]
+        row = next(r for r in tp.OUTPUT_TOPICS if r.name == name)
+        values = np.array([getattr(o, field)[0] for o in outs], dtype='<f8')
+        m = values.shape[0]
+        if kind in ('scalar', 'finite'):
+            if kind == 'finite':
+                values = np.where(np.isfinite(values), values, np.nan)
+            block = np.empty((m, 12), dtype=np.uint8)
+            block[:, :4] = np.frombuffer(_LE, dtype=np.uint8)
+            block[:, 4:] = values.reshape(m, 1).view(np.uint8)
+        else:
+            template = np.frombuffer(self._direct(row, first), dtype=np.uint8)
+            n = values.shape[1]
+            block = np.tile(template, (m, 1))
+            if kind == 'joints':
+                lay = cdr.layout(cdr.JOINT_STATE, template.tobytes())
+                (_, at, count), = [a for a in lay.arrays if a[0] == 'velocity']
+                stamps = b''.join([_stamp_bytes({'stamp': float(o.t[0])}) for o in outs])
+                block[:, 4:12] = np.frombuffer(stamps, dtype=np.uint8).reshape(m, 8)
+            else:
+                at, count = template.size - 8 * n, n
+            if count != n:
+                raise ValueError('element count changed')
+            block[:, at:at + 8 * n] = np.ascontiguousarray(values).view(np.uint8).reshape(m, -1)
+        raw = block.tobytes()
+        size = block.shape[1]
+        return [raw[k:k + size] for k in range(0, m * size, size)]

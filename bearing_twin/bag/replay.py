@@ -423,15 +423,18 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
 
     The samples between two chunks go to the runner at once where it can take them
     (:meth:`TwinRunner.apply_samples`), else one by one; the event log is formatted from
-    the columns (the text of ``json.dumps`` of the events, checked in the tests).
+    the columns (the text of ``json.dumps`` of the events, checked in the tests), and the
+    outputs are encoded in blocks of :data:`BLOCK` results. ``replayed`` must be None: a
+    rig bag has no recorded outputs to compare.
     """
+    if replayed is not None:
+        raise ValueError('a rig bag has no recorded outputs to compare')
     outputs = names.outputs
     results = []
     t_first = t_last = None
     clock = time.perf_counter
     model_s = write_s = model_cpu = 0.0
     cpu = time.process_time
-    encode = codec.encode
     encoder = codec.OutputEncoder()
     if writer is not None:
         writer.connection(names.events, tp.STRING)
@@ -447,7 +450,7 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
     write_s += clock() - c0
     chunk_at = np.flatnonzero(tl.kind == CHUNK).tolist()
     bar = Progress('replay', max(t_s[-1] - t_s[0], 0.0) if t_s else 0.0)
-    pending: list[tuple[str, str, int, bytes]] = []
+    block: list[tuple[tuple, Any]] = []  # (event log message, result) of each chunk
     logged = 0  # first event not in the event log yet
     prev = 0  # first event not applied yet
     for c in chunk_at:
@@ -461,32 +464,19 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
         if result is None:
             continue
         bar.update(min(max(result.t - t_s[0], 0.0), bar.total))
-        if writer is not None:
-            text = _event_log(texts, kinds, t_s, values, logged, c + 1,
-                              bool(finite[logged:c + 1].all()))
-            pending.append((names.events, tp.STRING, t_ns_list[c], _string_cdr(text)))
-            logged = c + 1
         if t_first is None:
             t_first = result.t
         t_last = result.t
         if keep:
             results.append(result)
-        if writer is None and replayed is None:
+        if writer is None:
             continue
-        out_ns = ns_of_seconds(result.t)
-        if replayed is None:
-            for row, data in encoder.messages(result):
-                topic, msgtype = outputs[row.name]
-                pending.append((topic, msgtype, out_ns, data))
-        else:
-            for row, fields in tp.result_messages(result):
-                topic, msgtype = outputs[row.name]
-                replayed[row.name].append((out_ns, row.numbers(fields)))
-                if writer is not None:
-                    pending.append((topic, msgtype, out_ns, encode(msgtype, fields)))
-        if len(pending) >= FLUSH:
-            writer.write_many(pending)
-            pending = []
+        text = _event_log(texts, kinds, t_s, values, logged, c + 1,
+                          bool(finite[logged:c + 1].all()))
+        logged = c + 1
+        block.append(((names.events, tp.STRING, t_ns_list[c], _string_cdr(text)), result))
+        if len(block) >= BLOCK:
+            _write_block(writer, encoder, block, outputs)
         write_s += clock() - c1
     c0, p0 = clock(), cpu()
     _apply_window(runner, kinds, t_s, values, prev, len(kinds))  # samples after the last chunk
@@ -494,15 +484,33 @@ def _run_timeline(runner: TwinRunner, tl: Timeline, names: TopicMap,
     model_cpu += cpu() - p0
     c1 = clock()
     if writer is not None:
+        _write_block(writer, encoder, block, outputs)
         if logged < len(kinds):
-            pending.append((names.events, tp.STRING, t_ns_list[-1], _string_cdr(
+            writer.write_many([(names.events, tp.STRING, t_ns_list[-1], _string_cdr(
                 _event_log(texts, kinds, t_s, values, logged, len(kinds),
-                           bool(finite[logged:].all())))))
-        writer.write_many(pending)
+                           bool(finite[logged:].all()))))])
     write_s += clock() - c1
     bar.close()
     span = (t_last - t_first) if t_first is not None else 0.0
     return results, model_s, span, write_s, model_cpu
+
+
+BLOCK = 500
+"""Results whose messages are encoded together (:meth:`.codec.OutputEncoder.block`)."""
+
+
+def _write_block(writer: BagWriter, encoder: codec.OutputEncoder, block: list,
+                 outputs: dict[str, tuple[str, str]]) -> None:
+    """Write the event log message and the outputs of each chunk of a block, in order."""
+    items = []
+    for (log, result), messages in zip(block, encoder.block([r for _, r in block])):
+        items.append(log)
+        out_ns = ns_of_seconds(result.t)
+        for row, data in messages:
+            topic, msgtype = outputs[row.name]
+            items.append((topic, msgtype, out_ns, data))
+    writer.write_many(items)
+    block.clear()
 
 
 def _apply_window(runner: TwinRunner, kinds: list[int], t_s: list[float],
