@@ -239,7 +239,8 @@ def _bad_rig(tmp_path):
         stamp = 0 if k % 97 == 0 else ns  # zero stamp: the receive time is the time
         msgs.append(('/rig/joint_states', JS, ns + 300_000,
                      joint_state(stamp, [2 * w, w], names=names)))
-        msgs.append(('/rig/load_cell', WR, ns + 200_000, wrench(ns, 3.0 * k, -4.0, 1e6)))
+        fx = 3.0 * (k % 50) if k != 60 else math.nan  # repeated readings, one NaN
+        msgs.append(('/rig/load_cell', WR, ns + 200_000, wrench(ns, fx, -4.0, 1e6)))
     return write_bag(tmp_path / 'bad', msgs)
 
 

@@ -272,13 +272,14 @@ def _same(got: Any, t_ns: int, value: float) -> bool:
 
 
 def _group_samples(adapter: ip.InputAdapter, group: cdr.Group, arrival: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, str] | list:
+                   ) -> tuple[np.ndarray, np.ndarray, str] | list | None:
     """
     Return the samples of one decoded group: (t_ns, values, '') or (None, None, reason).
 
-    JointState and Float64 take their values by selection, checked against the adapter on
-    the first, middle and last message; anything else (the wrench norm, whose arithmetic is
-    the adapter's own) returns the adapter's per-message results as a list.
+    JointState and Float64 take their values by selection, the wrench its norm by the
+    adapter's own arithmetic once per distinct force; each is checked against the adapter
+    on the first, middle and last message, and on a difference the adapter's per-message
+    results are returned as a list. None: no batched rule for this adapter.
     """
     stamps = group.stamps
     m = stamps.size
@@ -299,10 +300,24 @@ def _group_samples(adapter: ip.InputAdapter, group: cdr.Group, arrival: np.ndarr
 
         def parts(i: int) -> float:
             return float(values[i])
+    elif isinstance(adapter, ip.WrenchLoad):
+        # the norm is the adapter's own arithmetic, once per distinct force (load cells
+        # repeat their quantised readings); the time is the stamp rule
+        forces = np.ascontiguousarray(group.arrays['wrench'][:, :3])
+        distinct, which = np.unique(forces.view(np.dtype((np.void, 24))).reshape(-1),
+                                    return_inverse=True)
+        norms = [adapter.sample((1, f), 1) for f in
+                 distinct.view('<f8').reshape(-1, 3).tolist()]
+        if any(isinstance(g, str) for g in norms):
+            return [adapter.sample((s, f), a) for s, f, a in
+                    zip(stamps.tolist(), forces.tolist(), arrival.tolist())]
+        values = np.array([g[1] for g in norms], dtype=np.float64)[which.reshape(-1)]
+        times = np.where(stamps > 0, stamps, arrival)
+
+        def parts(i: int) -> tuple:
+            return int(stamps[i]), forces[i].tolist()
     else:
-        forces = group.arrays['wrench'][:, :3].tolist()
-        return [adapter.sample((s, f), a) for s, f, a in
-                zip(stamps.tolist(), forces, arrival.tolist())]
+        return None
     for i in sorted({0, m // 2, m - 1}):
         if not _same(adapter.sample(parts(i), int(arrival[i])), int(times[i]),
                      float(values[i])):
@@ -336,6 +351,9 @@ def input_columns(rec: Recording, wanted: dict[str, ip.InputAdapter],
         singles: list[tuple[int, Any]] = []
         for group in groups:
             got = _group_samples(adapter, group, arrival[group.rows])
+            if got is None:
+                rest = np.concatenate([rest, group.rows])
+                continue
             if isinstance(got, list):
                 if any(isinstance(g, str) for g in got):
                     singles.extend(zip(group.rows.tolist(), got))
