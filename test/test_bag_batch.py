@@ -405,3 +405,41 @@ def test_batched_replay_writes_the_bag_of_the_per_message_replay(tmp_path, monke
     assert any(isinstance(e.get('value'), float) and math.isnan(e['value']) for e in events)
     health = replay(tmp_path / 'fast', keep_results=True).results[-1].health
     assert health.speed_rejected == 2  # the NaN samples, refused by the runner as live
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(names, st.integers(0, 2**32 - 1), st.integers(0, 2**32 - 1)),
+                max_size=3), st.integers(0, 2**32 - 1), arrays)
+def test_float64_multi_array_numbers_as_rosbags(dims, offset, data):
+    fma = 'std_msgs/msg/Float64MultiArray'
+    dim = TS.types['std_msgs/msg/MultiArrayDimension']
+    msg = TS.types[fma](layout=TS.types['std_msgs/msg/MultiArrayLayout'](
+        dim=[dim(label=lab, size=s, stride=k) for lab, s, k in dims], data_offset=offset),
+        data=np.array(data, dtype=float))
+    raw = bytes(TS.serialize_cdr(msg, fma))
+    assert _same_floats(cdr.numbers(fma, raw, 'data'), TS.deserialize_cdr(raw, fma).data)
+    with pytest.raises(cdr.LayoutError):
+        cdr.numbers(fma, raw[:-9] if data else raw[:-5], 'data')
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 6), st.integers(1, 4), st.data())
+def test_compare_at_once_is_pair_by_pair(n, width, data):
+    values = st.lists(st.one_of(st.floats(-1e3, 1e3), st.just(math.nan), st.just(math.inf)),
+                      min_size=width, max_size=width)
+    rec = [np.array(data.draw(values)) for _ in range(n)]
+    rep = [np.array(data.draw(values)) for _ in range(n + data.draw(st.integers(0, 1)))]
+    got = replay_module.compare(rec, rep, '/x', 'u')
+    diffs, worst, nan_mismatch = [], 0.0, 0
+    for a, b in zip(rec, rep):
+        fa, fb = np.isfinite(a), np.isfinite(b)
+        nan_mismatch += int(np.count_nonzero(fa != fb))
+        d = np.abs(a[fa & fb] - b[fa & fb])
+        diffs.append(d)
+        if d.size:
+            worst = max(worst, float(np.max(d / np.maximum(1.0, np.abs(a[fa & fb])))))
+    flat = np.concatenate(diffs) if diffs else np.zeros(0)
+    assert (got.recorded, got.replayed, got.nan_mismatch) == (n, len(rep), nan_mismatch)
+    assert got.worst == worst
+    assert got.max_abs == (float(np.max(flat)) if flat.size else 0.0)
+    assert got.rms == (float(np.sqrt(np.mean(flat ** 2))) if flat.size else 0.0)

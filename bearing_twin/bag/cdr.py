@@ -12,7 +12,8 @@ padding, corrupt) is left to the caller's per-message path (:func:`.codec.input_
 which falls back to rosbags' deserialiser).
 
 Types: ``sensor_msgs/msg/JointState``, ``geometry_msgs/msg/WrenchStamped``,
-``std_msgs/msg/Float64``. No rosbags here.
+``std_msgs/msg/Float64`` (the inputs) and ``std_msgs/msg/Float64MultiArray`` (read back from
+the outputs; its layout's constant bytes are the dimensions). No rosbags here.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ import numpy as np
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 WRENCH = 'geometry_msgs/msg/WrenchStamped'
 FLOAT64 = 'std_msgs/msg/Float64'
-TYPES = (JOINT_STATE, WRENCH, FLOAT64)
+FLOAT64_ARRAY = 'std_msgs/msg/Float64MultiArray'
+TYPES = (JOINT_STATE, WRENCH, FLOAT64, FLOAT64_ARRAY)
 
 HEAD = 4
 """Bytes of the encapsulation header before the CDR body."""
@@ -53,7 +55,8 @@ class Layout:
         size: length of the message, bytes (trailing padding included).
         end: offset after the last field (bytes after it are padding, ignored).
         stamp: offset of the header stamp (sec int32, nanosec uint32), or -1 (no header).
-        names: JointState joint names.
+        names: JointState joint names (constant within a layout; the frame_id and a
+            Float64MultiArray's dimensions are in the constant bytes too).
         arrays: name -> (offset, count) of each float64 field or sequence, in order.
 
     """
@@ -127,6 +130,17 @@ def layout(msgtype: str, data: bytes) -> Layout:
     try:
         if msgtype == FLOAT64:
             return Layout(len(data), body.take(8) + 8, -1, (), (('data', HEAD, 1),))
+        if msgtype == FLOAT64_ARRAY:
+            n = body.u32()
+            if n > body.size:
+                raise LayoutError('bad dimension count')
+            for _ in range(n):
+                body.string()  # label
+                body.u32()  # size
+                body.u32()  # stride
+            body.u32()  # data_offset
+            at, count = body.doubles()
+            return Layout(len(data), HEAD + body.pos, -1, (), (('data', at, count),))
         stamp = body.header()
         if msgtype == WRENCH:
             body.align(8)
@@ -221,3 +235,12 @@ def _arrays(block: np.ndarray, lay: Layout) -> dict[str, np.ndarray]:
         raw = np.ascontiguousarray(block[:, at:at + 8 * count])
         out[name] = raw.view('<f8').reshape(block.shape[0], count).astype(np.float64)
     return out
+
+
+def numbers(msgtype: str, data: bytes, field: str) -> np.ndarray:
+    """Return the float64 array ``field`` of one message; LayoutError if it has no layout."""
+    lay = layout(msgtype, data)
+    for name, at, count in lay.arrays:
+        if name == field:
+            return np.frombuffer(data, dtype='<f8', count=count, offset=at).astype(np.float64)
+    raise LayoutError(f'{msgtype} has no field {field}')

@@ -314,9 +314,19 @@ def reading(topic: tp.Topic, data: bytes, name: str = '') -> Any:
     return topic.read(_decoded(topic, data, name))
 
 
+_ARRAY_FIELD = {tp.JOINT_STATE: 'velocity', tp.FLOAT64_ARRAY: 'data'}
+"""The field the topic rows of these output types read (``_velocity``, ``_array``)."""
+
+
 def _decoded(topic: tp.Topic, data: bytes, name: str) -> Any:
     if topic.msgtype == tp.FLOAT64:  # fast path: the hottest output type
         return {'data': decode_float64(data)}
+    field = _ARRAY_FIELD.get(topic.msgtype)
+    if field is not None and topic.name in _DIRECT:  # the model outputs: their one array
+        try:
+            return {field: cdr.numbers(topic.msgtype, data, field)}
+        except cdr.LayoutError:
+            pass
     return decode(data, topic.msgtype, name)
 
 

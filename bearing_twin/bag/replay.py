@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from operator import itemgetter
 from pathlib import Path
 import struct
 import time
@@ -132,6 +133,23 @@ def compare(recorded: list[np.ndarray], replayed: list[np.ndarray], topic: str,
     diffs: list[np.ndarray] = []
     worst = 0.0
     nan_mismatch = 0
+    shapes = {np.shape(a) for a in recorded[:n]} | {np.shape(b) for b in replayed[:n]}
+    if n and len(shapes) == 1:
+        # one shape: all pairs at once (row-major order: the same values, in the same order,
+        # as pair by pair below)
+        a_all = np.asarray(recorded[:n], dtype=float)
+        b_all = np.asarray(replayed[:n], dtype=float)
+        fa, fb = np.isfinite(a_all), np.isfinite(b_all)
+        nan_mismatch = int(np.count_nonzero(fa != fb))
+        both = fa & fb
+        a_both = a_all[both]
+        flat = np.abs(a_both - b_all[both])
+        if flat.size:
+            worst = float(np.max(flat / np.maximum(1.0, np.abs(a_both))))
+        max_abs = float(np.max(flat)) if flat.size else 0.0
+        rms = float(np.sqrt(np.mean(flat ** 2))) if flat.size else 0.0
+        return TopicDiff(topic, unit, len(recorded), len(replayed), max_abs, rms, worst,
+                         nan_mismatch)
     for a, b in zip(recorded[:n], replayed[:n]):
         if a.shape != b.shape:
             nan_mismatch += 1
@@ -579,6 +597,10 @@ def recorded_diffs(rec: Recording, outputs: dict[str, tuple[str, str]],
 
 def _in_order(stamped: list[tuple[int, np.ndarray]]) -> list[np.ndarray]:
     """Return the numbers of stamped messages, ordered by stamp, then by value (NaN as 0)."""
+    stamps = [t_ns for t_ns, _ in stamped]
+    if len(set(stamps)) == len(stamps):  # no two alike: the stamps alone give the order
+        return [numbers for _, numbers in sorted(stamped, key=itemgetter(0))]
+
     def key(item: tuple[int, np.ndarray]) -> tuple:
         t_ns, numbers = item
         return (t_ns, tuple(np.nan_to_num(np.asarray(numbers, dtype=float).ravel()).tolist()))
