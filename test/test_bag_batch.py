@@ -161,16 +161,25 @@ def _messages_of(rec, topics):
     return out
 
 
+def _count(path):
+    rec = open_bag(path)
+    n = sum(len(v[0]) for v in _messages_of(rec, sorted(rec.topics)).values())
+    rec.close()
+    return n
+
+
 def _assert_columns_match(path):
     rec = open_bag(path)
     topics = sorted(rec.topics)
-    cols = rec.columns(topics)
-    ref = _messages_of(rec, topics)
-    for t in topics:
-        assert cols[t][0].tolist() == ref[t][0], t
-        assert [bytes(d) for d in cols[t][1]] == ref[t][1], t
+    unlatched = [t for t in topics if t not in rec._latched]  # the chunk path for all files
+    for wanted in (topics, unlatched):
+        cols = rec.columns(wanted)
+        ref = _messages_of(rec, wanted)
+        for t in wanted:
+            assert cols[t][0].tolist() == ref[t][0], t
+            assert [bytes(d) for d in cols[t][1]] == ref[t][1], t
     rec.close()
-    return sum(len(v[0]) for v in ref.values())
+    return _count(path)
 
 
 def test_columns_read_what_messages_reads(tmp_path):
