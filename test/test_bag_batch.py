@@ -139,6 +139,12 @@ def test_what_has_no_layout_is_left_to_the_per_message_path():
     assert set(rest.tolist()) == {1, 4}  # big endian and truncated: one by one
     assert sorted((g.layout.names, g.rows.tolist()) for g in groups) == [
         (('motor', 'shaft'), [0, 5]), (('motor', 'shaft'), [3]), (('shaft', 'motor'), [2])]
+    # long arrays
+    long = np.linspace(-1e300, 1e300, 5001)
+    data = _js(3, 4, 'gearbox', ['shaft'] * 3, long[:7], long, long[::-1])
+    (g,), rest = cdr.decode(JS, [data] * 3)
+    assert not rest.size and _same_floats(g.arrays['velocity'][2], long)
+    assert _same_floats(g.arrays['effort'][0], long[::-1])
     # odd string lengths: the alignment after each name differs
     for frame in ('', 'a', 'ab', 'abc', 'abcd', 'abcde'):
         data = _js(1, 2, frame, ['x' * k for k in range(1, 6)], [], [9.5, -1.0], [])
