@@ -254,7 +254,7 @@ def _bad_rig(tmp_path):
         stamp = 0 if k % 97 == 0 else ns  # zero stamp: the receive time is the time
         msgs.append(('/rig/joint_states', JS, ns + 300_000,
                      joint_state(stamp, [2 * w, w], names=names)))
-        fx = 3.0 * (k % 50) if k != 60 else math.nan  # repeated readings, one NaN
+        fx = 3.0 * (k % 50) if k not in (51, 60) else math.nan  # repeated readings, NaNs
         msgs.append(('/rig/load_cell', WR, ns + 200_000, wrench(ns, fx, -4.0, 1e6)))
     return write_bag(tmp_path / 'bad', msgs)
 
@@ -420,6 +420,7 @@ def test_batched_replay_writes_the_bag_of_the_per_message_replay(tmp_path, monke
     assert any(isinstance(e.get('value'), float) and math.isnan(e['value']) for e in events)
     health = replay(tmp_path / 'fast', keep_results=True).results[-1].health
     assert health.speed_rejected == 2  # the NaN samples, refused by the runner as live
+    assert health.load_rejected == (2 if load_value is None else 0)
 
 
 @settings(max_examples=50, deadline=None)
