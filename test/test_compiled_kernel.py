@@ -57,10 +57,14 @@ def _run(args, cache_dir):
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
+# Two cases cover every compiled function of the integrators (each cold compile costs
+# 30-50 s of CPU): the ball RK4 with the 8-lane element pass, and the roller implicit
+# integrator with the 4-lane pass and all of model/implicit.py. The other two were checked
+# when this test was written (6304 implicit, Harris RK4: equal).
 @pytest.mark.parametrize('args', [
-    ('6304', 'rk4', '5', '500', '0.02'),          # balls: the 8-lane element pass
-    ('harris1966', 'rk4', '1000', '500', '0.01'),  # rollers: the 4-lane element pass
-], ids=['6304-rk4', 'harris-rk4'])
+    ('6304', 'rk4', '5', '500', '0.02'),
+    ('harris1966', 'implicit', '1000', '500', '0.01'),
+], ids=['6304-rk4', 'harris-implicit'])
 def test_a_compiled_and_a_cached_kernel_compute_the_same_bits(tmp_path, args):
     compiled = _run(args, tmp_path)
     assert compiled['misses'] > 0 and compiled['hits'] == 0, compiled

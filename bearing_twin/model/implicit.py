@@ -175,6 +175,7 @@ def _pass_law(s, omega_i, W, p, ds, hub, law, exact):
     theta_j is referred to the cage angle of s itself. Returns the number of elements beyond
     the series range of the rotation (only with ``exact`` false).
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     n_b = int(p[K.P_NB])
     psi_c = s[K.IPSIC]
     omega_c = s[K.IWC]
@@ -232,6 +233,7 @@ def _pass_law(s, omega_i, W, p, ds, hub, law, exact):
 @nb.njit(**_JIT)
 def _pass(s, omega_i, W, p, ds, hub, law):
     """:func:`_pass_law` with the sin/cos fall-back when an element is beyond the series."""
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     if _pass_law(s, omega_i, W, p, ds, hub, law, False) > 0.0:
         _pass_law(s, omega_i, W, p, ds, hub, law, True)
 
@@ -244,6 +246,7 @@ def _stage(s, omega_i, W, p, ds, forces, rates, law, wide):
     The same right-hand side as :func:`_pass`, laid out for speed: theta_j is referred to
     the cage angle of s, with the sin/cos fall-back of the kernel.
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     psi = s[K.IPSIC]
     c = math.cos(psi)
     sn = math.sin(psi)
@@ -270,6 +273,7 @@ def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, l
     one hub state perturbed; E[j] (the energy rows) from the same passes; Jw (d f / d omega_i,
     all rows) from one pass with the shaft speed perturbed. 12 passes in all.
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     n_b = int(p[K.P_NB])
     m = s.shape[0]
     for q in range(m):
@@ -324,6 +328,7 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
     E and Jw (d f / d omega_i, all rows) as :func:`_jacobian_fd` does. Returns the number of
     elements beyond the series range of the rotation (only with ``exact`` false).
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     n_b = int(p[K.P_NB])
     psi_c = s[K.IPSIC]
     omega_c = s[K.IWC]
@@ -617,6 +622,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law):
     One element pass in place of the 12 of :func:`_jacobian_fd`; it also writes f0 and hub0
     (the pass at s, as :func:`_pass`).
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     if _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, False) > 0.0:
         _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, True)
 
@@ -624,6 +630,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law):
 @nb.njit(**_JIT)
 def _lu(a, piv, n):
     """LU factors with partial pivoting of the n x n matrix a, in place (piv: row swaps)."""
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     for col in range(n):
         best = col
         big = abs(a[col, col])
@@ -649,6 +656,7 @@ def _lu(a, piv, n):
 @nb.njit(**_JIT)
 def _lu_solve(a, piv, x, n):
     """Solve (factors of :func:`_lu`) a x = x in place for one vector x of length n."""
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     for col in range(n):
         r = piv[col]
         if r != col:
@@ -682,6 +690,7 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     hub rows IXD, IYD (minus the sums over m_i) and IWC (R_m / J_c times the torque sum).
     ``piv`` and ``col`` are not used (the 5 x 5 blocks of before needed them).
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     n_b = int(p[K.P_NB])
     sc0 = -gh / p[K.P_MI]
     sc2 = gh * p[K.P_RM] / p[K.P_JC]
@@ -762,6 +771,7 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
 
     kh (N_HUB) is scratch; ``piv`` and ``y`` are not used.
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     n_b = int(p[K.P_NB])
     sc0 = -gh / p[K.P_MI]
     sc2 = gh * p[K.P_RM] / p[K.P_JC]
@@ -1003,6 +1013,7 @@ def _error(s, k1, k2, h, n_b, n_dyn):
     ROS2's solution less the first-order y + h k1: h (k1 + k2) / 2, on the dynamic states,
     each against ERR_ABS (or ERR_ABS_LOC) + ERR_REL |y|. NaN for a non-finite step.
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     worst = 0.0
     at = 0
     for q in range(K.HEAD):
@@ -1054,6 +1065,8 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
 
     ``wide``: the stages use the kernel's one-iteration pass for 5 to 8 balls.
     """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
+    K.fm.prefer_wide_vectors(wide)
     m = s.shape[0]
     n_b = int(p[K.P_NB])
     f0 = vec[0]
