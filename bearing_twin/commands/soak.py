@@ -6,10 +6,12 @@ and recording on (:mod:`bearing_twin.ros.soak`): JointState speed and WrenchStam
 1 kHz each, varying within the envelope (100 to 1000 rad/s, 500 or 3000 N), 1 % of the
 samples garbage (NaN, inf, 1e200, stamps an hour ahead, nanosec 4e9, truncated bytes, ...),
 and every ``--fault-period`` s in turn a ``~/reset`` call, a 2 s backwards clock jump and a
-load step. Then it prints
+load step. It measures after a warm-up (``--warm-up``, 30 s) in which each of those happens
+once, the speed sweeps its whole range and several recorded files are closed: the node's
+one-off allocations of those first times are not counted as growth. Then it prints
 
 - restarts of the node and exceptions (tracebacks, and exceptions caught in callbacks);
-- the node's RSS and CPU per minute, and the RSS growth;
+- the node's RSS over the warm-up; its RSS and CPU per minute after it, and the RSS growth;
 - samples sent, used and rejected per reason (the node's own count, from /diagnostics);
 - dropped model time;
 - whether the recording replays exactly (``bearing-twin replay``, tolerance 1e-6).
@@ -41,6 +43,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--rate', type=float, default=1000.0,
                    help='rate of each input, Hz of simulated time (default 1000)')
     p.add_argument('--seed', type=int, default=1, help='seed of the garbage (default 1)')
+    p.add_argument('--warm-up', type=float, default=30.0, metavar='S',
+                   help='wall time fed before the measurement starts, s (default 30): the '
+                   'speed range, a reset, a clock jump, a load step up and down and several '
+                   'recorded files once, so that one-off allocations do not count as growth')
 
 
 def _by_time(rec, topics: dict) -> dict:
@@ -100,9 +106,10 @@ def _replays(path: Path, tmp: Path) -> tuple[bool, str]:
 
 def run(args: argparse.Namespace) -> int:
     from .common import CommandError
-    if not (args.duration >= 5.0 and args.fault_period > 0.0 and 1.0 <= args.rate <= 1e4):
-        raise CommandError('--duration must be >= 5 s, --fault-period > 0 s and --rate in '
-                           '[1, 10000] Hz')
+    if not (args.duration >= 5.0 and args.fault_period > 0.0 and 1.0 <= args.rate <= 1e4
+            and 0.0 <= args.warm_up <= 3600.0):
+        raise CommandError('--duration must be >= 5 s, --fault-period > 0 s, --rate in '
+                           '[1, 10000] Hz and --warm-up in [0, 3600] s')
     try:
         from ..ros.soak import soak
     except ImportError as exc:
@@ -111,7 +118,8 @@ def run(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else Path(tmp)
         try:
             f = soak(args.duration, out, args.fault_period, args.seed,
-                     sample_period_s=min(60.0, args.duration / 4), rate=args.rate)
+                     sample_period_s=min(60.0, args.duration / 4), rate=args.rate,
+                     warm_up_s=args.warm_up)
         except RuntimeError as exc:
             raise CommandError(str(exc)) from None
         return _report(f, Path(tmp))
@@ -122,7 +130,14 @@ def _report(f, tmp: Path) -> int:
     print(f'restarts: {f.restarts}; exceptions: {f.tracebacks} uncaught (tracebacks), '
           f'{f.caught} caught in callbacks; node exit codes {f.returncodes}')
     ok &= f.restarts == 0 and f.tracebacks == 0 and f.caught == 0
+    if f.warm_up_rss:
+        r0, r1 = f.warm_up_rss
+        print(f'warm-up: {f.warm_up_s:g} s (the speed range, a reset, a clock jump back, a load '
+              f'step up and down, recorded files; not in the figures below): RSS '
+              f'{r0 / 1e6:.1f} -> {r1 / 1e6:.1f} MB ({(r1 - r0) / 1e6:+.1f} MB, one-off)')
     if len(f.samples) >= 2:
+        print(f'RSS and CPU from the end of the warm-up (minute 0 = {f.samples[0][1] / 1e6:.1f} '
+              'MB):')
         print(f'{"minute":>6} {"RSS MB":>8} {"CPU cores":>10}')
         for (t0, _r0, c0), (t1, r1, c1) in zip(f.samples, f.samples[1:]):
             print(f'{t1 / 60.0:6.1f} {r1 / 1e6:8.1f} {(c1 - c0) / (t1 - t0):10.3f}')

@@ -7,7 +7,15 @@ time: inputs at 1 kHz each (``rate``), published in batches every 10 ms, that va
 envelope, with 1 % of them garbage (:data:`GARBAGE`), and now and then a ``~/reset`` call, a
 backwards ``/clock`` jump and a load step. It samples the node's RSS and CPU time once a
 minute (from /proc), keeps its last health status from ``/diagnostics``, counts what it
-sent, and stops the node with SIGTERM. The command (:mod:`bearing_twin.commands.soak`)
+sent, and stops the node with SIGTERM.
+
+The measurement starts after a warm-up (:data:`WARM_UP_S`) in which every code path of the
+node runs at least once: the whole speed range, every kind of garbage, a reset, a clock jump
+back, a load step up and down, and several recorded files closed. A node makes one-off
+allocations on those first times (DDS history payloads, the recorder's MCAP chunk and index
+buffers, the allocator's arenas reaching their working size): about 5 MB in its first half
+minute, then no more (docs/reliability.md). Counted from the first sample, that warm-up hid
+the steady state the soak is there to judge. The command (:mod:`bearing_twin.commands.soak`)
 prints the figures and replays the recording.
 """
 
@@ -51,6 +59,15 @@ GARBAGE_SHARE = 0.01
 T_START = 1000.0
 """Simulated time of the start, s."""
 
+WARM_UP_S = 30.0
+"""Default wall time of the warm-up before the measurement, s (six 5 s recorded files)."""
+
+SPEED_PERIOD_S = 60.0
+"""Period of the speed sine of the measurement, s (the warm-up sweeps it in its own time)."""
+
+WARM_UP_FAULTS = ('reset', 'clock jump', 'load step', 'load step')
+"""The faults of the warm-up, evenly spread over it (the load goes up and back down)."""
+
 GARBAGE = ('nan', 'inf', '-inf', '1e308', '1e200', 'subnormal', 'over the limit',
            'stamp 1 h ahead', 'nanosec 4e9', 'stamp zero', 'stamp 1970', 'no velocity',
            'no shaft joint', '1000 joints', 'truncated bytes', 'negative load')
@@ -77,6 +94,10 @@ class SoakFigures:
     recordings: list
     log: Path
     returncodes: list
+    warm_up_s: float = 0.0
+    """Wall time fed before the measurement (not in ``samples``, ``sent``, the faults), s."""
+    warm_up_rss: tuple = ()
+    """RSS of the node at the start and at the end of the warm-up, bytes (() if not read)."""
 
 
 def _proc(pid: int) -> tuple[int, float] | None:
@@ -120,9 +141,9 @@ class _Feeder:
         self.clock_pub.publish(Clock(clock=_time(self.t_ns)))
         return self.t_ns
 
-    def batch(self, wall_s: float) -> None:
+    def batch(self, wall_s: float, period_s: float = SPEED_PERIOD_S) -> None:
         """Send the samples due: one per input and sample period (simulated), up to the clock."""
-        speed = 550.0 + 450.0 * math.sin(2.0 * math.pi * wall_s / 60.0)  # 100..1000 rad/s
+        speed = 550.0 + 450.0 * math.sin(2.0 * math.pi * wall_s / period_s)  # 100..1000 rad/s
         step = self.spacing_ns
         if self.last_ns is None or self.last_ns >= self.t_ns:  # start, or a jump back
             self.last_ns = self.t_ns - step
@@ -187,8 +208,8 @@ class _Feeder:
 
 def soak(duration_s: float, out_dir: Path, fault_period_s: float = 20.0, seed: int = 1,
          domain: int | None = None, sample_period_s: float = 60.0, rate: float = 1000.0,
-         say: Callable[[str], None] = print) -> SoakFigures:
-    """Run the soak for ``duration_s`` s of wall time, inputs at ``rate`` Hz each."""
+         say: Callable[[str], None] = print, warm_up_s: float = WARM_UP_S) -> SoakFigures:
+    """Run the soak for ``duration_s`` s of wall time after ``warm_up_s``, inputs at ``rate``."""
     domain = domain if domain is not None else random.randint(50, 200)
     ns = f'/soak{os.getpid()}'
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
@@ -228,7 +249,8 @@ def soak(duration_s: float, out_dir: Path, fault_period_s: float = 20.0, seed: i
 
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     samples = []
-    restarts = resets = jumps = steps = 0
+    restarts = 0
+    warm_up_rss: tuple = ()
     try:
         # wait for the node (numba compiles cold in ~30 s): clock and inputs until health
         t0 = time.monotonic()
@@ -241,54 +263,72 @@ def soak(duration_s: float, out_dir: Path, fault_period_s: float = 20.0, seed: i
             feed.clock(time.monotonic() - t0)
             feed.batch(time.monotonic() - t0)
             ex.spin_once(timeout_sec=BATCH_PERIOD_S)
-        feed.sent = {'speed': 0, 'load': 0}
-        feed.garbage.clear()
-        start_wall = time.monotonic()
-        wall_base = start_wall - t0
-        next_batch = start_wall
-        next_sample = start_wall
-        next_fault = start_wall + fault_period_s
-        fault = 0
-        say(f'soak: twin_node pid {proc.pid} on ROS domain {domain}, {duration_s:g} s, '
-            f'recording to {recordings[0]}')
-        while True:
-            now = time.monotonic()
-            if now >= start_wall + duration_s:
-                break
-            if proc.poll() is not None:
-                returncodes.append(proc.returncode)
-                restarts += 1
-                say(f'soak: twin_node exited with code {proc.returncode}; restarting')
-                proc = start()
-            if now >= next_sample:
+        counts = {'reset': 0, 'clock jump': 0, 'load step': 0}
+
+        def fault(kind: str) -> None:
+            if kind == 'reset':
+                if not feed.reset.service_is_ready():
+                    return
+                feed.reset.call_async(Trigger.Request())
+            elif kind == 'clock jump':
+                feed.offset_ns -= 2 * NS_PER_S
+            else:
+                feed.load = 3000.0 if feed.load < 1000.0 else 500.0
+            counts[kind] += 1
+
+        def phase(length_s: float, faults: list, speed_period_s: float,
+                  sample: bool) -> None:
+            """Feed for length_s; faults: (s from the start, kind), in time order."""
+            nonlocal proc, restarts
+            begin = time.monotonic()
+            next_batch = next_sample = begin
+            faults = list(faults)
+            while True:
+                now = time.monotonic()
+                if now >= begin + length_s:
+                    break
+                if proc.poll() is not None:
+                    returncodes.append(proc.returncode)
+                    restarts += 1
+                    say(f'soak: twin_node exited with code {proc.returncode}; restarting')
+                    proc = start()
+                if sample and now >= next_sample:
+                    got = _proc(proc.pid)
+                    if got is not None:
+                        samples.append((now - begin, got[0], got[1]))
+                    next_sample += sample_period_s
+                while faults and now >= begin + faults[0][0]:
+                    fault(faults.pop(0)[1])
+                if now >= next_batch:
+                    feed.clock(now - t0)
+                    feed.batch(now - begin, speed_period_s)
+                    next_batch += BATCH_PERIOD_S
+                    if next_batch < now - 1.0:  # far behind (a loaded machine): do not burst
+                        next_batch = now
+                ex.spin_once(timeout_sec=max(0.0, min(next_batch - time.monotonic(), 0.005)))
+            if sample:
                 got = _proc(proc.pid)
                 if got is not None:
-                    samples.append((now - start_wall, got[0], got[1]))
-                next_sample += sample_period_s
-            if now >= next_fault:
-                kind = ('reset', 'clock jump', 'load step')[fault % 3]
-                fault += 1
-                if kind == 'reset':
-                    if feed.reset.service_is_ready():
-                        feed.reset.call_async(Trigger.Request())
-                        resets += 1
-                elif kind == 'clock jump':
-                    feed.offset_ns -= 2 * NS_PER_S
-                    jumps += 1
-                else:
-                    feed.load = 3000.0 if feed.load < 1000.0 else 500.0
-                    steps += 1
-                next_fault += fault_period_s
-            if now >= next_batch:
-                feed.clock(now - start_wall + wall_base)
-                feed.batch(now - start_wall)
-                next_batch += BATCH_PERIOD_S
-                if next_batch < now - 1.0:  # far behind (a loaded machine): skip, do not burst
-                    next_batch = now
-            ex.spin_once(timeout_sec=max(0.0, min(next_batch - time.monotonic(), 0.005)))
-        got = _proc(proc.pid)
-        if got is not None:
-            samples.append((time.monotonic() - start_wall, got[0], got[1]))
+                    samples.append((time.monotonic() - begin, got[0], got[1]))
+
+        say(f'soak: twin_node pid {proc.pid} on ROS domain {domain}, {warm_up_s:g} s of '
+            f'warm-up, then {duration_s:g} s measured, recording to {recordings[0]}')
+        # the warm-up: every code path once (the whole speed range, every fault, several
+        # recorded files); its one-off allocations are not the steady state
+        rss0 = _proc(proc.pid)
+        spread = warm_up_s / (len(WARM_UP_FAULTS) + 1)
+        phase(warm_up_s, [(spread * (k + 1), kind) for k, kind in enumerate(WARM_UP_FAULTS)],
+              max(warm_up_s, 1e-3), sample=False)
+        rss1 = _proc(proc.pid)
+        warm_up_rss = (rss0[0], rss1[0]) if rss0 and rss1 else ()
+        feed.sent = {'speed': 0, 'load': 0}
+        feed.garbage.clear()
+        counts.update(dict.fromkeys(counts, 0))  # the faults of the measurement
+        kinds = ('reset', 'clock jump', 'load step')
+        n_faults = int(duration_s // fault_period_s)
+        phase(duration_s, [(fault_period_s * (k + 1), kinds[k % 3]) for k in range(n_faults)],
+              SPEED_PERIOD_S, sample=True)
+        resets, jumps, steps = counts['reset'], counts['clock jump'], counts['load step']
         last_health = dict(health)
     finally:
         ex.shutdown()
@@ -305,4 +345,4 @@ def soak(duration_s: float, out_dir: Path, fault_period_s: float = 20.0, seed: i
                        tracebacks=text.count('Traceback'), caught=caught, samples=samples,
                        sent=dict(feed.sent), garbage=feed.garbage, resets=resets, jumps=jumps,
                        load_steps=steps, health=last_health, recordings=recordings, log=log,
-                       returncodes=returncodes)
+                       returncodes=returncodes, warm_up_s=warm_up_s, warm_up_rss=warm_up_rss)
