@@ -36,6 +36,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from .memory import trim_heap, TRIM_PERIOD_S
 from .messages import (descriptor, fill_message, input_qos, LATCHED_QOS, message_class,
                        NUMERIC_LOOKING, QOS)
 from ..engine import settings as S
@@ -171,6 +172,9 @@ class TwinNode(Node):
         # Takes the inputs also while the node's clock stands still (use_sim_time and no
         # /clock): a sample is recorded when it arrives, not lost from a full queue.
         self._take_timer = self.create_timer(TAKE_PERIOD_S, self._on_take_timer,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # freed memory back to the system now and then: RSS stays at what the node uses
+        self._trim_timer = self.create_timer(TRIM_PERIOD_S, self._on_trim_timer,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         recording = f', recording to {values["record_dir"]}' if self.recorder else ''
         if cage is not None:
@@ -351,6 +355,13 @@ class TwinNode(Node):
             self._take_inputs()
         except Exception as exc:  # noqa: B902 - no exception leaves a callback
             self.get_logger().error(f'taking the inputs failed: {_one_line(exc)}',
+                                    throttle_duration_sec=5.0)
+
+    def _on_trim_timer(self) -> None:
+        try:
+            trim_heap()
+        except Exception as exc:  # noqa: B902 - no exception leaves a callback
+            self.get_logger().error(f'trimming the heap failed: {_one_line(exc)}',
                                     throttle_duration_sec=5.0)
 
     def _on_timer(self) -> None:
