@@ -6,7 +6,8 @@ a heap. A long-running node frees small blocks everywhere in its heaps (message 
 rclpy and DDS, the recorder's MCAP chunks, Python objects), so its RSS creeps up to the
 high-water mark of that fragmentation although what it uses stays the same. In 2.5-minute
 soaks after the warm-up the Python heap stayed flat (tracemalloc) while RSS crept up by 2 to
-3 MB; with ``malloc_trim`` every 5 s it stayed within 0.3 MB (docs/reliability.md).
+3 MB; with ``malloc_trim`` every 5 s it stayed within 0.3 MB for 75 s. (Over 10 minutes on
+a loaded machine RSS still grew by 5.5 MB with the trim: docs/reliability.md.)
 ``malloc_trim(0)`` releases the free pages of every arena: 0.2 ms when there is little to
 give back, 22 ms for 74 MB.
 """
