@@ -10,11 +10,13 @@ fills the message's ``header``.
 
 from __future__ import annotations
 
+import math
 import struct
 from typing import Any, Callable
 
 import numpy as np
 
+from . import cdr
 from .errors import DecodeError, EncodeError
 from .typestore import decode, typestore
 from ..interface import topics as tp
@@ -312,7 +314,168 @@ def reading(topic: tp.Topic, data: bytes, name: str = '') -> Any:
     return topic.read(_decoded(topic, data, name))
 
 
+_ARRAY_FIELD = {tp.JOINT_STATE: 'velocity', tp.FLOAT64_ARRAY: 'data'}
+"""The field the topic rows of these output types read (``_velocity``, ``_array``)."""
+
+
 def _decoded(topic: tp.Topic, data: bytes, name: str) -> Any:
     if topic.msgtype == tp.FLOAT64:  # fast path: the hottest output type
         return {'data': decode_float64(data)}
+    field = _ARRAY_FIELD.get(topic.msgtype)
+    if field is not None and topic.name in _DIRECT:  # the model outputs: their one array
+        try:
+            return {field: cdr.numbers(topic.msgtype, data, field)}
+        except cdr.LayoutError:
+            pass
     return decode(data, topic.msgtype, name)
+
+
+# ----------------------------------------------------------------------------------------
+# The model output topics of a result, encoded straight from its Outputs row
+# ----------------------------------------------------------------------------------------
+_DIRECT = {tp.CAGE_SPEED.name: ('scalar', 'omega_c'), tp.CAGE_SLIP.name: ('finite', 'S_c'),
+           tp.ELEMENT_SPIN.name: ('joints', 'omega_r'),
+           tp.ELEMENT_ORBIT.name: ('joints', 'psi_dot'),
+           tp.ELEMENT_SLIP.name: ('elements', 'S_r'),
+           tp.FRICTION_POWER.name: ('elements', 'power'),
+           tp.SLIDING_ENERGY.name: ('scalar', 'energy_total')}
+"""How each model output topic's message is made from the Outputs row (interface/topics.py)."""
+
+_DOUBLE = struct.Struct('<d').pack
+
+
+class OutputEncoder:
+    """
+    CDR bytes of the model output topics of results, without their field dicts.
+
+    The bytes equal :func:`encode` of the topic row's fields (``topic.fill(result)``); this
+    is checked on the first result and every :data:`CHECK_EVERY` th, and on a mismatch the
+    encoder hands every later result to the generic path. For the offline replay, which
+    encodes thousands of results.
+    """
+
+    CHECK_EVERY = 1000
+
+    def __init__(self) -> None:
+        self.direct = True
+        self.count = 0
+        self._prefix: dict[tuple, tuple[bytes, int]] = {}
+
+    def messages(self, result: Any) -> list[tuple[tp.Topic, bytes]]:
+        """(topic row, CDR bytes) of everything the node publishes for one result."""
+        rows = [topic for topic in tp.PUBLISHED if topic.is_due(result)]
+        self.count += 1
+        if not self.direct:
+            return [(row, encode(row.msgtype, row.fill(result))) for row in rows]
+        out = [(row, self._direct(row, result) if row.name in _DIRECT
+                else encode(row.msgtype, row.fill(result))) for row in rows]
+        if self.count == 1 or self.count % self.CHECK_EVERY == 0:
+            generic = [(row, encode(row.msgtype, row.fill(result))) for row in rows]
+            if generic != out:
+                self.direct = False
+                return generic
+        return out
+
+    def _direct(self, row: tp.Topic, result: Any) -> bytes:
+        kind, field = _DIRECT[row.name]
+        out = result.outputs
+        value = getattr(out, field)[0]
+        if kind == 'scalar':
+            return _LE + _DOUBLE(float(value))
+        if kind == 'finite':
+            value = float(value)
+            return _LE + _DOUBLE(value if math.isfinite(value) else math.nan)
+        n_b = int(out.n_b)
+        if kind == 'joints':
+            prefix, pos = self._joints_prefix(n_b)
+            parts = [_LE, _stamp_bytes({'stamp': float(out.t[0])}), prefix]
+            _tail(parts, pos, [(), value.tolist(), ()])
+            return b''.join(parts)
+        prefix, pos = self._elements_prefix(n_b)
+        parts = [_LE, prefix]
+        _tail(parts, pos - 8, [value.tolist()])
+        return b''.join(parts)
+
+    def _joints_prefix(self, n_b: int) -> tuple[bytes, int]:
+        names = tp.element_names(n_b)
+
+        def build_prefix(cdr: '_Cdr') -> None:
+            cdr.string('')
+            cdr.u32(len(names))
+            for name in names:
+                cdr.string(name)
+        return _prefix(('js', '', names), build_prefix)
+
+    def _elements_prefix(self, n_b: int) -> tuple[bytes, int]:
+        dims = (('element', n_b, n_b),)
+
+        def build_prefix(cdr: '_Cdr') -> None:
+            cdr.u32(len(dims))
+            for label, size, stride in dims:
+                cdr.string(label)
+                cdr.u32(size)
+                cdr.u32(stride)
+            cdr.u32(0)
+        return _prefix(('fma', dims, 0), build_prefix)
+
+    def block(self, results: list) -> list[list[tuple[tp.Topic, bytes]]]:
+        """
+        Return :meth:`messages` of several results, the model outputs encoded with numpy.
+
+        Each model output message is the bytes of the first result's message with its
+        stamp and numbers replaced (:mod:`.cdr` finds where they are); the first result of
+        each block is checked against the generic path as in :meth:`messages`.
+        """
+        if not self.direct or len(results) < 2:
+            return [self.messages(r) for r in results]
+        outs = [r.outputs for r in results]
+        try:
+            encoded = {name: self._column(name, outs, results[0])
+                       for name in _DIRECT}
+        except (ValueError, cdr.LayoutError):
+            encoded = None
+        if encoded is None:
+            self.direct = False
+            return [self.messages(r) for r in results]
+        blocks = []
+        for i, result in enumerate(results):
+            blocks.append([(row, encoded[row.name][i] if row.name in encoded
+                            else encode(row.msgtype, row.fill(result)))
+                           for row in tp.PUBLISHED if row.is_due(result)])
+        self.count += len(results)
+        generic = [(row, encode(row.msgtype, row.fill(results[0])))
+                   for row in tp.PUBLISHED if row.is_due(results[0])]
+        if generic != blocks[0]:
+            self.direct = False
+            return [self.messages(r) for r in results]
+        return blocks
+
+    def _column(self, name: str, outs: list, first: Any) -> list[bytes]:
+        """Return the messages of one model output topic for every Outputs row."""
+        kind, field = _DIRECT[name]
+        row = next(r for r in tp.OUTPUT_TOPICS if r.name == name)
+        values = np.array([getattr(o, field)[0] for o in outs], dtype='<f8')
+        m = values.shape[0]
+        if kind in ('scalar', 'finite'):
+            if kind == 'finite':
+                values = np.where(np.isfinite(values), values, np.nan)
+            block = np.empty((m, 12), dtype=np.uint8)
+            block[:, :4] = np.frombuffer(_LE, dtype=np.uint8)
+            block[:, 4:] = values.reshape(m, 1).view(np.uint8)
+        else:
+            template = np.frombuffer(self._direct(row, first), dtype=np.uint8)
+            n = values.shape[1]
+            block = np.tile(template, (m, 1))
+            if kind == 'joints':
+                lay = cdr.layout(cdr.JOINT_STATE, template.tobytes())
+                (_, at, count), = [a for a in lay.arrays if a[0] == 'velocity']
+                stamps = b''.join([_stamp_bytes({'stamp': float(o.t[0])}) for o in outs])
+                block[:, 4:12] = np.frombuffer(stamps, dtype=np.uint8).reshape(m, 8)
+            else:
+                at, count = template.size - 8 * n, n
+            if count != n:
+                raise ValueError('element count changed')
+            block[:, at:at + 8 * n] = np.ascontiguousarray(values).view(np.uint8).reshape(m, -1)
+        raw = block.tobytes()
+        size = block.shape[1]
+        return [raw[k:k + size] for k in range(0, m * size, size)]

@@ -32,10 +32,16 @@ rows of J (on the element and hub states) are kept: left zero, which a W-method 
 energies were integrated at the first stage's point, which for the stiff components is not
 on the slow manifold (the 1 N run-up's sliding energy was 4.5 % off; with the rows 0.01 %).
 
-**Refused steps.** A step whose error estimate (ROS2 less the first-order y + h k1) is
-beyond its tolerance is taken again as 2, 4, ... shorter steps, each with a new Jacobian: a
-contact that closes inside a step has no stiffness in J, and the linear prediction can
-overshoot it by orders of magnitude.
+**Refused steps.** A contact that closes inside a step has no stiffness in J, and the linear
+prediction can overshoot it by orders of magnitude (a roller of the unloaded zone, in a gap of
+nanometres, driven microns into the inner race). So a step whose error estimate (ROS2 less
+the first-order y + h k1) is beyond its tolerance, and whose prediction y + h k1 closes a race
+contact that is open (or clipped at 0 force) at the step's start, or makes it far stiffer
+(:func:`_stiffening`), is first taken again, once, at the same length with the blocks A_j,
+B_j, C_j, E_j of those elements taken at the prediction, where the contact is closed, by
+finite differences of those elements alone, and their share of D swapped
+(:func:`_contact_blocks`; any J keeps a W-method's order). A step still beyond tolerance is
+taken again as 2, 4, ... shorter steps, each with a new Jacobian.
 
 **Linear solve, O(N_b).** W k = f is solved by a Schur complement on the hub states:
 k_j = M_j^-1 f_j + G_j k_H with M_j = I - gamma h A_j (5 x 5, LU with partial pivoting) and
@@ -88,7 +94,9 @@ W_SPLITS = 3
 """steps refused by the error estimate (each taken again as shorter steps) so far"""
 W_WHY = 4
 """state index with the largest error of the last refused step"""
-N_IWS = 5
+W_RETAKES = 5
+"""steps taken again with re-taken blocks of the elements whose contact closes (so far)"""
+N_IWS = 6
 
 MAX_LEVEL = 8
 """A step is split into at most 2^MAX_LEVEL shorter steps."""
@@ -452,6 +460,173 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
             k[o_e] = f[o_e] + gh * acc
 
 
+@nb.njit(inline='always', **_JIT)
+def _element_row(hub, loc, j, omega_i, p, c, law, out):
+    """
+    One element's rates, hub contributions and energy rates at hub and local states, in out.
+
+    out[0:5]: the rates of r, rd, eps, psi_dot, omega_r; out[5:8]: its terms of the inner
+    race's force sums and the cage torque sum (as :func:`_pass_law`); out[8:11]: the rates of
+    its sliding energies. theta_j is referred to the cage angle of ``hub``.
+    """
+    n_b = int(p[K.P_NB])
+    psi_c = hub[K.IPSIC]
+    g = K.shared_of(hub, omega_i, psi_c, math.cos(psi_c), math.sin(psi_c))
+    e = K._element(loc[0], loc[1], loc[2], loc[3], loc[4], p[K.P_TABLE + j],
+                   p[K.P_TABLE + n_b + j], g, c, law, True, False)
+    out[0] = loc[1]
+    out[1] = e.rdd
+    out[2] = loc[3] - hub[K.IWC]
+    out[3] = e.psidd
+    out[4] = e.omega_r_dot
+    out[5] = e.N_i * e.cos_t - e.F_i * e.sin_t
+    out[6] = e.N_i * e.sin_t + e.F_i * e.cos_t
+    out[7] = (e.N_c1 - e.N_c2) - p[K.P_RR] / p[K.P_RM] * (e.F_c1 - e.F_c2)
+    out[8] = e.F_i * e.V_i
+    out[9] = e.F_o * e.V_o
+    out[10] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
+
+
+N_ROW = 11
+"""Length of :func:`_element_row`'s output."""
+
+
+STIFFENING = 2.0
+"""A race contact whose tangent stiffness at the step's prediction is beyond this many times
+that at its start (0 when open or clipped) gets its element's blocks re-taken, -."""
+
+
+@nb.njit(inline='always', **_JIT)
+def _race_q2(st, j, n_b, cos_c, sin_c, p, c, law):
+    """
+    Return q^2 of the inner and the outer race contact of element j at state st (0: open).
+
+    The tangent stiffness of a contact is n K q^2 (:func:`~.laws.hertz_q`); cos_c, sin_c
+    are those of st's cage angle, and theta_j is rotated from it by eps_j as in the kernel
+    (a series below :data:`~.kernel.ETA_SERIES`).
+    """
+    r = st[K.HEAD + K.B_R * n_b + j]
+    rd = st[K.HEAD + K.B_RD * n_b + j]
+    eps = st[K.HEAD + K.B_EPS * n_b + j]
+    psid = st[K.HEAD + K.B_PSID * n_b + j]
+    cos_0 = p[K.P_TABLE + j]
+    sin_0 = p[K.P_TABLE + n_b + j]
+    cos_b = cos_0 * cos_c - sin_0 * sin_c
+    sin_b = sin_0 * cos_c + cos_0 * sin_c
+    e2 = eps * eps
+    cos_e = 1.0 - 0.5 * e2 + e2 * e2 / 24.0
+    sin_e = eps * (1.0 - e2 / 6.0 + e2 * e2 / 120.0)
+    if abs(eps) >= K.ETA_SERIES:
+        cos_e = math.cos(eps)
+        sin_e = math.sin(eps)
+    cos_t = cos_b * cos_e - sin_b * sin_e
+    sin_t = sin_b * cos_e + cos_b * sin_e
+    x = st[K.IX]
+    y = st[K.IY]
+    delta_i = x * cos_t + y * sin_t - r
+    delta_i_dot = st[K.IXD] * cos_t + st[K.IYD] * sin_t + (-x * sin_t + y * cos_t) * psid - rd
+    q_i = K.hertz_q(delta_i, delta_i_dot, c.K_i, c.cd_i, c.n, law, c.da)[1]
+    q_o = K.hertz_q(r, rd, c.K_o, c.cd_o, c.n, law, c.da)[1]
+    return q_i * q_i, q_o * q_o
+
+
+@nb.njit(**_JIT)
+def _stiffening(s, sp, p, flags, law):
+    """
+    Flag the elements with a race contact far stiffer at state sp than at state s.
+
+    sp is the step's first-order prediction y + h k1. A contact open at s (or touching with
+    its force clipped at 0) and loaded at sp, or one whose tangent stiffness n K
+    delta^(n-1) at sp is beyond :data:`STIFFENING` times that at s, is one that J at s
+    does not know. ``law`` is the power law (LAW_ code). Returns the number flagged.
+    """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
+    n_b = int(p[K.P_NB])
+    c = K.params_of(p)
+    cos_s = math.cos(s[K.IPSIC])
+    sin_s = math.sin(s[K.IPSIC])
+    cos_p = math.cos(sp[K.IPSIC])
+    sin_p = math.sin(sp[K.IPSIC])
+    n = 0
+    for j in range(n_b):
+        q2_i, q2_o = _race_q2(s, j, n_b, cos_s, sin_s, p, c, law)
+        p2_i, p2_o = _race_q2(sp, j, n_b, cos_p, sin_p, p, c, law)
+        stiffer = (p2_i > STIFFENING * q2_i) or (p2_o > STIFFENING * q2_o)
+        flags[j] = stiffer
+        n += 1 if stiffer else 0
+    return n
+
+
+@nb.njit(**_JIT)
+def _contact_blocks(s, omega_s, sp, omega_p, p, flags, A, B, C, D, E, law):
+    """
+    Re-take the blocks A_j, B_j, C_j, E_j of the flagged elements at state sp; correct D.
+
+    A flagged element's race contact closes (or stiffens) inside the step
+    (:func:`_stiffening`): at the step's start it has no stiffness in J (or far too little),
+    and the linear prediction overshoots the contact by far.
+    Its blocks are taken again, by finite differences of that element alone, at sp (the
+    prediction, where the contact is closed), so that J holds the stiffness, damping and
+    traction slopes the element will have in the step; its share of the hub block D (its
+    hub contributions' derivatives on the hub states) is swapped from s to sp. J stays a
+    valid matrix of a W-method (any J keeps order 2). Returns nothing.
+    """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
+    n_b = int(p[K.P_NB])
+    c = K.params_of(p)
+    hub = np.empty(N_HUB)
+    loc = np.empty(N_LOC)
+    f0 = np.empty(N_ROW)
+    fp = np.empty(N_ROW)
+    old = np.empty((3, N_HUB))
+    hub_scale = (-1.0 / p[K.P_MI], -1.0 / p[K.P_MI], p[K.P_RM] / p[K.P_JC])
+    for j in range(n_b):
+        if not flags[j]:
+            continue
+        # the element's share of D at s, to take out
+        for q in range(N_HUB):
+            hub[q] = s[q]
+        for b in range(N_LOC):
+            loc[b] = s[K.HEAD + LOC_BLOCKS[b] * n_b + j]
+        _element_row(hub, loc, j, omega_s, p, c, law, f0)
+        for hcol in range(N_HUB):
+            hub[hcol] = s[hcol] + (_REL * abs(s[hcol]) + _ABS_HUB[hcol])
+            inv = 1.0 / (hub[hcol] - s[hcol])
+            _element_row(hub, loc, j, omega_s, p, c, law, fp)
+            for a in range(3):
+                old[a, hcol] = (fp[5 + a] - f0[5 + a]) * inv
+            hub[hcol] = s[hcol]
+        # its blocks at sp
+        for q in range(N_HUB):
+            hub[q] = sp[q]
+        for b in range(N_LOC):
+            loc[b] = sp[K.HEAD + LOC_BLOCKS[b] * n_b + j]
+        _element_row(hub, loc, j, omega_p, p, c, law, f0)
+        for b in range(N_LOC):
+            x0 = loc[b]
+            loc[b] = x0 + (_REL * abs(x0) + _ABS_LOC[b])
+            inv = 1.0 / (loc[b] - x0)
+            _element_row(hub, loc, j, omega_p, p, c, law, fp)
+            for a in range(N_LOC):
+                A[j, a, b] = (fp[a] - f0[a]) * inv
+            for a in range(3):
+                C[j, a, b] = (fp[5 + a] - f0[5 + a]) * inv
+                E[j, a, b] = (fp[8 + a] - f0[8 + a]) * inv
+            loc[b] = x0
+        for hcol in range(N_HUB):
+            x0 = hub[hcol]
+            hub[hcol] = x0 + (_REL * abs(x0) + _ABS_HUB[hcol])
+            inv = 1.0 / (hub[hcol] - x0)
+            _element_row(hub, loc, j, omega_p, p, c, law, fp)
+            for a in range(N_LOC):
+                B[j, a, hcol] = (fp[a] - f0[a]) * inv
+            for a in range(3):
+                E[j, a, N_LOC + hcol] = (fp[8 + a] - f0[8 + a]) * inv
+                D[HUB_ROWS[a], hcol] += hub_scale[a] * ((fp[5 + a] - f0[5 + a]) * inv
+                                                        - old[a, hcol])
+            hub[hcol] = x0
+
+
 @nb.njit(**_JIT)
 def _error(s, k1, k2, h, n_b, n_dyn):
     """
@@ -526,6 +701,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
     hubp = hub[1]
     kh = np.empty(N_HUB)
     y = np.empty(N_LOC)
+    flags = np.zeros(n_b, dtype=np.bool_)
     forces = np.empty((9, 1))
     rates = K.new_rates(n_b)
     i_w = 0
@@ -547,6 +723,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
         # on how the run is cut into calls, since a step never crosses k_end).
         rem = steps
         level = 0
+        retaken = False
         while rem > 0:
             parts = 1 << level
             sub = (rem + parts - 1) // parts
@@ -555,9 +732,10 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             t1 = (kk + sub) * tick
             omega_0, i_w = K._input_from(t0, knots_ts, knots_w, i_w)
             W_0, i_W = K._input_from(t0, knots_tl, knots_W, i_W)
-            _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
+            if not retaken:  # (a step taken again keeps its f0 + gamma h f_t)
+                _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             gh = GAMMA * h
-            if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
+            if not retaken and (iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0)):
                 _pass(s, omega_0, W_0, p, fb, hub0, law)
                 _jacobian(s, omega_0, W_0, p, fb, hub0, tmp, fp, hubp, A, B, C, D, E, Jw,
                           law)
@@ -571,12 +749,13 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             # piecewise linear inputs inside a segment): ROS2's gamma h f_t terms.
             omega_1, i_w = K._input_from(t1, knots_ts, knots_w, i_w)
             W_1, i_W = K._input_from(t1, knots_tl, knots_W, i_W)
-            w_dot = (omega_1 - omega_0) / h
-            for q in range(m):
-                ft[q] = gh * Jw[q] * w_dot
-            ft[K.IXD] += gh * (W_1 - W_0) / (h * p[K.P_MI])
-            for q in range(m):
-                f0[q] += ft[q]
+            if not retaken:
+                w_dot = (omega_1 - omega_0) / h
+                for q in range(m):
+                    ft[q] = gh * Jw[q] * w_dot
+                ft[K.IXD] += gh * (W_1 - W_0) / (h * p[K.P_MI])
+                for q in range(m):
+                    f0[q] += ft[q]
             _solve(p, gh, f0, k1, lu, piv, C, G, S, piv_s, E, kh, y)
             for q in range(m):
                 tmp[q] = s[q] + h * k1[q]
@@ -586,6 +765,17 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             _solve(p, gh, f1, k2, lu, piv, C, G, S, piv_s, E, kh, y)
             # Error estimate: the difference from the first-order solution y + h k1.
             err, at = _error(s, k1, k2, h, n_b, n_dyn)
+            # A refused step whose prediction closes (or stiffens) a race contact is taken
+            # again, once, at the same length, with those elements' blocks of J taken where
+            # the contact is closed (tmp holds the prediction y + h k1).
+            if (not (err <= 1.0) and not retaken and sub > MIN_TICKS
+                    and _stiffening(s, tmp, p, flags, law) > 0):
+                _contact_blocks(s, omega_0, tmp, omega_1, p, flags, A, B, C, D, E, law)
+                iws[W_STEPS] = 0
+                iws[W_RETAKES] += 1
+                retaken = True
+                continue
+            retaken = False
             if not (err <= 1.0) and sub > MIN_TICKS and level < MAX_LEVEL:
                 level += 1
                 iws[W_SPLITS] += 1
