@@ -23,14 +23,16 @@ resolved. The right-hand side is the kernel's own, element by element
 y and their rates; cage angle and speed), so J is an arrow matrix: a 5 x 5 block A_j per
 element (r, rd, eps, psi_dot, omega_r), its columns B_j (5 x 6) on the hub states, rows
 C_j (3 x 5: the inner race's two force sums and the cage torque) and the hub block D
-(6 x 6). It is taken by structured finite differences: one pass over all elements with the
-same state of every element perturbed at once (elements do not couple to each other, and
-each element's hub contributions are kept apart), 5 passes, then one pass per hub state, 6
-passes, and one with the shaft speed perturbed (for f_t): 12 evaluations of the
-right-hand side per Jacobian. The sliding energies do not act back on anything, but their
-rows of J (on the element and hub states) are kept: left zero, which a W-method allows, the
-energies were integrated at the first stage's point, which for the stiff components is not
-on the slow manifold (the 1 N run-up's sliding energy was 4.5 % off; with the rows 0.01 %).
+(6 x 6). It is analytic (:func:`_jacobian`), formed in one pass over the elements beside
+the right-hand side itself: closed-form derivatives of the Hertz contacts and their damping,
+the traction slope of Eq. 8, the pocket friction's smooth sign, the centrifugal force,
+gravity and the rotation of theta_j, and the column of the shaft speed (for f_t). The
+structured finite differences of before (:func:`_jacobian_fd`: 12 passes, one state of every
+element perturbed at once) are kept to test it. The sliding energies do not act back on
+anything, but their rows of J (on the element and hub states) are kept: left zero, which a
+W-method allows, the energies were integrated at the first stage's point, which for the
+stiff components is not on the slow manifold (the 1 N run-up's sliding energy was 4.5 % off;
+with the rows 0.01 %).
 
 **Refused steps.** A contact that closes inside a step has no stiffness in J, and the linear
 prediction can overshoot it by orders of magnitude (a roller of the unloaded zone, in a gap of
@@ -43,10 +45,12 @@ finite differences of those elements alone, and their share of D swapped
 (:func:`_contact_blocks`; any J keeps a W-method's order). A step still beyond tolerance is
 taken again as 2, 4, ... shorter steps, each with a new Jacobian.
 
-**Linear solve, O(N_b).** W k = f is solved by a Schur complement on the hub states:
-k_j = M_j^-1 f_j + G_j k_H with M_j = I - gamma h A_j (5 x 5, LU with partial pivoting) and
-G_j = gamma h M_j^-1 B_j; then S k_H = f_H + gamma h sum_j C_j M_j^-1 f_j with the 6 x 6
-S = I - gamma h D - gamma h sum_j C_j G_j.
+**Linear solve, O(N_b).** W k = f is solved by a Schur complement on the hub states. The
+rows of r and eps are kinematic (r' = rd, eps' = psi_dot - omega_c), so k_r and k_eps are
+put into the other three rows: per element a 3 x 3 block M_j on (rd, psi_dot, omega_r),
+LU-factored without pivoting (its pivots were checked over the envelope grid), and
+k_j = M_j^-1 f'_j + G_j k_H with G_j = gamma h M_j^-1 B'_j; then S k_H = f_H + gamma h
+sum_j C_j k_j(f) with the 6 x 6 S = I - gamma h D - gamma h sum_j C_j G_j.
 
 **Time.** Model time is a count of the kernel's ticks (1e-8 s) as with RK4; the step is a
 whole number of ticks, shortened to land on each output time, and a step that would cross
@@ -64,6 +68,7 @@ import numba as nb
 import numpy as np
 
 from . import kernel as K
+from .laws import hertz_derivatives, hertz_q, pocket_friction_derivatives
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 """ROS2's gamma: L-stable (the other root of gamma^2 - 2 gamma + 1/2 = 0 is not A-stable)."""
@@ -73,6 +78,9 @@ N_LOC = 5
 LOC_BLOCKS = (K.B_R, K.B_RD, K.B_EPS, K.B_PSID, K.B_WR)
 N_HUB = K.HEAD
 """Hub states: x, y, xd, yd, psi_c, omega_c."""
+N_LU = 15
+"""Slots per element of the reduced factors (:func:`_factor`): l10, l20, l21, u01, u02, u12,
+1/u00, 1/u11, 1/u22, then gh A_j[a, 0] and gh A_j[a, 2] for the rows a = 1, 3, 4."""
 HUB_ROWS = (K.IXD, K.IYD, K.IWC)
 """Hub rows that depend on the elements (the inner race force sums and the cage torque)."""
 
@@ -111,6 +119,14 @@ ERR_ABS_LOC = (1e-6, 1e-1, 1e-4, 1.0, 1.0)
 
 STALE = 1 << 60
 
+TOUCH = 1e-13
+"""A pocket contact exactly at touch (eps_j = 0: the static start gives it to the elements at
+theta_j = 0 and pi) gets in J the secant stiffness of the Hertz law over a deflection of
+TOUCH R_m (m), rad: n K delta^(n-1) is 0 there but rises steeply (for n = 10/9, 2 % of K
+at 1e-15 m). The structured finite differences had it from their perturbation of eps
+(1e-13 rad); without it the Harris 1 kN run-up from rest was 1.6 % off RK4's cage speed at
+1 ms (0.9 % with it, as before)."""
+
 
 class Workspace:
     """Jacobian, factors and scratch of the implicit integrator for one twin (N_b elements)."""
@@ -122,12 +138,14 @@ class Workspace:
         self.C = np.zeros((n_b, 3, N_LOC))
         self.D = np.zeros((N_HUB, N_HUB))
         self.E = np.zeros((n_b, 3, N_LOC + N_HUB))  # energy rows on the element, hub states
-        self.lu = np.zeros((n_b, N_LOC, N_LOC))
+        self.lu = np.zeros((N_LU, n_b))  # reduced factors, one row per slot (_factor)
+        # not used since the reduced blocks need no pivoting; kept for _factor's signature
         self.piv = np.zeros((n_b, N_LOC), dtype=np.int64)
-        self.G = np.zeros((n_b, N_LOC, N_HUB))
+        self.G = np.zeros((3 * N_HUB, n_b))  # G_j = gh M_j^-1 B'_j, row (state, hub column)
         self.S = np.zeros((N_HUB, N_HUB))
         self.piv_s = np.zeros(N_HUB, dtype=np.int64)
-        # f0, k1, stage state, f1, k2, perturbed f, base f, d f / d omega_i, f_t
+        # f0, k1, stage state, f1, k2, (perturbed f, base f: not used by the analytic
+        # Jacobian), d f / d omega_i, f_t
         self.vec = np.zeros((9, m))
         self.hub = np.zeros((2, 3 * n_b))  # per-element hub contributions: base, perturbed
         self.iws = np.zeros(N_IWS, dtype=np.int64)
@@ -241,9 +259,11 @@ def _stage(s, omega_i, W, p, ds, forces, rates, law, wide):
 
 
 @nb.njit(**_JIT)
-def _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, law):
+def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, law):
     """
     Structured finite-difference Jacobian at s (f0, hub0: its pass) into A, B, C, D.
+
+    The integrator takes the analytic one (:func:`_jacobian`); this one is kept to test it.
 
     A[j] (5 x 5) and C[j] (3 x 5, the hub contributions of element j) from 5 passes with one
     state of every element perturbed at once; B[j] (5 x 6) and D (6 x 6) from 6 passes with
@@ -292,6 +312,316 @@ def _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, law)
 
 
 @nb.njit(**_JIT)
+def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
+    """
+    Take the analytic Jacobian at s in one element pass; write f0, hub0 as :func:`_pass_law`.
+
+    Closed-form derivatives of each element's forces (docs/model.md, "Jacobian"): the Hertz
+    contacts (:func:`~.laws.hertz_derivatives`), the traction slope of Eq. 8
+    (:func:`~.laws.traction_derivative`), the pocket friction's smooth sign
+    (:func:`~.laws.pocket_friction_derivatives`), the centrifugal force, gravity and the
+    rotation of theta_j (d theta_j / d eps_j = d theta_j / d psi_c = 1). Writes A, B, C, D,
+    E and Jw (d f / d omega_i, all rows) as :func:`_jacobian_fd` does. Returns the number of
+    elements beyond the series range of the rotation (only with ``exact`` false).
+    """
+    n_b = int(p[K.P_NB])
+    psi_c = s[K.IPSIC]
+    omega_c = s[K.IWC]
+    x = s[K.IX]
+    y = s[K.IY]
+    xd = s[K.IXD]
+    yd = s[K.IYD]
+    g = K.shared_of(s, omega_i, psi_c, math.cos(psi_c), math.sin(psi_c))
+    c = K.params_of(p)
+    n = c.n
+    R_i, R_o, R_m, R_r = c.R_i, c.R_o, c.R_m, c.R_r
+    m_r = c.m_r
+    mR = m_r * R_m
+    Rj = R_r / c.J_r
+    fr = c.frame_term
+    G_r = c.G_r
+    r_ratio = R_r / R_m
+    o_r = K.HEAD + K.B_R * n_b
+    o_rd = o_r + n_b
+    o_eps = o_rd + n_b
+    o_psid = o_eps + n_b
+    o_wr = o_psid + n_b
+    o_ei = o_wr + n_b
+    o_eo = o_ei + n_b
+    o_ec = o_eo + n_b
+    sum_x = 0.0
+    sum_y = 0.0
+    sum_cage = 0.0
+    n_far = 0.0
+    # sums over the elements of d hx, d hy (hub columns x, y, xd, yd, psi_c; omega_i) and
+    # d hc / d omega_c
+    hx_x = hx_y = hx_xd = hx_yd = hx_pc = hx_wi = 0.0
+    hy_x = hy_y = hy_xd = hy_yd = hy_pc = hy_wi = 0.0
+    hc_wc = 0.0
+    for j in range(n_b):
+        r = s[o_r + j]
+        rd = s[o_rd + j]
+        eps = s[o_eps + j]
+        psid = s[o_psid + j]
+        omega_r = s[o_wr + j]
+        e = K._element(r, rd, eps, psid, omega_r, p[K.P_TABLE + j], p[K.P_TABLE + n_b + j], g,
+                       c, law, exact, False)
+        f0[o_r + j] = rd
+        f0[o_rd + j] = e.rdd
+        f0[o_eps + j] = psid - omega_c
+        f0[o_psid + j] = e.psidd
+        f0[o_wr + j] = e.omega_r_dot
+        f0[o_ei + j] = e.F_i * e.V_i
+        f0[o_eo + j] = e.F_o * e.V_o
+        f0[o_ec + j] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
+        ct = e.cos_t
+        st = e.sin_t
+        hx = e.N_i * ct - e.F_i * st
+        hy = e.N_i * st + e.F_i * ct
+        hc = (e.N_c1 - e.N_c2) - r_ratio * (e.F_c1 - e.F_c2)
+        hub0[j] = hx
+        hub0[n_b + j] = hy
+        hub0[2 * n_b + j] = hc
+        sum_x += hx
+        sum_y += hy
+        sum_cage += hc
+        n_far += 1.0 if e.eta_abs >= K.ETA_SERIES else 0.0
+
+        # Inner race contact: delta_i, its rate and their derivatives (theta: T1, T2).
+        t1 = -x * st + y * ct
+        delta_i = x * ct + y * st - r
+        ddot_i = xd * ct + yd * st + t1 * psid - rd
+        t2 = -xd * st + yd * ct - (x * ct + y * st) * psid
+        kn_i, cn_i = hertz_derivatives(delta_i, ddot_i, e.q_i, c.K_i, c.cd_i, n)
+        Ni_r = -kn_i
+        Ni_rd = -cn_i
+        Ni_th = kn_i * t1 + cn_i * t2
+        Ni_p = cn_i * t1
+        Ni_x = kn_i * ct - cn_i * st * psid
+        Ni_y = kn_i * st + cn_i * ct * psid
+        Ni_xd = cn_i * ct
+        Ni_yd = cn_i * st
+        # Outer race contact.
+        kn_o, cn_o = hertz_derivatives(r, rd, e.q_o, c.K_o, c.cd_o, n)
+        # Pocket contact (front: sg = 1, N_c1; rear: sg = -1, N_c2).
+        touch = eps == 0.0  # at touch: as a front contact, with TOUCH's secant (below)
+        front = eps * R_m > 0.0 or touch
+        sg = 1.0 if front else -1.0
+        d_c = abs(eps * R_m)
+        dd_c = sg * (psid - omega_c) * R_m
+        kn_c, cn_c = hertz_derivatives(d_c, dd_c, e.q_c, c.K_c, c.cd_c, n)
+        d_t = TOUCH * R_m
+        kn_c = hertz_q(d_t, 0.0, c.K_c, c.cd_c, n, law, c.da)[0] / d_t if touch else kn_c
+        N_c = e.N_c1 + e.N_c2
+        Nc_e = kn_c * sg * R_m
+        Nc_p = cn_c * sg * R_m
+        Nc_wc = -Nc_p
+        # Race traction (Eq. 8 slopes), F = mu N.
+        mp_i = e.dmu_i
+        mp_o = e.dmu_o
+        mu_i = e.mu_i if e.N_i > 0.0 else 0.0
+        mu_o = e.mu_o if e.N_o > 0.0 else 0.0
+        s_i = e.N_i * mp_i
+        s_o = e.N_o * mp_o
+        Fi_r = mu_i * Ni_r
+        Fi_rd = mu_i * Ni_rd
+        Fi_th = mu_i * Ni_th
+        Fi_p = mu_i * Ni_p - R_i * s_i
+        Fi_w = -R_r * s_i
+        Fi_wi = R_i * s_i
+        Fi_x = mu_i * Ni_x
+        Fi_y = mu_i * Ni_y
+        Fi_xd = mu_i * Ni_xd
+        Fi_yd = mu_i * Ni_yd
+        Fo_r = mu_o * kn_o
+        Fo_rd = mu_o * cn_o
+        Fo_p = R_o * s_o
+        Fo_w = -R_r * s_o
+        # Pocket friction F_cp = mu_c N_c sign_s(v_c), v_c = rd - sg Omega_c R_r.
+        v_c = e.v_c1 if front else e.v_c2
+        F_cp = e.F_c1 + e.F_c2
+        g_N, g_v = pocket_friction_derivatives(N_c, v_c, c)
+        g_N = g_N if (N_c > 0.0 or touch) else 0.0
+        g_v = g_v if N_c > 0.0 else 0.0
+        sR = sg * R_r
+        Fc_e = g_N * Nc_e
+        Fc_p = g_N * Nc_p - sR * g_v
+        Fc_wc = g_N * Nc_wc + sR * g_v
+        Fc_rd = g_v
+        Fc_w = sR * g_v
+
+        # Eq. 15: rdd = (N_i - N_o - F_cp + m_r psid^2 R_m + G_r cos_t) / m_r
+        A[j, 0, 0] = 0.0
+        A[j, 0, 1] = 1.0
+        A[j, 0, 2] = 0.0
+        A[j, 0, 3] = 0.0
+        A[j, 0, 4] = 0.0
+        A[j, 1, 0] = (Ni_r - kn_o) / m_r
+        A[j, 1, 1] = (Ni_rd - cn_o - Fc_rd) / m_r
+        A[j, 1, 2] = (Ni_th - Fc_e - G_r * st) / m_r
+        A[j, 1, 3] = (Ni_p - Fc_p) / m_r + 2.0 * psid * R_m
+        A[j, 1, 4] = -Fc_w / m_r
+        A[j, 2, 0] = 0.0
+        A[j, 2, 1] = 0.0
+        A[j, 2, 2] = 0.0
+        A[j, 2, 3] = 1.0
+        A[j, 2, 4] = 0.0
+        # Eq. 16: psidd = (F_i - F_o - sg N_c - G_r sin_t - c_rd psid R_m) / (m_r R_m)
+        p_r = (Fi_r - Fo_r) / mR
+        p_rd = (Fi_rd - Fo_rd) / mR
+        p_e = (Fi_th - sg * Nc_e - G_r * ct) / mR
+        p_p = (Fi_p - Fo_p - sg * Nc_p - c.c_rd * R_m) / mR
+        p_w = (Fi_w - Fo_w) / mR
+        A[j, 3, 0] = p_r
+        A[j, 3, 1] = p_rd
+        A[j, 3, 2] = p_e
+        A[j, 3, 3] = p_p
+        A[j, 3, 4] = p_w
+        # Eq. 17: omega_r_dot = ((F_i + F_o) - sg F_cp) R_r / J_r + frame psidd
+        A[j, 4, 0] = (Fi_r + Fo_r) * Rj + fr * p_r
+        A[j, 4, 1] = (Fi_rd + Fo_rd - sg * Fc_rd) * Rj + fr * p_rd
+        A[j, 4, 2] = (Fi_th - sg * Fc_e) * Rj + fr * p_e
+        A[j, 4, 3] = (Fi_p + Fo_p - sg * Fc_p) * Rj + fr * p_p
+        A[j, 4, 4] = (Fi_w + Fo_w - sg * Fc_w) * Rj + fr * p_w
+        # B: on the hub states x, y, xd, yd, psi_c (theta), omega_c
+        for hcol in range(N_HUB):
+            B[j, 0, hcol] = 0.0
+            B[j, 2, hcol] = 0.0
+        B[j, 2, 5] = -1.0
+        B[j, 1, 0] = Ni_x / m_r
+        B[j, 1, 1] = Ni_y / m_r
+        B[j, 1, 2] = Ni_xd / m_r
+        B[j, 1, 3] = Ni_yd / m_r
+        B[j, 1, 4] = (Ni_th - G_r * st) / m_r
+        B[j, 1, 5] = -Fc_wc / m_r
+        b_x = Fi_x / mR
+        b_y = Fi_y / mR
+        b_xd = Fi_xd / mR
+        b_yd = Fi_yd / mR
+        b_pc = (Fi_th - G_r * ct) / mR
+        b_wc = -sg * Nc_wc / mR
+        B[j, 3, 0] = b_x
+        B[j, 3, 1] = b_y
+        B[j, 3, 2] = b_xd
+        B[j, 3, 3] = b_yd
+        B[j, 3, 4] = b_pc
+        B[j, 3, 5] = b_wc
+        B[j, 4, 0] = Fi_x * Rj + fr * b_x
+        B[j, 4, 1] = Fi_y * Rj + fr * b_y
+        B[j, 4, 2] = Fi_xd * Rj + fr * b_xd
+        B[j, 4, 3] = Fi_yd * Rj + fr * b_yd
+        B[j, 4, 4] = Fi_th * Rj + fr * b_pc
+        B[j, 4, 5] = -sg * Fc_wc * Rj + fr * b_wc
+        # C: hx = N_i cos_t - F_i sin_t, hy = N_i sin_t + F_i cos_t, hc = sg (N_c - r F_cp)
+        C[j, 0, 0] = ct * Ni_r - st * Fi_r
+        C[j, 0, 1] = ct * Ni_rd - st * Fi_rd
+        C[j, 0, 2] = ct * Ni_th - st * Fi_th - hy
+        C[j, 0, 3] = ct * Ni_p - st * Fi_p
+        C[j, 0, 4] = -st * Fi_w
+        C[j, 1, 0] = st * Ni_r + ct * Fi_r
+        C[j, 1, 1] = st * Ni_rd + ct * Fi_rd
+        C[j, 1, 2] = st * Ni_th + ct * Fi_th + hx
+        C[j, 1, 3] = st * Ni_p + ct * Fi_p
+        C[j, 1, 4] = ct * Fi_w
+        C[j, 2, 0] = 0.0
+        C[j, 2, 1] = -sg * r_ratio * Fc_rd
+        C[j, 2, 2] = sg * (Nc_e - r_ratio * Fc_e)
+        C[j, 2, 3] = sg * (Nc_p - r_ratio * Fc_p)
+        C[j, 2, 4] = -sg * r_ratio * Fc_w
+        hx_x += ct * Ni_x - st * Fi_x
+        hx_y += ct * Ni_y - st * Fi_y
+        hx_xd += ct * Ni_xd - st * Fi_xd
+        hx_yd += ct * Ni_yd - st * Fi_yd
+        hx_pc += ct * Ni_th - st * Fi_th - hy
+        hx_wi += -st * Fi_wi
+        hy_x += st * Ni_x + ct * Fi_x
+        hy_y += st * Ni_y + ct * Fi_y
+        hy_xd += st * Ni_xd + ct * Fi_xd
+        hy_yd += st * Ni_yd + ct * Fi_yd
+        hy_pc += st * Ni_th + ct * Fi_th + hx
+        hy_wi += ct * Fi_wi
+        hc_wc += sg * (Nc_wc - r_ratio * Fc_wc)
+        # E: P_i = F_i V_i, P_o = F_o V_o, P_c = F_cp v_c on the element, then hub states
+        V_i = e.V_i
+        V_o = e.V_o
+        F_i = e.F_i
+        F_o = e.F_o
+        E[j, 0, 0] = V_i * Fi_r
+        E[j, 0, 1] = V_i * Fi_rd
+        E[j, 0, 2] = V_i * Fi_th
+        E[j, 0, 3] = V_i * Fi_p - F_i * R_i
+        E[j, 0, 4] = V_i * Fi_w - F_i * R_r
+        E[j, 0, 5] = V_i * Fi_x
+        E[j, 0, 6] = V_i * Fi_y
+        E[j, 0, 7] = V_i * Fi_xd
+        E[j, 0, 8] = V_i * Fi_yd
+        E[j, 0, 9] = V_i * Fi_th
+        E[j, 0, 10] = 0.0
+        E[j, 1, 0] = V_o * Fo_r
+        E[j, 1, 1] = V_o * Fo_rd
+        E[j, 1, 2] = 0.0
+        E[j, 1, 3] = V_o * Fo_p + F_o * R_o
+        E[j, 1, 4] = V_o * Fo_w - F_o * R_r
+        for hcol in range(N_HUB):
+            E[j, 1, N_LOC + hcol] = 0.0
+        E[j, 2, 0] = 0.0
+        E[j, 2, 1] = v_c * Fc_rd + F_cp
+        E[j, 2, 2] = v_c * Fc_e
+        E[j, 2, 3] = v_c * Fc_p - sR * F_cp
+        E[j, 2, 4] = v_c * Fc_w + sR * F_cp
+        for hcol in range(N_HUB - 1):
+            E[j, 2, N_LOC + hcol] = 0.0
+        E[j, 2, N_LOC + 5] = v_c * Fc_wc + sR * F_cp
+        # d f / d omega_i (through V_i)
+        Jw[o_r + j] = 0.0
+        Jw[o_rd + j] = 0.0
+        Jw[o_eps + j] = 0.0
+        w_p = Fi_wi / mR
+        Jw[o_psid + j] = w_p
+        Jw[o_wr + j] = Fi_wi * Rj + fr * w_p
+        Jw[o_ei + j] = V_i * Fi_wi + F_i * R_i
+        Jw[o_eo + j] = 0.0
+        Jw[o_ec + j] = 0.0
+    K._shared_rates(s, W, p, f0, sum_x, sum_y, sum_cage)
+    # D: the hub rows (Eqs. 20, 22-23) on the hub states
+    inv_mi = 1.0 / p[K.P_MI]
+    for a in range(N_HUB):
+        for b in range(N_HUB):
+            D[a, b] = 0.0
+    D[K.IX, K.IXD] = 1.0
+    D[K.IY, K.IYD] = 1.0
+    D[K.IPSIC, K.IWC] = 1.0
+    D[K.IXD, K.IX] = -hx_x * inv_mi
+    D[K.IXD, K.IY] = -hx_y * inv_mi
+    D[K.IXD, K.IXD] = -hx_xd * inv_mi
+    D[K.IXD, K.IYD] = -hx_yd * inv_mi
+    D[K.IXD, K.IPSIC] = -hx_pc * inv_mi
+    D[K.IYD, K.IX] = -hy_x * inv_mi
+    D[K.IYD, K.IY] = -hy_y * inv_mi
+    D[K.IYD, K.IXD] = -hy_xd * inv_mi
+    D[K.IYD, K.IYD] = -hy_yd * inv_mi
+    D[K.IYD, K.IPSIC] = -hy_pc * inv_mi
+    D[K.IWC, K.IWC] = (R_m * hc_wc - p[K.P_CCD]) / p[K.P_JC]
+    for a in range(N_HUB):
+        Jw[a] = 0.0
+    Jw[K.IXD] = -hx_wi * inv_mi
+    Jw[K.IYD] = -hy_wi * inv_mi
+    return n_far
+
+
+@nb.njit(**_JIT)
+def _jacobian(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law):
+    """
+    Take the analytic Jacobian at s (:func:`_jacobian_law`, with the sin/cos fall-back).
+
+    One element pass in place of the 12 of :func:`_jacobian_fd`; it also writes f0 and hub0
+    (the pass at s, as :func:`_pass`).
+    """
+    if _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, False) > 0.0:
+        _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, True)
+
+
+@nb.njit(**_JIT)
 def _lu(a, piv, n):
     """LU factors with partial pivoting of the n x n matrix a, in place (piv: row swaps)."""
     for col in range(n):
@@ -337,81 +667,87 @@ def _lu_solve(a, piv, x, n):
         x[r] = acc / a[r, r]
 
 
-@nb.njit(inline='always', **_JIT)
-def _lu_j(a, j, piv):
-    """:func:`_lu` of block a[j] (N_LOC x N_LOC) in place, without a view of it."""
-    for col in range(N_LOC):
-        best = col
-        big = abs(a[j, col, col])
-        for r in range(col + 1, N_LOC):
-            v = abs(a[j, r, col])
-            if v > big:
-                big = v
-                best = r
-        piv[j, col] = best
-        if best != col:
-            for q in range(N_LOC):
-                t = a[j, col, q]
-                a[j, col, q] = a[j, best, q]
-                a[j, best, q] = t
-        inv = 1.0 / a[j, col, col]
-        for r in range(col + 1, N_LOC):
-            f = a[j, r, col] * inv
-            a[j, r, col] = f
-            for q in range(col + 1, N_LOC):
-                a[j, r, q] -= f * a[j, col, q]
-
-
-@nb.njit(inline='always', **_JIT)
-def _lu_solve_j(a, j, piv, x):
-    """:func:`_lu_solve` with the factors of block a[j] (:func:`_lu_j`)."""
-    for col in range(N_LOC):
-        r = piv[j, col]
-        if r != col:
-            t = x[col]
-            x[col] = x[r]
-            x[r] = t
-    for r in range(1, N_LOC):
-        acc = x[r]
-        for q in range(r):
-            acc -= a[j, r, q] * x[q]
-        x[r] = acc
-    for r in range(N_LOC - 1, -1, -1):
-        acc = x[r]
-        for q in range(r + 1, N_LOC):
-            acc -= a[j, r, q] * x[q]
-        x[r] = acc / a[j, r, r]
-
-
 @nb.njit(**_JIT)
 def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     """
-    Factors of W = I - gh J for gh = gamma h: the M_j, G_j = gh M_j^-1 B_j and the Schur S.
+    Factors of W = I - gh J for gh = gamma h: the reduced M_j, G_j and the Schur S.
 
-    The rows of C act on the hub rows IXD, IYD (minus the sums over m_i) and IWC (R_m / J_c
-    times the torque sum).
+    The rows r and eps of J are kinematic, r' = rd and eps' = psi_dot - omega_c (rows 0 and 2
+    of A_j and B_j are those of :func:`_jacobian`, whatever else changes A_j), so
+    k_r = f_r + gh k_rd and k_eps = f_eps + gh (k_psid - k_omega_c) are put into the other
+    three rows. Per element that leaves the 3 x 3 block M_j on (rd, psi_dot, omega_r),
+    LU-factored without pivoting (its pivots were checked over the envelope grid:
+    docs/performance.md), into ``lu`` (N_LU x N_b: one row per slot, unit strides over the
+    elements), and G_j = gh M_j^-1 B'_j into ``G`` (3 N_HUB x N_b). The rows of C act on the
+    hub rows IXD, IYD (minus the sums over m_i) and IWC (R_m / J_c times the torque sum).
+    ``piv`` and ``col`` are not used (the 5 x 5 blocks of before needed them).
     """
     n_b = int(p[K.P_NB])
-    hub_scale = (-1.0 / p[K.P_MI], -1.0 / p[K.P_MI], p[K.P_RM] / p[K.P_JC])
+    sc0 = -gh / p[K.P_MI]
+    sc2 = gh * p[K.P_RM] / p[K.P_JC]
     for a in range(N_HUB):
         for b in range(N_HUB):
             S[a, b] = (1.0 if a == b else 0.0) - gh * D[a, b]
+    g2 = gh * gh
     for j in range(n_b):
-        for a in range(N_LOC):
-            for b in range(N_LOC):
-                lu[j, a, b] = (1.0 if a == b else 0.0) - gh * A[j, a, b]
-        _lu_j(lu, j, piv)
+        # M_j on (rd, psid, omega_r): rows 1, 3, 4 of I - gh A with r and eps put in
+        m00 = 1.0 - gh * A[j, 1, 1] - g2 * A[j, 1, 0]
+        m01 = -gh * A[j, 1, 3] - g2 * A[j, 1, 2]
+        m02 = -gh * A[j, 1, 4]
+        m10 = -gh * A[j, 3, 1] - g2 * A[j, 3, 0]
+        m11 = 1.0 - gh * A[j, 3, 3] - g2 * A[j, 3, 2]
+        m12 = -gh * A[j, 3, 4]
+        m20 = -gh * A[j, 4, 1] - g2 * A[j, 4, 0]
+        m21 = -gh * A[j, 4, 3] - g2 * A[j, 4, 2]
+        m22 = 1.0 - gh * A[j, 4, 4]
+        d0 = 1.0 / m00
+        l10 = m10 * d0
+        l20 = m20 * d0
+        u12 = m12 - l10 * m02
+        d1 = 1.0 / (m11 - l10 * m01)
+        l21 = (m21 - l20 * m01) * d1
+        d2 = 1.0 / (m22 - l20 * m02 - l21 * u12)
+        lu[0, j] = l10
+        lu[1, j] = l20
+        lu[2, j] = l21
+        lu[3, j] = m01
+        lu[4, j] = m02
+        lu[5, j] = u12
+        lu[6, j] = d0
+        lu[7, j] = d1
+        lu[8, j] = d2
+        lu[9, j] = gh * A[j, 1, 0]
+        lu[10, j] = gh * A[j, 3, 0]
+        lu[11, j] = gh * A[j, 4, 0]
+        lu[12, j] = gh * A[j, 1, 2]
+        lu[13, j] = gh * A[j, 3, 2]
+        lu[14, j] = gh * A[j, 4, 2]
+        # C_j on the reduced states (r and eps put in), per hub row
+        c0r = C[j, 0, 1] + gh * C[j, 0, 0]
+        c0p = C[j, 0, 3] + gh * C[j, 0, 2]
+        c1r = C[j, 1, 1] + gh * C[j, 1, 0]
+        c1p = C[j, 1, 3] + gh * C[j, 1, 2]
+        c2r = C[j, 2, 1] + gh * C[j, 2, 0]
+        c2p = C[j, 2, 3] + gh * C[j, 2, 2]
         for hcol in range(N_HUB):
-            for a in range(N_LOC):
-                col[a] = gh * B[j, a, hcol]
-            _lu_solve_j(lu, j, piv, col)
-            for a in range(N_LOC):
-                G[j, a, hcol] = col[a]
-            for r in range(3):
-                acc = 0.0
-                for a in range(N_LOC):
-                    acc += C[j, r, a] * col[a]
-                S[HUB_ROWS[r], hcol] -= gh * hub_scale[r] * acc
+            # gh B'_j: the hub columns of rows 1, 3, 4, with k_eps's -gh k_omega_c put in
+            wc = 1.0 if hcol == K.IWC else 0.0
+            y0 = gh * (B[j, 1, hcol] - gh * A[j, 1, 2] * wc)
+            y1 = gh * (B[j, 3, hcol] - gh * A[j, 3, 2] * wc)
+            y2 = gh * (B[j, 4, hcol] - gh * A[j, 4, 2] * wc)
+            y1 -= l10 * y0
+            y2 -= l20 * y0 + l21 * y1
+            x2 = y2 * d2
+            x1 = (y1 - u12 * x2) * d1
+            x0 = (y0 - m01 * x1 - m02 * x2) * d0
+            G[hcol, j] = x0
+            G[N_HUB + hcol, j] = x1
+            G[2 * N_HUB + hcol, j] = x2
+            # C_j G_j, G_j's eps row being gh (x1 - [hcol = omega_c])
+            wg = gh * wc
+            S[K.IXD, hcol] -= sc0 * (c0r * x0 + c0p * x1 + C[j, 0, 4] * x2 - C[j, 0, 2] * wg)
+            S[K.IYD, hcol] -= sc0 * (c1r * x0 + c1p * x1 + C[j, 1, 4] * x2 - C[j, 1, 2] * wg)
+            S[K.IWC, hcol] -= sc2 * (c2r * x0 + c2p * x1 + C[j, 2, 4] * x2 - C[j, 2, 2] * wg)
     _lu(S, piv_s, N_HUB)
 
 
@@ -420,35 +756,67 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
     """
     Solve W k = f (factors of :func:`_factor`).
 
-    The energies do not act back: their rows of W are (-gh E_j, I), so k_E = f_E + gh E_j k
-    once the dynamic states' k is known.
+    Per element the reduced 3 x 3 solve and the r and eps parts from the kinematic rows;
+    then the hub by S, and each element's share G_j k_H. The energies do not act back: their
+    rows of W are (-gh E_j, I), so k_E = f_E + gh E_j k once the dynamic states' k is known.
 
-    kh (N_HUB) and y (N_LOC) are scratch.
+    kh (N_HUB) is scratch; ``piv`` and ``y`` are not used.
     """
     n_b = int(p[K.P_NB])
-    hub_scale = (-1.0 / p[K.P_MI], -1.0 / p[K.P_MI], p[K.P_RM] / p[K.P_JC])
+    sc0 = -gh / p[K.P_MI]
+    sc2 = gh * p[K.P_RM] / p[K.P_JC]
+    o_r = K.HEAD + K.B_R * n_b
+    o_rd = K.HEAD + K.B_RD * n_b
+    o_eps = K.HEAD + K.B_EPS * n_b
+    o_psid = K.HEAD + K.B_PSID * n_b
+    o_wr = K.HEAD + K.B_WR * n_b
+    h0 = 0.0
+    h1 = 0.0
+    h2 = 0.0
+    for j in range(n_b):
+        f_r = f[o_r + j]
+        f_e = f[o_eps + j]
+        y0 = f[o_rd + j] + lu[9, j] * f_r + lu[12, j] * f_e
+        y1 = f[o_psid + j] + lu[10, j] * f_r + lu[13, j] * f_e
+        y2 = f[o_wr + j] + lu[11, j] * f_r + lu[14, j] * f_e
+        y1 -= lu[0, j] * y0
+        y2 -= lu[1, j] * y0 + lu[2, j] * y1
+        x2 = y2 * lu[8, j]
+        x1 = (y1 - lu[5, j] * x2) * lu[7, j]
+        x0 = (y0 - lu[3, j] * x1 - lu[4, j] * x2) * lu[6, j]
+        u_r = f_r + gh * x0
+        u_e = f_e + gh * x1
+        k[o_rd + j] = x0
+        k[o_psid + j] = x1
+        k[o_wr + j] = x2
+        h0 += (C[j, 0, 0] * u_r + C[j, 0, 1] * x0 + C[j, 0, 2] * u_e + C[j, 0, 3] * x1
+               + C[j, 0, 4] * x2)
+        h1 += (C[j, 1, 0] * u_r + C[j, 1, 1] * x0 + C[j, 1, 2] * u_e + C[j, 1, 3] * x1
+               + C[j, 1, 4] * x2)
+        h2 += (C[j, 2, 0] * u_r + C[j, 2, 1] * x0 + C[j, 2, 2] * u_e + C[j, 2, 3] * x1
+               + C[j, 2, 4] * x2)
     for a in range(N_HUB):
         kh[a] = f[a]
-    for j in range(n_b):
-        for a in range(N_LOC):
-            y[a] = f[K.HEAD + LOC_BLOCKS[a] * n_b + j]
-        _lu_solve_j(lu, j, piv, y)
-        for a in range(N_LOC):
-            k[K.HEAD + LOC_BLOCKS[a] * n_b + j] = y[a]
-        for r in range(3):
-            acc = 0.0
-            for a in range(N_LOC):
-                acc += C[j, r, a] * y[a]
-            kh[HUB_ROWS[r]] += gh * hub_scale[r] * acc
+    kh[K.IXD] += sc0 * h0
+    kh[K.IYD] += sc0 * h1
+    kh[K.IWC] += sc2 * h2
     _lu_solve(S, piv_s, kh, N_HUB)
     for a in range(N_HUB):
         k[a] = kh[a]
+    kwc = kh[K.IWC]
     for j in range(n_b):
-        for a in range(N_LOC):
-            acc = 0.0
-            for hcol in range(N_HUB):
-                acc += G[j, a, hcol] * kh[hcol]
-            k[K.HEAD + LOC_BLOCKS[a] * n_b + j] += acc
+        a0 = k[o_rd + j]
+        a1 = k[o_psid + j]
+        a2 = k[o_wr + j]
+        for hcol in range(N_HUB):
+            a0 += G[hcol, j] * kh[hcol]
+            a1 += G[N_HUB + hcol, j] * kh[hcol]
+            a2 += G[2 * N_HUB + hcol, j] * kh[hcol]
+        k[o_rd + j] = a0
+        k[o_psid + j] = a1
+        k[o_wr + j] = a2
+        k[o_r + j] = f[o_r + j] + gh * a0
+        k[o_eps + j] = f[o_eps + j] + gh * (a1 - kwc)
     for j in range(n_b):
         for a in range(3):
             o_e = K.HEAD + (K.B_EI + a) * n_b + j
@@ -693,12 +1061,9 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
     tmp = vec[2]
     f1 = vec[3]
     k2 = vec[4]
-    fp = vec[5]
-    fb = vec[6]
     Jw = vec[7]
     ft = vec[8]
     hub0 = hub[0]
-    hubp = hub[1]
     kh = np.empty(N_HUB)
     y = np.empty(N_LOC)
     flags = np.zeros(n_b, dtype=np.bool_)
@@ -732,16 +1097,16 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             t1 = (kk + sub) * tick
             omega_0, i_w = K._input_from(t0, knots_ts, knots_w, i_w)
             W_0, i_W = K._input_from(t0, knots_tl, knots_W, i_W)
-            if not retaken:  # (a step taken again keeps its f0 + gamma h f_t)
-                _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             gh = GAMMA * h
-            if not retaken and (iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0)):
-                _pass(s, omega_0, W_0, p, fb, hub0, law)
-                _jacobian(s, omega_0, W_0, p, fb, hub0, tmp, fp, hubp, A, B, C, D, E, Jw,
-                          law)
-                iws[W_AGE] = 0
-                iws[W_STEPS] = 0
-                iws[W_JACS] += 1
+            if not retaken:  # (a step taken again keeps its f0 + gamma h f_t)
+                if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
+                    # the Jacobian's pass is the first stage's f (no _stage of its own)
+                    _jacobian(s, omega_0, W_0, p, f0, hub0, A, B, C, D, E, Jw, law)
+                    iws[W_AGE] = 0
+                    iws[W_STEPS] = 0
+                    iws[W_JACS] += 1
+                else:
+                    _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             if iws[W_STEPS] != sub:
                 _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, y)
                 iws[W_STEPS] = sub
@@ -859,8 +1224,16 @@ def _implicit_general(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_
 
 
 @nb.njit(**_JIT)
-def _jacobian_at(s, omega_i, W, p, A, B, C, D, E, law):
-    """Take the structured Jacobian at s (scratch of its own; for tests and the bench)."""
+def _jacobian_at(s, omega_i, W, p, A, B, C, D, E, Jw, law):
+    """Take the integrator's (analytic) Jacobian at s (scratch of its own; tests, bench)."""
+    m = s.shape[0]
+    _jacobian(s, omega_i, W, p, np.empty(m), np.empty(3 * int(p[K.P_NB])), A, B, C, D, E, Jw,
+              law)
+
+
+@nb.njit(**_JIT)
+def _jacobian_fd_at(s, omega_i, W, p, A, B, C, D, E, Jw, law):
+    """Take the structured finite-difference Jacobian at s (scratch of its own; for tests)."""
     m = s.shape[0]
     f0 = np.empty(m)
     fp = np.empty(m)
@@ -868,21 +1241,31 @@ def _jacobian_at(s, omega_i, W, p, A, B, C, D, E, law):
     hub0 = np.empty(3 * int(p[K.P_NB]))
     hubp = np.empty(3 * int(p[K.P_NB]))
     _pass(s, omega_i, W, p, f0, hub0, law)
-    _jacobian(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, np.empty(m), law)
+    _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, law)
 
 
-def structured_jacobian(s, omega_i, W, p):
+def jacobian_blocks(s, omega_i, W, p, analytic: bool = True) -> Workspace:
     """
-    Return the dense Jacobian (dynamic states x dynamic states) that the integrator uses.
+    Return a :class:`Workspace` with the Jacobian's blocks at s (A, B, C, D, E) and d f/d omega_i.
 
-    Assembled from the blocks A_j, B_j, C_j and D of its structured finite differences, for
-    tests against a plain finite-difference Jacobian of the whole right-hand side. Rows and
-    columns are the first ``HEAD + 5 N_b`` states of the kernel's layout (energies left out).
+    ``analytic``: the integrator's closed-form Jacobian (:func:`_jacobian`), else the
+    structured finite differences (:func:`_jacobian_fd`). d f/d omega_i is in ``vec[7]``.
+    """
+    ws = Workspace(int(p[K.P_NB]))
+    take = _jacobian_at if analytic else _jacobian_fd_at
+    take(np.ascontiguousarray(s, dtype=float), float(omega_i), float(W), p, ws.A, ws.B, ws.C,
+         ws.D, ws.E, ws.vec[7], K._law(p))
+    return ws
+
+
+def dense_jacobian(ws: Workspace, p) -> np.ndarray:
+    """
+    Return the dense Jacobian (dynamic states x dynamic states) assembled from ws's blocks.
+
+    Rows and columns are the first ``HEAD + 5 N_b`` states of the kernel's layout (energies
+    left out).
     """
     n_b = int(p[K.P_NB])
-    ws = Workspace(n_b)
-    _jacobian_at(s, float(omega_i), float(W), p, ws.A, ws.B, ws.C, ws.D, ws.E,
-                 K._law(p))
     n = K.HEAD + N_LOC * n_b
     J = np.zeros((n, n))
     J[:N_HUB, :N_HUB] = ws.D
@@ -894,6 +1277,22 @@ def structured_jacobian(s, omega_i, W, p):
         for r in range(3):
             J[HUB_ROWS[r], rows] = scale[r] * ws.C[j, r]
     return J
+
+
+def structured_jacobian(s, omega_i, W, p):
+    """
+    Return the dense Jacobian of the structured finite differences (:func:`_jacobian_fd`).
+
+    Assembled from the blocks A_j, B_j, C_j and D, for tests against a plain
+    finite-difference Jacobian of the whole right-hand side and against the analytic one
+    (:func:`analytic_jacobian`). Rows and columns as :func:`dense_jacobian`.
+    """
+    return dense_jacobian(jacobian_blocks(s, omega_i, W, p, analytic=False), p)
+
+
+def analytic_jacobian(s, omega_i, W, p):
+    """Return the dense analytic Jacobian that the integrator uses (as :func:`dense_jacobian`)."""
+    return dense_jacobian(jacobian_blocks(s, omega_i, W, p), p)
 
 
 ENTRY_POINTS = (_implicit_ball_wide, _implicit_ball, _implicit_roller, _implicit_general)
