@@ -48,27 +48,45 @@ print(json.dumps({
 """
 
 
-def _run(args, cache_dir):
+def _start(args, cache_dir):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir),
                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')]))
-    run = subprocess.run([sys.executable, '-c', CASE, *args], env=env, cwd=ROOT,
-                         capture_output=True, text=True, timeout=900)
-    assert run.returncode == 0, run.stderr[-3000:]
-    return json.loads(run.stdout.strip().splitlines()[-1])
+    return subprocess.Popen([sys.executable, '-c', CASE, *args], env=env, cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _results(procs):
+    out = []
+    for proc in procs:
+        stdout, stderr = proc.communicate(timeout=900)
+        assert proc.returncode == 0, stderr[-3000:]
+        out.append(json.loads(stdout.strip().splitlines()[-1]))
+    return out
 
 
 # Two cases cover every compiled function of the integrators (each cold compile costs
-# 30-50 s of CPU): the ball RK4 with the 8-lane element pass, and the roller implicit
+# 30-70 s of CPU): the ball RK4 with the 8-lane element pass, and the roller implicit
 # integrator with the 4-lane pass and all of model/implicit.py. The other two were checked
 # when this test was written (6304 implicit, Harris RK4: equal).
-@pytest.mark.parametrize('args', [
-    ('6304', 'rk4', '5', '500', '0.02'),
-    ('harris1966', 'implicit', '1000', '500', '0.01'),
-], ids=['6304-rk4', 'harris-implicit'])
-def test_a_compiled_and_a_cached_kernel_compute_the_same_bits(tmp_path, args):
-    compiled = _run(args, tmp_path)
+CASES = {
+    '6304-rk4': ('6304', 'rk4', '5', '500', '0.02'),
+    'harris-implicit': ('harris1966', 'implicit', '1000', '500', '0.01'),
+}
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory):
+    """Each case compiled in one interpreter, then loaded in another (the cases at once)."""
+    dirs = {name: tmp_path_factory.mktemp(name) for name in CASES}
+    compiled = _results([_start(CASES[name], dirs[name]) for name in CASES])
+    loaded = _results([_start(CASES[name], dirs[name]) for name in CASES])
+    return {name: (c, w) for name, c, w in zip(CASES, compiled, loaded)}
+
+
+@pytest.mark.parametrize('name', list(CASES))
+def test_a_compiled_and_a_cached_kernel_compute_the_same_bits(runs, name):
+    compiled, loaded = runs[name]
     assert compiled['misses'] > 0 and compiled['hits'] == 0, compiled
-    loaded = _run(args, tmp_path)
     assert loaded['hits'] > 0 and loaded['misses'] == 0, loaded
     assert loaded['k'] == compiled['k']
     assert loaded['state'] == compiled['state'], \
