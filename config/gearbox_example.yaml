@@ -11,7 +11,8 @@
 
 # node parameters of every twin (a twin's own parameters come after these)
 parameters:
-  integrator: rk4          # rk4 | implicit (the node parameter `integrator`, docs/node.md)
+  integrator: implicit     # rk4 | implicit (node parameter, docs/node.md): implicit keeps all six
+                           # in real time on one core (README, Speed); RK4 does not
   chunk_period: 0.01       # s
   speed_source: joint_state
   alarm:
