@@ -165,6 +165,41 @@ class Workspace:
 _JIT = K._JIT
 
 
+@nb.njit(inline='always', **_JIT)
+def _element_rates(ds, hub, o_r, n_b, j, e, rd, psid, omega_c, r_ratio):
+    """
+    Write element j's rates into ds and its hub terms into ``hub[3 N_b]``; return the terms.
+
+    ``e`` is its :func:`bearing_twin.model.kernel._element`; ``o_r`` the offset of the r
+    block and ``n_b`` the block length (both int64, or both uint64). The rates: r' = rd,
+    rd', eps' = psi_dot - omega_c, psi_dot', omega_r', and the sliding powers F V of the
+    inner and outer race contacts and the pockets (W). The hub terms (N): hx, hy of the
+    inner race's force sums (Eqs. 22-23) and hc of the cage torque sum (Eq. 20, over R_m).
+    """
+    o_rd = o_r + n_b
+    o_eps = o_rd + n_b
+    o_psid = o_eps + n_b
+    o_wr = o_psid + n_b
+    o_ei = o_wr + n_b
+    o_eo = o_ei + n_b
+    o_ec = o_eo + n_b
+    ds[o_r + j] = rd
+    ds[o_rd + j] = e.rdd
+    ds[o_eps + j] = psid - omega_c
+    ds[o_psid + j] = e.psidd
+    ds[o_wr + j] = e.omega_r_dot
+    ds[o_ei + j] = e.F_i * e.V_i
+    ds[o_eo + j] = e.F_o * e.V_o
+    ds[o_ec + j] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
+    hx = e.N_i * e.cos_t - e.F_i * e.sin_t
+    hy = e.N_i * e.sin_t + e.F_i * e.cos_t
+    hc = (e.N_c1 - e.N_c2) - r_ratio * (e.F_c1 - e.F_c2)
+    hub[j] = hx
+    hub[n_b + j] = hy
+    hub[n_b + n_b + j] = hc
+    return hx, hy, hc
+
+
 @nb.njit(**_JIT)
 def _pass_law(s, omega_i, W, p, ds, hub, law, exact):
     """
@@ -191,13 +226,8 @@ def _pass_law(s, omega_i, W, p, ds, hub, law, exact):
     o_eps = o_rd + u
     o_psid = o_eps + u
     o_wr = o_psid + u
-    o_ei = o_wr + u
-    o_eo = o_ei + u
-    o_ec = o_eo + u
     o_cos = np.uint64(K.P_TABLE)
     o_sin = o_cos + u
-    o_hy = u
-    o_hc = u + u
     r_ratio = p[K.P_RR] / p[K.P_RM]
     sum_x = 0.0
     sum_y = 0.0
@@ -208,20 +238,7 @@ def _pass_law(s, omega_i, W, p, ds, hub, law, exact):
         psid = s[o_psid + j]
         e = K._element(s[o_r + j], rd, s[o_eps + j], psid, s[o_wr + j], p[o_cos + j],
                        p[o_sin + j], g, c, law, exact, False)
-        ds[o_r + j] = rd
-        ds[o_rd + j] = e.rdd
-        ds[o_eps + j] = psid - omega_c
-        ds[o_psid + j] = e.psidd
-        ds[o_wr + j] = e.omega_r_dot
-        ds[o_ei + j] = e.F_i * e.V_i
-        ds[o_eo + j] = e.F_o * e.V_o
-        ds[o_ec + j] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
-        hx = e.N_i * e.cos_t - e.F_i * e.sin_t
-        hy = e.N_i * e.sin_t + e.F_i * e.cos_t
-        hc = (e.N_c1 - e.N_c2) - r_ratio * (e.F_c1 - e.F_c2)
-        hub[j] = hx
-        hub[o_hy + j] = hy
-        hub[o_hc + j] = hc
+        hx, hy, hc = _element_rates(ds, hub, o_r, u, j, e, rd, psid, omega_c, r_ratio)
         sum_x += hx
         sum_y += hy
         sum_cage += hc
@@ -371,22 +388,9 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
         omega_r = s[o_wr + j]
         e = K._element(r, rd, eps, psid, omega_r, p[K.P_TABLE + j], p[K.P_TABLE + n_b + j], g,
                        c, law, exact, False)
-        f0[o_r + j] = rd
-        f0[o_rd + j] = e.rdd
-        f0[o_eps + j] = psid - omega_c
-        f0[o_psid + j] = e.psidd
-        f0[o_wr + j] = e.omega_r_dot
-        f0[o_ei + j] = e.F_i * e.V_i
-        f0[o_eo + j] = e.F_o * e.V_o
-        f0[o_ec + j] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
+        hx, hy, hc = _element_rates(f0, hub0, o_r, n_b, j, e, rd, psid, omega_c, r_ratio)
         ct = e.cos_t
         st = e.sin_t
-        hx = e.N_i * ct - e.F_i * st
-        hy = e.N_i * st + e.F_i * ct
-        hc = (e.N_c1 - e.N_c2) - r_ratio * (e.F_c1 - e.F_c2)
-        hub0[j] = hx
-        hub0[n_b + j] = hy
-        hub0[2 * n_b + j] = hc
         sum_x += hx
         sum_y += hy
         sum_cage += hc
