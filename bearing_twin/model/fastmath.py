@@ -13,41 +13,16 @@ Nothing here knows about bearings; :mod:`.laws` and :mod:`.kernel` use it.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-from pathlib import Path
 
 from llvmlite import ir as llvm_ir
 import numba as nb
-from numba.core import cgutils, config, types
+from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from . import cache
 
-def _cache_per_source() -> None:
-    """
-    Keep numba's cache of the model in a folder named after the model's whole source.
-
-    numba checks only the file of a cached function for changes, not the files of the
-    functions compiled into it, and the integrators inline laws.py, fastmath.py and
-    kernel.py: an edit of laws.py alone left implicit.py's cached integrator running the old
-    law (seen: a test of the Jacobian passed on a broken derivative until the cache was
-    cleared). A folder per source hash makes every change of model/*.py compile afresh.
-    Runs before the first compiled function is declared (every compiled module imports
-    this one first); NUMBA_CACHE_DIR, if set, is the folder's parent.
-    """
-    here = Path(__file__).resolve().parent
-    digest = hashlib.sha256()
-    for path in sorted(here.glob('*.py')):
-        digest.update(path.name.encode())
-        digest.update(path.read_bytes())
-    tag = f'numba-{digest.hexdigest()[:16]}'
-    base = config.CACHE_DIR or str(here / '__pycache__')
-    if os.path.basename(base) != tag:
-        config.CACHE_DIR = os.path.join(base, tag)
-
-
-_cache_per_source()
+cache.install()  # before the first compiled function of the model (cache.py)
 
 # fastmath without 'nnan'/'ninf': the divergence check relies on NaN and inf propagating.
 JIT = {'cache': True, 'error_model': 'numpy',

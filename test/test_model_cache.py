@@ -1,0 +1,88 @@
+"""
+numba's cache of the model sees an edit of any model file, and one cache serves every path.
+
+The integrators inline laws.py, fastmath.py and kernel.py, so a cached integrator must be
+compiled again when any of them changes, not only its own file (bearing_twin.model.cache).
+And the colcon build imports the package through a symbolic link, which must find the cache
+that the source tree filled.
+
+Each step runs one fresh interpreter on a copy of the package and reads numba's counts of
+cache hits and misses of one small compiled law (laws.hertz_q: a millisecond compile).
+"""
+
+import json
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+CALL = r"""
+import json
+from bearing_twin.model import laws
+q = laws.hertz_q(1e-6, 1e-3, 1e10, 0.25, 1.5, laws.LAW_BALL, 0.0)[0]
+print(json.dumps({'q': q, 'hits': sum(laws.hertz_q.stats.cache_hits.values()),
+                  'misses': sum(laws.hertz_q.stats.cache_misses.values()),
+                  'file': laws.__file__}))
+"""
+
+
+def _call(root: Path, cache_dir: Path | None = None) -> dict:
+    env = {k: v for k, v in os.environ.items() if k != 'NUMBA_CACHE_DIR'}
+    env['PYTHONPATH'] = str(root)
+    if cache_dir is not None:
+        env['NUMBA_CACHE_DIR'] = str(cache_dir)
+    proc = subprocess.run([sys.executable, '-c', CALL], env=env, cwd=root.parent, text=True,
+                          capture_output=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture
+def package(tmp_path):
+    """A copy of the package without caches, and a symbolic link to the copy's folder."""
+    src = tmp_path / 'src'
+    shutil.copytree(ROOT / 'bearing_twin', src / 'bearing_twin',
+                    ignore=shutil.ignore_patterns('__pycache__'))
+    link = tmp_path / 'link'
+    link.symlink_to(src, target_is_directory=True)
+    return src, link
+
+
+@pytest.mark.parametrize('user_dir', [False, True], ids=['in-tree', 'NUMBA_CACHE_DIR'])
+def test_an_edit_of_another_model_file_compiles_afresh(package, tmp_path, user_dir):
+    src, link = package
+    cache_dir = tmp_path / 'numba' if user_dir else None
+    first = _call(src, cache_dir)
+    assert (first['misses'], first['hits']) == (1, 0)
+    # the same sources: loaded from the cache, also through the link (colcon's build/)
+    again = _call(src, cache_dir)
+    linked = _call(link, cache_dir)
+    assert (again['misses'], again['hits']) == (0, 1)
+    assert (linked['misses'], linked['hits']) == (0, 1)
+    assert linked['file'].startswith(str(link))
+    assert again['q'] == first['q'] == linked['q']
+    # laws.py is unchanged, but another file of the model is not: compiled again
+    kernel = src / 'bearing_twin' / 'model' / 'kernel.py'
+    kernel.write_text(kernel.read_text() + '\n# an edit\n')
+    edited = _call(src, cache_dir)
+    assert (edited['misses'], edited['hits']) == (1, 0)
+    assert _call(link, cache_dir)['hits'] == 1
+
+
+def test_other_code_keeps_numbas_own_locators():
+    from numba.core import caching
+
+    from bearing_twin.model import cache
+
+    classes = caching.CacheImpl._locator_classes
+    assert list(classes[:len(cache.LOCATORS)]) == list(cache.LOCATORS)
+    assert caching.InTreeCacheLocator in classes[len(cache.LOCATORS):]
+    here = Path(__file__)
+    for locator in cache.LOCATORS:
+        assert locator.from_function(test_other_code_keeps_numbas_own_locators,
+                                     str(here)) is None
