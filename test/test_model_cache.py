@@ -44,7 +44,7 @@ def _call(root: Path, cache_dir: Path | None = None) -> dict:
 
 @pytest.fixture
 def package(tmp_path):
-    """A copy of the package without caches, and a symbolic link to the copy's folder."""
+    """Copy the package without caches, and link to the copy's folder."""
     src = tmp_path / 'src'
     shutil.copytree(ROOT / 'bearing_twin', src / 'bearing_twin',
                     ignore=shutil.ignore_patterns('__pycache__'))
