@@ -112,8 +112,8 @@ def _full(ws, p):
         cols = [K.HEAD + IM.LOC_BLOCKS[a] * n_b + j for a in range(IM.N_LOC)]
         for a in range(3):
             row = K.HEAD + (K.B_EI + a) * n_b + j
-            J[row, cols] = ws.E[j, a, :IM.N_LOC]
-            J[row, :IM.N_HUB] = ws.E[j, a, IM.N_LOC:]
+            J[row, cols] = ws.E[a, :IM.N_LOC, j]
+            J[row, :IM.N_HUB] = ws.E[a, IM.N_LOC:, j]
     J[:, n] = ws.vec[7]
     return J
 
@@ -156,7 +156,7 @@ def test_analytic_jacobian_writes_the_pass_at_the_state():
     f0 = np.empty(m)
     hub0 = np.empty(3 * n_b)
     ws = IM.Workspace(n_b)
-    IM._jacobian(s, omega_i, W, p, f0, hub0, ws.A, ws.B, ws.C, ws.D, ws.E, ws.vec[7],
+    IM._jacobian(s, omega_i, W, p, f0, hub0, ws.jac, ws.D, ws.vec[7],
                  K._law(p))
     ref = _rhs(s, omega_i, W, p)
     np.testing.assert_allclose(f0, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
@@ -207,7 +207,7 @@ def test_a_pocket_exactly_at_touch_gets_the_secant_stiffness():
     ours = IM.jacobian_blocks(s, 0.0, 1e3, p)
     theirs = IM.jacobian_blocks(s, 0.0, 1e3, p, analytic=False)
     for j in at_touch:
-        eps_col = ours.A[j][:, 2]
+        eps_col = ours.A[:, 2, j]
         assert abs(eps_col[3]) > 1e3  # the pocket's stiffness on psi_dot, 1/s^2
-        np.testing.assert_allclose(eps_col, theirs.A[j][:, 2], rtol=1e-6,
+        np.testing.assert_allclose(eps_col, theirs.A[:, 2, j], rtol=1e-6,
                                    atol=1e-9 * np.max(np.abs(eps_col)))

@@ -138,22 +138,14 @@ def _cache_misses() -> int:
                for f in K.ENTRY_POINTS + IM.ENTRY_POINTS + (K.rhs,))
 
 
-def _jacobian_loop_impl(s, p, A, B, C, D, E, Jw, n, law):
-    for _ in range(n):
-        IM._jacobian_at(s, 100.0, 1.0, p, A, B, C, D, E, Jw, law)
-
-
-_jacobian_loop = nb.njit(cache=True)(_jacobian_loop_impl)
-
-
 def _jacobian_ns(twin: Twin, calls: int) -> float:
     """Wall time of one analytic Jacobian (one element pass), ns."""
     ws = IM.Workspace(twin.params.N_b)
     s = twin.state.copy()
     law = K._law(twin._p)
-    _jacobian_loop(s, twin._p, ws.A, ws.B, ws.C, ws.D, ws.E, ws.vec[7], 2, law)
+    IM.jacobian_repeat(s, twin._p, ws.jac, ws.D, ws.vec[7], 2, law)
     t0 = time.perf_counter()
-    _jacobian_loop(s, twin._p, ws.A, ws.B, ws.C, ws.D, ws.E, ws.vec[7], calls, law)
+    IM.jacobian_repeat(s, twin._p, ws.jac, ws.D, ws.vec[7], calls, law)
     return (time.perf_counter() - t0) / calls * 1e9
 
 

@@ -82,6 +82,26 @@ N_LU = 15
 """Slots per element of the reduced factors (:func:`_factor`): l10, l20, l21, u01, u02, u12,
 1/u00, 1/u11, 1/u22, then gh A_j[a, 0] and gh A_j[a, 2] for the rows a = 1, 3, 4."""
 HUB_ROWS = (K.IXD, K.IYD, K.IWC)
+
+# Rows of the Jacobian's one buffer (Workspace.jac, rows x N_b: the element last). A_j, B_j,
+# C_j and E_j are views of it; the analytic Jacobian's element pass writes all of its output
+# there, then copies f0, hub0 and Jw's element part out (one array written by the loop: LLVM
+# checks every pair of arrays a loop writes and reads for overlap at run time, and gives up
+# vectorising beyond 8 such checks).
+J_A = 0
+J_B = J_A + N_LOC * N_LOC
+J_C = J_B + N_LOC * N_HUB
+J_E = J_C + 3 * N_LOC
+J_W = J_E + 3 * (N_LOC + N_HUB)
+"""Rows of d f / d omega_i of psi_dot, omega_r and the inner race's sliding power."""
+J_F = J_W + 3
+"""Rows of f0's eight element blocks (r, rd, eps, psi_dot, omega_r, E_i, E_o, E_c)."""
+J_H = J_F + 8
+"""Rows of hub0 (hx, hy, hc)."""
+J_S = J_H + 3
+"""Rows of the element states r, rd, eps, psi_dot, omega_r and cos, sin of theta_j0, copied in
+(the loop then reads and writes this one array: no run-time overlap checks at all)."""
+J_ROWS = J_S + 7
 """Hub rows that depend on the elements (the inner race force sums and the cage torque)."""
 
 # Relative and absolute perturbations of the finite differences, per element state and per
@@ -133,11 +153,14 @@ class Workspace:
 
     def __init__(self, n_b: int) -> None:
         m = K.state_size(n_b)
-        self.A = np.zeros((n_b, N_LOC, N_LOC))
-        self.B = np.zeros((n_b, N_LOC, N_HUB))
-        self.C = np.zeros((n_b, 3, N_LOC))
+        # the element blocks, views of one buffer with the element last (unit strides)
+        self.jac = np.zeros(J_ROWS * n_b)
+        jac = self.jac  # (the same views as _blocks, in numpy)
+        self.A = jac[J_A * n_b:J_B * n_b].reshape(N_LOC, N_LOC, n_b)
+        self.B = jac[J_B * n_b:J_C * n_b].reshape(N_LOC, N_HUB, n_b)
+        self.C = jac[J_C * n_b:J_E * n_b].reshape(3, N_LOC, n_b)
+        self.E = jac[J_E * n_b:J_W * n_b].reshape(3, N_LOC + N_HUB, n_b)  # element, hub states
         self.D = np.zeros((N_HUB, N_HUB))
-        self.E = np.zeros((n_b, 3, N_LOC + N_HUB))  # energy rows on the element, hub states
         self.lu = np.zeros((N_LU, n_b))  # reduced factors, one row per slot (_factor)
         # not used since the reduced blocks need no pivoting; kept for _factor's signature
         self.piv = np.zeros((n_b, N_LOC), dtype=np.int64)
@@ -166,16 +189,55 @@ _JIT = K._JIT
 
 
 @nb.njit(inline='always', **_JIT)
+def _blocks(jac, n_b):
+    """
+    Return the views A (5 x 5 x N_b), B (5 x 6 x N_b), C (3 x 5 x N_b) and E (3 x 11 x N_b).
+
+    E_j holds the energy rows on the element, then the hub states.
+    """
+    return (jac[J_A * n_b:J_B * n_b].reshape((N_LOC, N_LOC, n_b)),
+            jac[J_B * n_b:J_C * n_b].reshape((N_LOC, N_HUB, n_b)),
+            jac[J_C * n_b:J_E * n_b].reshape((3, N_LOC, n_b)),
+            jac[J_E * n_b:J_W * n_b].reshape((3, N_LOC + N_HUB, n_b)))
+
+
+@nb.njit(inline='always', **_JIT)
+def _ix(row, u, j):
+    """
+    Index of element j (uint64) in row ``row`` of the Jacobian's buffer, N_b = u (uint64).
+
+    Rows u apart, in one array, and a loop of u iterations: LLVM proves the rows apart and
+    needs no run-time overlap checks (it gives up vectorising beyond a few of those).
+    """
+    return np.uint64(row) * u + j
+
+
+@nb.njit(inline='always', **_JIT)
+def _element_terms(e, rd, psid, omega_c, r_ratio):
+    """
+    Return element j's eight rates and its three hub terms, from its :func:`~.kernel._element`.
+
+    The rates: r' = rd, rd', eps' = psi_dot - omega_c, psi_dot', omega_r', and the sliding
+    powers F V of the inner and outer race contacts and the pockets (W). The hub terms (N):
+    hx, hy of the inner race's force sums (Eqs. 22-23) and hc of the cage torque sum (Eq. 20,
+    over R_m).
+    """
+    hx = e.N_i * e.cos_t - e.F_i * e.sin_t
+    hy = e.N_i * e.sin_t + e.F_i * e.cos_t
+    hc = (e.N_c1 - e.N_c2) - r_ratio * (e.F_c1 - e.F_c2)
+    return (rd, e.rdd, psid - omega_c, e.psidd, e.omega_r_dot, e.F_i * e.V_i, e.F_o * e.V_o,
+            e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2, hx, hy, hc)
+
+
+@nb.njit(inline='always', **_JIT)
 def _element_rates(ds, hub, o_r, n_b, j, e, rd, psid, omega_c, r_ratio):
     """
-    Write element j's rates into ds and its hub terms into ``hub[3 N_b]``; return the terms.
+    Write element j's rates (:func:`_element_terms`) into ds, its hub terms into ``hub[3 N_b]``.
 
     ``e`` is its :func:`bearing_twin.model.kernel._element`; ``o_r`` the offset of the r
-    block and ``n_b`` the block length (both int64, or both uint64). The rates: r' = rd,
-    rd', eps' = psi_dot - omega_c, psi_dot', omega_r', and the sliding powers F V of the
-    inner and outer race contacts and the pockets (W). The hub terms (N): hx, hy of the
-    inner race's force sums (Eqs. 22-23) and hc of the cage torque sum (Eq. 20, over R_m).
+    block and ``n_b`` the block length (both int64, or both uint64). Returns the hub terms.
     """
+    t = _element_terms(e, rd, psid, omega_c, r_ratio)
     o_rd = o_r + n_b
     o_eps = o_rd + n_b
     o_psid = o_eps + n_b
@@ -183,21 +245,18 @@ def _element_rates(ds, hub, o_r, n_b, j, e, rd, psid, omega_c, r_ratio):
     o_ei = o_wr + n_b
     o_eo = o_ei + n_b
     o_ec = o_eo + n_b
-    ds[o_r + j] = rd
-    ds[o_rd + j] = e.rdd
-    ds[o_eps + j] = psid - omega_c
-    ds[o_psid + j] = e.psidd
-    ds[o_wr + j] = e.omega_r_dot
-    ds[o_ei + j] = e.F_i * e.V_i
-    ds[o_eo + j] = e.F_o * e.V_o
-    ds[o_ec + j] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
-    hx = e.N_i * e.cos_t - e.F_i * e.sin_t
-    hy = e.N_i * e.sin_t + e.F_i * e.cos_t
-    hc = (e.N_c1 - e.N_c2) - r_ratio * (e.F_c1 - e.F_c2)
-    hub[j] = hx
-    hub[n_b + j] = hy
-    hub[n_b + n_b + j] = hc
-    return hx, hy, hc
+    ds[o_r + j] = t[0]
+    ds[o_rd + j] = t[1]
+    ds[o_eps + j] = t[2]
+    ds[o_psid + j] = t[3]
+    ds[o_wr + j] = t[4]
+    ds[o_ei + j] = t[5]
+    ds[o_eo + j] = t[6]
+    ds[o_ec + j] = t[7]
+    hub[j] = t[8]
+    hub[n_b + j] = t[9]
+    hub[n_b + n_b + j] = t[10]
+    return t[8], t[9], t[10]
 
 
 @nb.njit(**_JIT)
@@ -285,9 +344,9 @@ def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, l
 
     The integrator takes the analytic one (:func:`_jacobian`); this one is kept to test it.
 
-    A[j] (5 x 5) and C[j] (3 x 5, the hub contributions of element j) from 5 passes with one
-    state of every element perturbed at once; B[j] (5 x 6) and D (6 x 6) from 6 passes with
-    one hub state perturbed; E[j] (the energy rows) from the same passes; Jw (d f / d omega_i,
+    A_j (5 x 5) and C_j (3 x 5, the hub contributions of element j) from 5 passes with one
+    state of every element perturbed at once; B_j (5 x 6) and D (6 x 6) from 6 passes with
+    one hub state perturbed; E_j (the energy rows) from the same passes; Jw (d f / d omega_i,
     all rows) from one pass with the shaft speed perturbed. 12 passes in all.
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
@@ -304,11 +363,11 @@ def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, l
             inv = 1.0 / (tmp[o_b + j] - s[o_b + j])  # the perturbation as represented
             for a in range(N_LOC):
                 o_a = K.HEAD + LOC_BLOCKS[a] * n_b + j
-                A[j, a, b] = (fp[o_a] - f0[o_a]) * inv
+                A[a, b, j] = (fp[o_a] - f0[o_a]) * inv
             for a in range(3):
-                C[j, a, b] = (hubp[a * n_b + j] - hub0[a * n_b + j]) * inv
+                C[a, b, j] = (hubp[a * n_b + j] - hub0[a * n_b + j]) * inv
                 o_e = K.HEAD + (K.B_EI + a) * n_b + j
-                E[j, a, b] = (fp[o_e] - f0[o_e]) * inv
+                E[a, b, j] = (fp[o_e] - f0[o_e]) * inv
             tmp[o_b + j] = s[o_b + j]
     for hcol in range(N_HUB):
         tmp[hcol] = s[hcol] + (_REL * abs(s[hcol]) + _ABS_HUB[hcol])
@@ -317,10 +376,10 @@ def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, l
         for j in range(n_b):
             for a in range(N_LOC):
                 o_a = K.HEAD + LOC_BLOCKS[a] * n_b + j
-                B[j, a, hcol] = (fp[o_a] - f0[o_a]) * inv
+                B[a, hcol, j] = (fp[o_a] - f0[o_a]) * inv
             for a in range(3):
                 o_e = K.HEAD + (K.B_EI + a) * n_b + j
-                E[j, a, N_LOC + hcol] = (fp[o_e] - f0[o_e]) * inv
+                E[a, N_LOC + hcol, j] = (fp[o_e] - f0[o_e]) * inv
         for a in range(N_HUB):
             D[a, hcol] = (fp[a] - f0[a]) * inv
         tmp[hcol] = s[hcol]
@@ -333,7 +392,7 @@ def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, l
 
 
 @nb.njit(**_JIT)
-def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
+def _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, exact):
     """
     Take the analytic Jacobian at s in one element pass; write f0, hub0 as :func:`_pass_law`.
 
@@ -363,14 +422,21 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
     fr = c.frame_term
     G_r = c.G_r
     r_ratio = R_r / R_m
-    o_r = K.HEAD + K.B_R * n_b
-    o_rd = o_r + n_b
-    o_eps = o_rd + n_b
-    o_psid = o_eps + n_b
-    o_wr = o_psid + n_b
-    o_ei = o_wr + n_b
-    o_eo = o_ei + n_b
-    o_ec = o_eo + n_b
+    # Unsigned offsets and index, as in the kernel's element pass, and the blocks laid out
+    # with the element last: unit-stride accesses, so that the loop compiles to SIMD code.
+    u = np.uint64(n_b)
+    o_r = np.uint64(K.HEAD + K.B_R * n_b)
+    o_rd = o_r + u
+    o_eps = o_rd + u
+    o_psid = o_eps + u
+    o_wr = o_psid + u
+    o_ei = o_wr + u
+    o_eo = o_ei + u
+    o_ec = o_eo + u
+    o_cos = np.uint64(K.P_TABLE)
+    o_sin = o_cos + u
+    d_t = TOUCH * R_m
+    kn_touch = hertz_q(d_t, 0.0, c.K_c, c.cd_c, n, law, c.da)[0] / d_t
     sum_x = 0.0
     sum_y = 0.0
     sum_cage = 0.0
@@ -380,15 +446,72 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
     hx_x = hx_y = hx_xd = hx_yd = hx_pc = hx_wi = 0.0
     hy_x = hy_y = hy_xd = hy_yd = hy_pc = hy_wi = 0.0
     hc_wc = 0.0
-    for j in range(n_b):
-        r = s[o_r + j]
-        rd = s[o_rd + j]
-        eps = s[o_eps + j]
-        psid = s[o_psid + j]
-        omega_r = s[o_wr + j]
-        e = K._element(r, rd, eps, psid, omega_r, p[K.P_TABLE + j], p[K.P_TABLE + n_b + j], g,
-                       c, law, exact, False)
-        hx, hy, hc = _element_rates(f0, hub0, o_r, n_b, j, e, rd, psid, omega_c, r_ratio)
+    # The entries that are constant (the kinematic rows r' = rd and eps' = psi_dot - omega_c,
+    # and the zeros) in a loop of their own: LLVM's dependence analysis gives up on a loop
+    # with more than 100 memory accesses, and the element loop would not compile to SIMD code.
+    for j in range(u):
+        jac[_ix(J_A + 0, u, j)] = 0.0
+        jac[_ix(J_A + 1, u, j)] = 1.0
+        jac[_ix(J_A + 2, u, j)] = 0.0
+        jac[_ix(J_A + 3, u, j)] = 0.0
+        jac[_ix(J_A + 4, u, j)] = 0.0
+        jac[_ix(J_A + 10, u, j)] = 0.0
+        jac[_ix(J_A + 11, u, j)] = 0.0
+        jac[_ix(J_A + 12, u, j)] = 0.0
+        jac[_ix(J_A + 13, u, j)] = 1.0
+        jac[_ix(J_A + 14, u, j)] = 0.0
+        jac[_ix(J_B + 0, u, j)] = 0.0
+        jac[_ix(J_B + 1, u, j)] = 0.0
+        jac[_ix(J_B + 2, u, j)] = 0.0
+        jac[_ix(J_B + 3, u, j)] = 0.0
+        jac[_ix(J_B + 4, u, j)] = 0.0
+        jac[_ix(J_B + 5, u, j)] = 0.0
+        jac[_ix(J_B + 12, u, j)] = 0.0
+        jac[_ix(J_B + 13, u, j)] = 0.0
+        jac[_ix(J_B + 14, u, j)] = 0.0
+        jac[_ix(J_B + 15, u, j)] = 0.0
+        jac[_ix(J_B + 16, u, j)] = 0.0
+        jac[_ix(J_B + 17, u, j)] = -1.0
+        jac[_ix(J_C + 10, u, j)] = 0.0
+        jac[_ix(J_E + 10, u, j)] = 0.0
+        jac[_ix(J_E + 13, u, j)] = 0.0
+        jac[_ix(J_E + 16, u, j)] = 0.0
+        jac[_ix(J_E + 17, u, j)] = 0.0
+        jac[_ix(J_E + 18, u, j)] = 0.0
+        jac[_ix(J_E + 19, u, j)] = 0.0
+        jac[_ix(J_E + 20, u, j)] = 0.0
+        jac[_ix(J_E + 21, u, j)] = 0.0
+        jac[_ix(J_E + 22, u, j)] = 0.0
+        jac[_ix(J_E + 27, u, j)] = 0.0
+        jac[_ix(J_E + 28, u, j)] = 0.0
+        jac[_ix(J_E + 29, u, j)] = 0.0
+        jac[_ix(J_E + 30, u, j)] = 0.0
+        jac[_ix(J_E + 31, u, j)] = 0.0
+    for j in range(u):
+        jac[_ix(J_S, u, j)] = s[o_r + j]
+        jac[_ix(J_S + 1, u, j)] = s[o_rd + j]
+        jac[_ix(J_S + 2, u, j)] = s[o_eps + j]
+        jac[_ix(J_S + 3, u, j)] = s[o_psid + j]
+        jac[_ix(J_S + 4, u, j)] = s[o_wr + j]
+        jac[_ix(J_S + 5, u, j)] = p[o_cos + j]
+        jac[_ix(J_S + 6, u, j)] = p[o_sin + j]
+    for j in range(u):
+        r = jac[_ix(J_S, u, j)]
+        rd = jac[_ix(J_S + 1, u, j)]
+        eps = jac[_ix(J_S + 2, u, j)]
+        psid = jac[_ix(J_S + 3, u, j)]
+        omega_r = jac[_ix(J_S + 4, u, j)]
+        e = K._element(r, rd, eps, psid, omega_r, jac[_ix(J_S + 5, u, j)],
+                       jac[_ix(J_S + 6, u, j)], g, c, law, exact, False)
+        t = _element_terms(e, rd, psid, omega_c, r_ratio)
+        for q in range(8):  # (unrolled: a constant count)
+            jac[_ix(J_F + q, u, j)] = t[q]
+        hx = t[8]
+        hy = t[9]
+        hc = t[10]
+        jac[_ix(J_H, u, j)] = hx
+        jac[_ix(J_H + 1, u, j)] = hy
+        jac[_ix(J_H + 2, u, j)] = hc
         ct = e.cos_t
         st = e.sin_t
         sum_x += hx
@@ -419,8 +542,7 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
         d_c = abs(eps * R_m)
         dd_c = sg * (psid - omega_c) * R_m
         kn_c, cn_c = hertz_derivatives(d_c, dd_c, e.q_c, c.K_c, c.cd_c, n)
-        d_t = TOUCH * R_m
-        kn_c = hertz_q(d_t, 0.0, c.K_c, c.cd_c, n, law, c.da)[0] / d_t if touch else kn_c
+        kn_c = kn_touch if touch else kn_c
         N_c = e.N_c1 + e.N_c2
         Nc_e = kn_c * sg * R_m
         Nc_p = cn_c * sg * R_m
@@ -460,83 +582,68 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
         Fc_w = sR * g_v
 
         # Eq. 15: rdd = (N_i - N_o - F_cp + m_r psid^2 R_m + G_r cos_t) / m_r
-        A[j, 0, 0] = 0.0
-        A[j, 0, 1] = 1.0
-        A[j, 0, 2] = 0.0
-        A[j, 0, 3] = 0.0
-        A[j, 0, 4] = 0.0
-        A[j, 1, 0] = (Ni_r - kn_o) / m_r
-        A[j, 1, 1] = (Ni_rd - cn_o - Fc_rd) / m_r
-        A[j, 1, 2] = (Ni_th - Fc_e - G_r * st) / m_r
-        A[j, 1, 3] = (Ni_p - Fc_p) / m_r + 2.0 * psid * R_m
-        A[j, 1, 4] = -Fc_w / m_r
-        A[j, 2, 0] = 0.0
-        A[j, 2, 1] = 0.0
-        A[j, 2, 2] = 0.0
-        A[j, 2, 3] = 1.0
-        A[j, 2, 4] = 0.0
+        jac[_ix(J_A + 5, u, j)] = (Ni_r - kn_o) / m_r
+        jac[_ix(J_A + 6, u, j)] = (Ni_rd - cn_o - Fc_rd) / m_r
+        jac[_ix(J_A + 7, u, j)] = (Ni_th - Fc_e - G_r * st) / m_r
+        jac[_ix(J_A + 8, u, j)] = (Ni_p - Fc_p) / m_r + 2.0 * psid * R_m
+        jac[_ix(J_A + 9, u, j)] = -Fc_w / m_r
         # Eq. 16: psidd = (F_i - F_o - sg N_c - G_r sin_t - c_rd psid R_m) / (m_r R_m)
         p_r = (Fi_r - Fo_r) / mR
         p_rd = (Fi_rd - Fo_rd) / mR
         p_e = (Fi_th - sg * Nc_e - G_r * ct) / mR
         p_p = (Fi_p - Fo_p - sg * Nc_p - c.c_rd * R_m) / mR
         p_w = (Fi_w - Fo_w) / mR
-        A[j, 3, 0] = p_r
-        A[j, 3, 1] = p_rd
-        A[j, 3, 2] = p_e
-        A[j, 3, 3] = p_p
-        A[j, 3, 4] = p_w
+        jac[_ix(J_A + 15, u, j)] = p_r
+        jac[_ix(J_A + 16, u, j)] = p_rd
+        jac[_ix(J_A + 17, u, j)] = p_e
+        jac[_ix(J_A + 18, u, j)] = p_p
+        jac[_ix(J_A + 19, u, j)] = p_w
         # Eq. 17: omega_r_dot = ((F_i + F_o) - sg F_cp) R_r / J_r + frame psidd
-        A[j, 4, 0] = (Fi_r + Fo_r) * Rj + fr * p_r
-        A[j, 4, 1] = (Fi_rd + Fo_rd - sg * Fc_rd) * Rj + fr * p_rd
-        A[j, 4, 2] = (Fi_th - sg * Fc_e) * Rj + fr * p_e
-        A[j, 4, 3] = (Fi_p + Fo_p - sg * Fc_p) * Rj + fr * p_p
-        A[j, 4, 4] = (Fi_w + Fo_w - sg * Fc_w) * Rj + fr * p_w
+        jac[_ix(J_A + 20, u, j)] = (Fi_r + Fo_r) * Rj + fr * p_r
+        jac[_ix(J_A + 21, u, j)] = (Fi_rd + Fo_rd - sg * Fc_rd) * Rj + fr * p_rd
+        jac[_ix(J_A + 22, u, j)] = (Fi_th - sg * Fc_e) * Rj + fr * p_e
+        jac[_ix(J_A + 23, u, j)] = (Fi_p + Fo_p - sg * Fc_p) * Rj + fr * p_p
+        jac[_ix(J_A + 24, u, j)] = (Fi_w + Fo_w - sg * Fc_w) * Rj + fr * p_w
         # B: on the hub states x, y, xd, yd, psi_c (theta), omega_c
-        for hcol in range(N_HUB):
-            B[j, 0, hcol] = 0.0
-            B[j, 2, hcol] = 0.0
-        B[j, 2, 5] = -1.0
-        B[j, 1, 0] = Ni_x / m_r
-        B[j, 1, 1] = Ni_y / m_r
-        B[j, 1, 2] = Ni_xd / m_r
-        B[j, 1, 3] = Ni_yd / m_r
-        B[j, 1, 4] = (Ni_th - G_r * st) / m_r
-        B[j, 1, 5] = -Fc_wc / m_r
+        jac[_ix(J_B + 6, u, j)] = Ni_x / m_r
+        jac[_ix(J_B + 7, u, j)] = Ni_y / m_r
+        jac[_ix(J_B + 8, u, j)] = Ni_xd / m_r
+        jac[_ix(J_B + 9, u, j)] = Ni_yd / m_r
+        jac[_ix(J_B + 10, u, j)] = (Ni_th - G_r * st) / m_r
+        jac[_ix(J_B + 11, u, j)] = -Fc_wc / m_r
         b_x = Fi_x / mR
         b_y = Fi_y / mR
         b_xd = Fi_xd / mR
         b_yd = Fi_yd / mR
         b_pc = (Fi_th - G_r * ct) / mR
         b_wc = -sg * Nc_wc / mR
-        B[j, 3, 0] = b_x
-        B[j, 3, 1] = b_y
-        B[j, 3, 2] = b_xd
-        B[j, 3, 3] = b_yd
-        B[j, 3, 4] = b_pc
-        B[j, 3, 5] = b_wc
-        B[j, 4, 0] = Fi_x * Rj + fr * b_x
-        B[j, 4, 1] = Fi_y * Rj + fr * b_y
-        B[j, 4, 2] = Fi_xd * Rj + fr * b_xd
-        B[j, 4, 3] = Fi_yd * Rj + fr * b_yd
-        B[j, 4, 4] = Fi_th * Rj + fr * b_pc
-        B[j, 4, 5] = -sg * Fc_wc * Rj + fr * b_wc
+        jac[_ix(J_B + 18, u, j)] = b_x
+        jac[_ix(J_B + 19, u, j)] = b_y
+        jac[_ix(J_B + 20, u, j)] = b_xd
+        jac[_ix(J_B + 21, u, j)] = b_yd
+        jac[_ix(J_B + 22, u, j)] = b_pc
+        jac[_ix(J_B + 23, u, j)] = b_wc
+        jac[_ix(J_B + 24, u, j)] = Fi_x * Rj + fr * b_x
+        jac[_ix(J_B + 25, u, j)] = Fi_y * Rj + fr * b_y
+        jac[_ix(J_B + 26, u, j)] = Fi_xd * Rj + fr * b_xd
+        jac[_ix(J_B + 27, u, j)] = Fi_yd * Rj + fr * b_yd
+        jac[_ix(J_B + 28, u, j)] = Fi_th * Rj + fr * b_pc
+        jac[_ix(J_B + 29, u, j)] = -sg * Fc_wc * Rj + fr * b_wc
         # C: hx = N_i cos_t - F_i sin_t, hy = N_i sin_t + F_i cos_t, hc = sg (N_c - r F_cp)
-        C[j, 0, 0] = ct * Ni_r - st * Fi_r
-        C[j, 0, 1] = ct * Ni_rd - st * Fi_rd
-        C[j, 0, 2] = ct * Ni_th - st * Fi_th - hy
-        C[j, 0, 3] = ct * Ni_p - st * Fi_p
-        C[j, 0, 4] = -st * Fi_w
-        C[j, 1, 0] = st * Ni_r + ct * Fi_r
-        C[j, 1, 1] = st * Ni_rd + ct * Fi_rd
-        C[j, 1, 2] = st * Ni_th + ct * Fi_th + hx
-        C[j, 1, 3] = st * Ni_p + ct * Fi_p
-        C[j, 1, 4] = ct * Fi_w
-        C[j, 2, 0] = 0.0
-        C[j, 2, 1] = -sg * r_ratio * Fc_rd
-        C[j, 2, 2] = sg * (Nc_e - r_ratio * Fc_e)
-        C[j, 2, 3] = sg * (Nc_p - r_ratio * Fc_p)
-        C[j, 2, 4] = -sg * r_ratio * Fc_w
+        jac[_ix(J_C + 0, u, j)] = ct * Ni_r - st * Fi_r
+        jac[_ix(J_C + 1, u, j)] = ct * Ni_rd - st * Fi_rd
+        jac[_ix(J_C + 2, u, j)] = ct * Ni_th - st * Fi_th - hy
+        jac[_ix(J_C + 3, u, j)] = ct * Ni_p - st * Fi_p
+        jac[_ix(J_C + 4, u, j)] = -st * Fi_w
+        jac[_ix(J_C + 5, u, j)] = st * Ni_r + ct * Fi_r
+        jac[_ix(J_C + 6, u, j)] = st * Ni_rd + ct * Fi_rd
+        jac[_ix(J_C + 7, u, j)] = st * Ni_th + ct * Fi_th + hx
+        jac[_ix(J_C + 8, u, j)] = st * Ni_p + ct * Fi_p
+        jac[_ix(J_C + 9, u, j)] = ct * Fi_w
+        jac[_ix(J_C + 11, u, j)] = -sg * r_ratio * Fc_rd
+        jac[_ix(J_C + 12, u, j)] = sg * (Nc_e - r_ratio * Fc_e)
+        jac[_ix(J_C + 13, u, j)] = sg * (Nc_p - r_ratio * Fc_p)
+        jac[_ix(J_C + 14, u, j)] = -sg * r_ratio * Fc_w
         hx_x += ct * Ni_x - st * Fi_x
         hx_y += ct * Ni_y - st * Fi_y
         hx_xd += ct * Ni_xd - st * Fi_xd
@@ -555,40 +662,49 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
         V_o = e.V_o
         F_i = e.F_i
         F_o = e.F_o
-        E[j, 0, 0] = V_i * Fi_r
-        E[j, 0, 1] = V_i * Fi_rd
-        E[j, 0, 2] = V_i * Fi_th
-        E[j, 0, 3] = V_i * Fi_p - F_i * R_i
-        E[j, 0, 4] = V_i * Fi_w - F_i * R_r
-        E[j, 0, 5] = V_i * Fi_x
-        E[j, 0, 6] = V_i * Fi_y
-        E[j, 0, 7] = V_i * Fi_xd
-        E[j, 0, 8] = V_i * Fi_yd
-        E[j, 0, 9] = V_i * Fi_th
-        E[j, 0, 10] = 0.0
-        E[j, 1, 0] = V_o * Fo_r
-        E[j, 1, 1] = V_o * Fo_rd
-        E[j, 1, 2] = 0.0
-        E[j, 1, 3] = V_o * Fo_p + F_o * R_o
-        E[j, 1, 4] = V_o * Fo_w - F_o * R_r
-        for hcol in range(N_HUB):
-            E[j, 1, N_LOC + hcol] = 0.0
-        E[j, 2, 0] = 0.0
-        E[j, 2, 1] = v_c * Fc_rd + F_cp
-        E[j, 2, 2] = v_c * Fc_e
-        E[j, 2, 3] = v_c * Fc_p - sR * F_cp
-        E[j, 2, 4] = v_c * Fc_w + sR * F_cp
-        for hcol in range(N_HUB - 1):
-            E[j, 2, N_LOC + hcol] = 0.0
-        E[j, 2, N_LOC + 5] = v_c * Fc_wc + sR * F_cp
+        jac[_ix(J_E + 0, u, j)] = V_i * Fi_r
+        jac[_ix(J_E + 1, u, j)] = V_i * Fi_rd
+        jac[_ix(J_E + 2, u, j)] = V_i * Fi_th
+        jac[_ix(J_E + 3, u, j)] = V_i * Fi_p - F_i * R_i
+        jac[_ix(J_E + 4, u, j)] = V_i * Fi_w - F_i * R_r
+        jac[_ix(J_E + 5, u, j)] = V_i * Fi_x
+        jac[_ix(J_E + 6, u, j)] = V_i * Fi_y
+        jac[_ix(J_E + 7, u, j)] = V_i * Fi_xd
+        jac[_ix(J_E + 8, u, j)] = V_i * Fi_yd
+        jac[_ix(J_E + 9, u, j)] = V_i * Fi_th
+        jac[_ix(J_E + 11, u, j)] = V_o * Fo_r
+        jac[_ix(J_E + 12, u, j)] = V_o * Fo_rd
+        jac[_ix(J_E + 14, u, j)] = V_o * Fo_p + F_o * R_o
+        jac[_ix(J_E + 15, u, j)] = V_o * Fo_w - F_o * R_r
+        jac[_ix(J_E + 23, u, j)] = v_c * Fc_rd + F_cp
+        jac[_ix(J_E + 24, u, j)] = v_c * Fc_e
+        jac[_ix(J_E + 25, u, j)] = v_c * Fc_p - sR * F_cp
+        jac[_ix(J_E + 26, u, j)] = v_c * Fc_w + sR * F_cp
+        jac[_ix(J_E + 32, u, j)] = v_c * Fc_wc + sR * F_cp
         # d f / d omega_i (through V_i)
+        w_p = Fi_wi / mR
+        jac[_ix(J_W, u, j)] = w_p
+        jac[_ix(J_W + 1, u, j)] = Fi_wi * Rj + fr * w_p
+        jac[_ix(J_W + 2, u, j)] = V_i * Fi_wi + F_i * R_i
+    # f0, hub0 and Jw's element blocks out of the buffer
+    for j in range(u):
+        f0[o_r + j] = jac[_ix(J_F, u, j)]
+        f0[o_rd + j] = jac[_ix(J_F + 1, u, j)]
+        f0[o_eps + j] = jac[_ix(J_F + 2, u, j)]
+        f0[o_psid + j] = jac[_ix(J_F + 3, u, j)]
+        f0[o_wr + j] = jac[_ix(J_F + 4, u, j)]
+        f0[o_ei + j] = jac[_ix(J_F + 5, u, j)]
+        f0[o_eo + j] = jac[_ix(J_F + 6, u, j)]
+        f0[o_ec + j] = jac[_ix(J_F + 7, u, j)]
+        hub0[j] = jac[_ix(J_H, u, j)]
+        hub0[u + j] = jac[_ix(J_H + 1, u, j)]
+        hub0[u + u + j] = jac[_ix(J_H + 2, u, j)]
         Jw[o_r + j] = 0.0
         Jw[o_rd + j] = 0.0
         Jw[o_eps + j] = 0.0
-        w_p = Fi_wi / mR
-        Jw[o_psid + j] = w_p
-        Jw[o_wr + j] = Fi_wi * Rj + fr * w_p
-        Jw[o_ei + j] = V_i * Fi_wi + F_i * R_i
+        Jw[o_psid + j] = jac[_ix(J_W, u, j)]
+        Jw[o_wr + j] = jac[_ix(J_W + 1, u, j)]
+        Jw[o_ei + j] = jac[_ix(J_W + 2, u, j)]
         Jw[o_eo + j] = 0.0
         Jw[o_ec + j] = 0.0
     K._shared_rates(s, W, p, f0, sum_x, sum_y, sum_cage)
@@ -619,7 +735,7 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, exact):
 
 
 @nb.njit(**_JIT)
-def _jacobian(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law):
+def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law):
     """
     Take the analytic Jacobian at s (:func:`_jacobian_law`, with the sin/cos fall-back).
 
@@ -627,8 +743,8 @@ def _jacobian(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law):
     (the pass at s, as :func:`_pass`).
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
-    if _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, False) > 0.0:
-        _jacobian_law(s, omega_i, W, p, f0, hub0, A, B, C, D, E, Jw, law, True)
+    if _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, False) > 0.0:
+        _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, True)
 
 
 @nb.njit(**_JIT)
@@ -704,15 +820,15 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     g2 = gh * gh
     for j in range(n_b):
         # M_j on (rd, psid, omega_r): rows 1, 3, 4 of I - gh A with r and eps put in
-        m00 = 1.0 - gh * A[j, 1, 1] - g2 * A[j, 1, 0]
-        m01 = -gh * A[j, 1, 3] - g2 * A[j, 1, 2]
-        m02 = -gh * A[j, 1, 4]
-        m10 = -gh * A[j, 3, 1] - g2 * A[j, 3, 0]
-        m11 = 1.0 - gh * A[j, 3, 3] - g2 * A[j, 3, 2]
-        m12 = -gh * A[j, 3, 4]
-        m20 = -gh * A[j, 4, 1] - g2 * A[j, 4, 0]
-        m21 = -gh * A[j, 4, 3] - g2 * A[j, 4, 2]
-        m22 = 1.0 - gh * A[j, 4, 4]
+        m00 = 1.0 - gh * A[1, 1, j] - g2 * A[1, 0, j]
+        m01 = -gh * A[1, 3, j] - g2 * A[1, 2, j]
+        m02 = -gh * A[1, 4, j]
+        m10 = -gh * A[3, 1, j] - g2 * A[3, 0, j]
+        m11 = 1.0 - gh * A[3, 3, j] - g2 * A[3, 2, j]
+        m12 = -gh * A[3, 4, j]
+        m20 = -gh * A[4, 1, j] - g2 * A[4, 0, j]
+        m21 = -gh * A[4, 3, j] - g2 * A[4, 2, j]
+        m22 = 1.0 - gh * A[4, 4, j]
         d0 = 1.0 / m00
         l10 = m10 * d0
         l20 = m20 * d0
@@ -729,25 +845,25 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
         lu[6, j] = d0
         lu[7, j] = d1
         lu[8, j] = d2
-        lu[9, j] = gh * A[j, 1, 0]
-        lu[10, j] = gh * A[j, 3, 0]
-        lu[11, j] = gh * A[j, 4, 0]
-        lu[12, j] = gh * A[j, 1, 2]
-        lu[13, j] = gh * A[j, 3, 2]
-        lu[14, j] = gh * A[j, 4, 2]
+        lu[9, j] = gh * A[1, 0, j]
+        lu[10, j] = gh * A[3, 0, j]
+        lu[11, j] = gh * A[4, 0, j]
+        lu[12, j] = gh * A[1, 2, j]
+        lu[13, j] = gh * A[3, 2, j]
+        lu[14, j] = gh * A[4, 2, j]
         # C_j on the reduced states (r and eps put in), per hub row
-        c0r = C[j, 0, 1] + gh * C[j, 0, 0]
-        c0p = C[j, 0, 3] + gh * C[j, 0, 2]
-        c1r = C[j, 1, 1] + gh * C[j, 1, 0]
-        c1p = C[j, 1, 3] + gh * C[j, 1, 2]
-        c2r = C[j, 2, 1] + gh * C[j, 2, 0]
-        c2p = C[j, 2, 3] + gh * C[j, 2, 2]
+        c0r = C[0, 1, j] + gh * C[0, 0, j]
+        c0p = C[0, 3, j] + gh * C[0, 2, j]
+        c1r = C[1, 1, j] + gh * C[1, 0, j]
+        c1p = C[1, 3, j] + gh * C[1, 2, j]
+        c2r = C[2, 1, j] + gh * C[2, 0, j]
+        c2p = C[2, 3, j] + gh * C[2, 2, j]
         for hcol in range(N_HUB):
             # gh B'_j: the hub columns of rows 1, 3, 4, with k_eps's -gh k_omega_c put in
             wc = 1.0 if hcol == K.IWC else 0.0
-            y0 = gh * (B[j, 1, hcol] - gh * A[j, 1, 2] * wc)
-            y1 = gh * (B[j, 3, hcol] - gh * A[j, 3, 2] * wc)
-            y2 = gh * (B[j, 4, hcol] - gh * A[j, 4, 2] * wc)
+            y0 = gh * (B[1, hcol, j] - gh * A[1, 2, j] * wc)
+            y1 = gh * (B[3, hcol, j] - gh * A[3, 2, j] * wc)
+            y2 = gh * (B[4, hcol, j] - gh * A[4, 2, j] * wc)
             y1 -= l10 * y0
             y2 -= l20 * y0 + l21 * y1
             x2 = y2 * d2
@@ -758,9 +874,9 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
             G[2 * N_HUB + hcol, j] = x2
             # C_j G_j, G_j's eps row being gh (x1 - [hcol = omega_c])
             wg = gh * wc
-            S[K.IXD, hcol] -= sc0 * (c0r * x0 + c0p * x1 + C[j, 0, 4] * x2 - C[j, 0, 2] * wg)
-            S[K.IYD, hcol] -= sc0 * (c1r * x0 + c1p * x1 + C[j, 1, 4] * x2 - C[j, 1, 2] * wg)
-            S[K.IWC, hcol] -= sc2 * (c2r * x0 + c2p * x1 + C[j, 2, 4] * x2 - C[j, 2, 2] * wg)
+            S[K.IXD, hcol] -= sc0 * (c0r * x0 + c0p * x1 + C[0, 4, j] * x2 - C[0, 2, j] * wg)
+            S[K.IYD, hcol] -= sc0 * (c1r * x0 + c1p * x1 + C[1, 4, j] * x2 - C[1, 2, j] * wg)
+            S[K.IWC, hcol] -= sc2 * (c2r * x0 + c2p * x1 + C[2, 4, j] * x2 - C[2, 2, j] * wg)
     _lu(S, piv_s, N_HUB)
 
 
@@ -803,12 +919,12 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
         k[o_rd + j] = x0
         k[o_psid + j] = x1
         k[o_wr + j] = x2
-        h0 += (C[j, 0, 0] * u_r + C[j, 0, 1] * x0 + C[j, 0, 2] * u_e + C[j, 0, 3] * x1
-               + C[j, 0, 4] * x2)
-        h1 += (C[j, 1, 0] * u_r + C[j, 1, 1] * x0 + C[j, 1, 2] * u_e + C[j, 1, 3] * x1
-               + C[j, 1, 4] * x2)
-        h2 += (C[j, 2, 0] * u_r + C[j, 2, 1] * x0 + C[j, 2, 2] * u_e + C[j, 2, 3] * x1
-               + C[j, 2, 4] * x2)
+        h0 += (C[0, 0, j] * u_r + C[0, 1, j] * x0 + C[0, 2, j] * u_e + C[0, 3, j] * x1
+               + C[0, 4, j] * x2)
+        h1 += (C[1, 0, j] * u_r + C[1, 1, j] * x0 + C[1, 2, j] * u_e + C[1, 3, j] * x1
+               + C[1, 4, j] * x2)
+        h2 += (C[2, 0, j] * u_r + C[2, 1, j] * x0 + C[2, 2, j] * u_e + C[2, 3, j] * x1
+               + C[2, 4, j] * x2)
     for a in range(N_HUB):
         kh[a] = f[a]
     kh[K.IXD] += sc0 * h0
@@ -836,9 +952,9 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
             o_e = K.HEAD + (K.B_EI + a) * n_b + j
             acc = 0.0
             for b in range(N_LOC):
-                acc += E[j, a, b] * k[K.HEAD + LOC_BLOCKS[b] * n_b + j]
+                acc += E[a, b, j] * k[K.HEAD + LOC_BLOCKS[b] * n_b + j]
             for hcol in range(N_HUB):
-                acc += E[j, a, N_LOC + hcol] * k[hcol]
+                acc += E[a, N_LOC + hcol, j] * k[hcol]
             k[o_e] = f[o_e] + gh * acc
 
 
@@ -990,10 +1106,10 @@ def _contact_blocks(s, omega_s, sp, omega_p, p, flags, A, B, C, D, E, law):
             inv = 1.0 / (loc[b] - x0)
             _element_row(hub, loc, j, omega_p, p, c, law, fp)
             for a in range(N_LOC):
-                A[j, a, b] = (fp[a] - f0[a]) * inv
+                A[a, b, j] = (fp[a] - f0[a]) * inv
             for a in range(3):
-                C[j, a, b] = (fp[5 + a] - f0[5 + a]) * inv
-                E[j, a, b] = (fp[8 + a] - f0[8 + a]) * inv
+                C[a, b, j] = (fp[5 + a] - f0[5 + a]) * inv
+                E[a, b, j] = (fp[8 + a] - f0[8 + a]) * inv
             loc[b] = x0
         for hcol in range(N_HUB):
             x0 = hub[hcol]
@@ -1001,9 +1117,9 @@ def _contact_blocks(s, omega_s, sp, omega_p, p, flags, A, B, C, D, E, law):
             inv = 1.0 / (hub[hcol] - x0)
             _element_row(hub, loc, j, omega_p, p, c, law, fp)
             for a in range(N_LOC):
-                B[j, a, hcol] = (fp[a] - f0[a]) * inv
+                B[a, hcol, j] = (fp[a] - f0[a]) * inv
             for a in range(3):
-                E[j, a, N_LOC + hcol] = (fp[8 + a] - f0[8 + a]) * inv
+                E[a, N_LOC + hcol, j] = (fp[8 + a] - f0[8 + a]) * inv
                 D[HUB_ROWS[a], hcol] += hub_scale[a] * ((fp[5 + a] - f0[5 + a]) * inv
                                                         - old[a, hcol])
             hub[hcol] = x0
@@ -1055,15 +1171,15 @@ def implicit_run(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, ou
     else:
         entry = _implicit_roller if law == K.LAW_ROLLER else _implicit_general
     return entry(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                 out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, ws.A,
-                 ws.B, ws.C, ws.D, ws.E, ws.lu, ws.piv, ws.G, ws.S, ws.piv_s, ws.vec, ws.hub,
+                 out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, ws.jac,
+                 ws.D, ws.lu, ws.piv, ws.G, ws.S, ws.piv_s, ws.vec, ws.hub,
                  ws.iws, ctl)
 
 
 @nb.njit(**_JIT)
 def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-              out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, A, B, C, D,
-              E, lu, piv, G, S, piv_s, vec, hub, iws, ctl, law, wide):
+              out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, jac, D, lu,
+              piv, G, S, piv_s, vec, hub, iws, ctl, law, wide):
     """
     :func:`implicit_run` for one power law (a literal LAW_ code).
 
@@ -1073,6 +1189,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
     K.fm.prefer_wide_vectors(wide)
     m = s.shape[0]
     n_b = int(p[K.P_NB])
+    A, B, C, E = _blocks(jac, n_b)
     f0 = vec[0]
     k1 = vec[1]
     tmp = vec[2]
@@ -1118,7 +1235,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             if not retaken:  # (a step taken again keeps its f0 + gamma h f_t)
                 if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
                     # the Jacobian's pass is the first stage's f (no _stage of its own)
-                    _jacobian(s, omega_0, W_0, p, f0, hub0, A, B, C, D, E, Jw, law)
+                    _jacobian(s, omega_0, W_0, p, f0, hub0, jac, D, Jw, law)
                     iws[W_AGE] = 0
                     iws[W_STEPS] = 0
                     iws[W_JACS] += 1
@@ -1199,53 +1316,60 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
 
 @nb.njit(**_JIT)
 def _implicit_ball_wide(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                        out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, A,
-                        B, C, D, E, lu, piv, G, S, piv_s, vec, hub, iws, ctl):
+                        out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, jac,
+                        D, lu, piv, G, S, piv_s, vec, hub, iws, ctl):
     """:func:`_implicit` for 5 to 8 balls (the kernel's ``_elements_wide``)."""
     return _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                     out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, A, B,
-                     C, D, E, lu, piv, G, S, piv_s, vec, hub, iws, ctl, K.LAW_BALL, True)
+                     out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, jac,
+                     D, lu, piv, G, S, piv_s, vec, hub, iws, ctl, K.LAW_BALL, True)
 
 
 @nb.njit(**_JIT)
 def _implicit_ball(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                   out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, A, B,
-                   C, D, E, lu, piv, G, S, piv_s, vec, hub, iws, ctl):
+                   out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, jac,
+                   D, lu, piv, G, S, piv_s, vec, hub, iws, ctl):
     """:func:`_implicit` for balls."""
     return _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                     out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, A, B,
-                     C, D, E, lu, piv, G, S, piv_s, vec, hub, iws, ctl, K.LAW_BALL,
+                     out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, jac,
+                     D, lu, piv, G, S, piv_s, vec, hub, iws, ctl, K.LAW_BALL,
                      False)
 
 
 @nb.njit(**_JIT)
 def _implicit_roller(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                     out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, A, B,
-                     C, D, E, lu, piv, G, S, piv_s, vec, hub, iws, ctl):
+                     out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, jac,
+                     D, lu, piv, G, S, piv_s, vec, hub, iws, ctl):
     """:func:`_implicit` for rollers (n = 10/9)."""
     return _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                     out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, A, B,
-                     C, D, E, lu, piv, G, S, piv_s, vec, hub, iws, ctl, K.LAW_ROLLER,
+                     out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, jac,
+                     D, lu, piv, G, S, piv_s, vec, hub, iws, ctl, K.LAW_ROLLER,
                      False)
 
 
 @nb.njit(**_JIT)
 def _implicit_general(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                      out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, A,
-                      B, C, D, E, lu, piv, G, S, piv_s, vec, hub, iws, ctl):
+                      out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, jac,
+                      D, lu, piv, G, S, piv_s, vec, hub, iws, ctl):
     """:func:`_implicit` for any other exponent n."""
     return _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
-                     out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, A, B,
-                     C, D, E, lu, piv, G, S, piv_s, vec, hub, iws, ctl, K.LAW_GENERAL,
+                     out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, jac,
+                     D, lu, piv, G, S, piv_s, vec, hub, iws, ctl, K.LAW_GENERAL,
                      False)
 
 
 @nb.njit(**_JIT)
-def _jacobian_at(s, omega_i, W, p, A, B, C, D, E, Jw, law):
+def _jacobian_at(s, omega_i, W, p, jac, D, Jw, law):
     """Take the integrator's (analytic) Jacobian at s (scratch of its own; tests, bench)."""
     m = s.shape[0]
-    _jacobian(s, omega_i, W, p, np.empty(m), np.empty(3 * int(p[K.P_NB])), A, B, C, D, E, Jw,
+    _jacobian(s, omega_i, W, p, np.empty(m), np.empty(3 * int(p[K.P_NB])), jac, D, Jw,
               law)
+
+
+@nb.njit(**_JIT)
+def jacobian_repeat(s, p, jac, D, Jw, n, law):
+    """Take the analytic Jacobian at s n times (omega_i 100 rad/s, W 1 N; the bench's timing)."""
+    for _ in range(n):
+        _jacobian_at(s, 100.0, 1.0, p, jac, D, Jw, law)
 
 
 @nb.njit(**_JIT)
@@ -1269,9 +1393,12 @@ def jacobian_blocks(s, omega_i, W, p, analytic: bool = True) -> Workspace:
     structured finite differences (:func:`_jacobian_fd`). d f/d omega_i is in ``vec[7]``.
     """
     ws = Workspace(int(p[K.P_NB]))
-    take = _jacobian_at if analytic else _jacobian_fd_at
-    take(np.ascontiguousarray(s, dtype=float), float(omega_i), float(W), p, ws.A, ws.B, ws.C,
-         ws.D, ws.E, ws.vec[7], K._law(p))
+    s = np.ascontiguousarray(s, dtype=float)
+    if analytic:
+        _jacobian_at(s, float(omega_i), float(W), p, ws.jac, ws.D, ws.vec[7], K._law(p))
+    else:
+        _jacobian_fd_at(s, float(omega_i), float(W), p, ws.A, ws.B, ws.C, ws.D, ws.E,
+                        ws.vec[7], K._law(p))
     return ws
 
 
@@ -1289,10 +1416,10 @@ def dense_jacobian(ws: Workspace, p) -> np.ndarray:
     scale = (-1.0 / p[K.P_MI], -1.0 / p[K.P_MI], p[K.P_RM] / p[K.P_JC])
     for j in range(n_b):
         rows = [K.HEAD + LOC_BLOCKS[a] * n_b + j for a in range(N_LOC)]
-        J[np.ix_(rows, rows)] = ws.A[j]
-        J[np.ix_(rows, range(N_HUB))] = ws.B[j]
+        J[np.ix_(rows, rows)] = ws.A[:, :, j]
+        J[np.ix_(rows, range(N_HUB))] = ws.B[:, :, j]
         for r in range(3):
-            J[HUB_ROWS[r], rows] = scale[r] * ws.C[j, r]
+            J[HUB_ROWS[r], rows] = scale[r] * ws.C[r, :, j]
     return J
 
 
