@@ -795,6 +795,42 @@ def _lu_solve(a, piv, x, n):
         x[r] = acc / a[r, r]
 
 
+@nb.njit(inline='always', **_JIT)
+def _g_column(B, A, G, j, hcol, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2):
+    """
+    Write hub column ``hcol`` (a literal) of G_j = gh M_j^-1 B'_j.
+
+    gh B'_j: the hub columns of rows 1, 3, 4, with k_eps's -gh k_omega_c put in.
+    """
+    wc = 1.0 if hcol == K.IWC else 0.0
+    y0 = gh * (B[1, hcol, j] - gh * A[1, 2, j] * wc)
+    y1 = gh * (B[3, hcol, j] - gh * A[3, 2, j] * wc)
+    y2 = gh * (B[4, hcol, j] - gh * A[4, 2, j] * wc)
+    y1 -= l10 * y0
+    y2 -= l20 * y0 + l21 * y1
+    x2 = y2 * d2
+    x1 = (y1 - u12 * x2) * d1
+    G[hcol, j] = (y0 - m01 * x1 - m02 * x2) * d0
+    G[N_HUB + hcol, j] = x1
+    G[2 * N_HUB + hcol, j] = x2
+
+
+@nb.njit(inline='always', **_JIT)
+def _cg_column(C, G, j, hcol, gh):
+    """Return the C_j G_j terms of hub column ``hcol`` for the rows IXD, IYD, IWC of S."""
+    wg = gh if hcol == K.IWC else 0.0
+    x0 = G[hcol, j]
+    x1 = G[N_HUB + hcol, j]
+    x2 = G[2 * N_HUB + hcol, j]
+    # C_j on the reduced states (r and eps put in), G_j's eps row being gh (x1 - [omega_c])
+    return (((C[0, 1, j] + gh * C[0, 0, j]) * x0 + (C[0, 3, j] + gh * C[0, 2, j]) * x1
+             + C[0, 4, j] * x2 - C[0, 2, j] * wg),
+            ((C[1, 1, j] + gh * C[1, 0, j]) * x0 + (C[1, 3, j] + gh * C[1, 2, j]) * x1
+             + C[1, 4, j] * x2 - C[1, 2, j] * wg),
+            ((C[2, 1, j] + gh * C[2, 0, j]) * x0 + (C[2, 3, j] + gh * C[2, 2, j]) * x1
+             + C[2, 4, j] * x2 - C[2, 2, j] * wg))
+
+
 @nb.njit(**_JIT)
 def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     """
@@ -817,8 +853,12 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     for a in range(N_HUB):
         for b in range(N_HUB):
             S[a, b] = (1.0 if a == b else 0.0) - gh * D[a, b]
+    sx0 = sx1 = sx2 = sx3 = sx4 = sx5 = 0.0
+    sy0 = sy1 = sy2 = sy3 = sy4 = sy5 = 0.0
+    sc0_ = sc1_ = sc2_ = sc3_ = sc4_ = sc5_ = 0.0
     g2 = gh * gh
-    for j in range(n_b):
+    u = np.uint64(n_b)
+    for j in range(u):
         # M_j on (rd, psid, omega_r): rows 1, 3, 4 of I - gh A with r and eps put in
         m00 = 1.0 - gh * A[1, 1, j] - g2 * A[1, 0, j]
         m01 = -gh * A[1, 3, j] - g2 * A[1, 2, j]
@@ -851,32 +891,46 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
         lu[12, j] = gh * A[1, 2, j]
         lu[13, j] = gh * A[3, 2, j]
         lu[14, j] = gh * A[4, 2, j]
-        # C_j on the reduced states (r and eps put in), per hub row
-        c0r = C[0, 1, j] + gh * C[0, 0, j]
-        c0p = C[0, 3, j] + gh * C[0, 2, j]
-        c1r = C[1, 1, j] + gh * C[1, 0, j]
-        c1p = C[1, 3, j] + gh * C[1, 2, j]
-        c2r = C[2, 1, j] + gh * C[2, 0, j]
-        c2p = C[2, 3, j] + gh * C[2, 2, j]
-        for hcol in range(N_HUB):
-            # gh B'_j: the hub columns of rows 1, 3, 4, with k_eps's -gh k_omega_c put in
-            wc = 1.0 if hcol == K.IWC else 0.0
-            y0 = gh * (B[1, hcol, j] - gh * A[1, 2, j] * wc)
-            y1 = gh * (B[3, hcol, j] - gh * A[3, 2, j] * wc)
-            y2 = gh * (B[4, hcol, j] - gh * A[4, 2, j] * wc)
-            y1 -= l10 * y0
-            y2 -= l20 * y0 + l21 * y1
-            x2 = y2 * d2
-            x1 = (y1 - u12 * x2) * d1
-            x0 = (y0 - m01 * x1 - m02 * x2) * d0
-            G[hcol, j] = x0
-            G[N_HUB + hcol, j] = x1
-            G[2 * N_HUB + hcol, j] = x2
-            # C_j G_j, G_j's eps row being gh (x1 - [hcol = omega_c])
-            wg = gh * wc
-            S[K.IXD, hcol] -= sc0 * (c0r * x0 + c0p * x1 + C[0, 4, j] * x2 - C[0, 2, j] * wg)
-            S[K.IYD, hcol] -= sc0 * (c1r * x0 + c1p * x1 + C[1, 4, j] * x2 - C[1, 2, j] * wg)
-            S[K.IWC, hcol] -= sc2 * (c2r * x0 + c2p * x1 + C[2, 4, j] * x2 - C[2, 2, j] * wg)
+        # G_j per hub column, written out (a loop inside would keep the element loop
+        # from compiling to SIMD code)
+        _g_column(B, A, G, j, 0, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+        _g_column(B, A, G, j, 1, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+        _g_column(B, A, G, j, 2, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+        _g_column(B, A, G, j, 3, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+        _g_column(B, A, G, j, 4, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+        _g_column(B, A, G, j, 5, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+    # S -= sum_j C_j G_j (scaled), as sums in registers: a loop of its own
+    for j in range(u):
+        a0 = _cg_column(C, G, j, 0, gh)
+        a1 = _cg_column(C, G, j, 1, gh)
+        a2 = _cg_column(C, G, j, 2, gh)
+        a3 = _cg_column(C, G, j, 3, gh)
+        a4 = _cg_column(C, G, j, 4, gh)
+        a5 = _cg_column(C, G, j, 5, gh)
+        sx0 += a0[0]
+        sy0 += a0[1]
+        sc0_ += a0[2]
+        sx1 += a1[0]
+        sy1 += a1[1]
+        sc1_ += a1[2]
+        sx2 += a2[0]
+        sy2 += a2[1]
+        sc2_ += a2[2]
+        sx3 += a3[0]
+        sy3 += a3[1]
+        sc3_ += a3[2]
+        sx4 += a4[0]
+        sy4 += a4[1]
+        sc4_ += a4[2]
+        sx5 += a5[0]
+        sy5 += a5[1]
+        sc5_ += a5[2]
+    sums = ((sx0, sy0, sc0_), (sx1, sy1, sc1_), (sx2, sy2, sc2_), (sx3, sy3, sc3_),
+            (sx4, sy4, sc4_), (sx5, sy5, sc5_))
+    for hcol in range(N_HUB):
+        S[K.IXD, hcol] -= sc0 * sums[hcol][0]
+        S[K.IYD, hcol] -= sc0 * sums[hcol][1]
+        S[K.IWC, hcol] -= sc2 * sums[hcol][2]
     _lu(S, piv_s, N_HUB)
 
 
