@@ -934,6 +934,14 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     _lu(S, piv_s, N_HUB)
 
 
+@nb.njit(inline='always', **_JIT)
+def _energy_row(E, a, j, kr, krd, keps, kpsid, kwr, k0, k1, k2, k3, k4, k5):
+    """Return row ``a`` (a literal) of E_j times the element's and the hub's k."""
+    return (E[a, 0, j] * kr + E[a, 1, j] * krd + E[a, 2, j] * keps + E[a, 3, j] * kpsid
+            + E[a, 4, j] * kwr + E[a, 5, j] * k0 + E[a, 6, j] * k1 + E[a, 7, j] * k2
+            + E[a, 8, j] * k3 + E[a, 9, j] * k4 + E[a, 10, j] * k5)
+
+
 @nb.njit(**_JIT)
 def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
     """
@@ -949,15 +957,16 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
     n_b = int(p[K.P_NB])
     sc0 = -gh / p[K.P_MI]
     sc2 = gh * p[K.P_RM] / p[K.P_JC]
-    o_r = K.HEAD + K.B_R * n_b
-    o_rd = K.HEAD + K.B_RD * n_b
-    o_eps = K.HEAD + K.B_EPS * n_b
-    o_psid = K.HEAD + K.B_PSID * n_b
-    o_wr = K.HEAD + K.B_WR * n_b
+    u = np.uint64(n_b)
+    o_r = np.uint64(K.HEAD + K.B_R * n_b)
+    o_rd = np.uint64(K.HEAD + K.B_RD * n_b)
+    o_eps = np.uint64(K.HEAD + K.B_EPS * n_b)
+    o_psid = np.uint64(K.HEAD + K.B_PSID * n_b)
+    o_wr = np.uint64(K.HEAD + K.B_WR * n_b)
     h0 = 0.0
     h1 = 0.0
     h2 = 0.0
-    for j in range(n_b):
+    for j in range(u):
         f_r = f[o_r + j]
         f_e = f[o_eps + j]
         y0 = f[o_rd + j] + lu[9, j] * f_r + lu[12, j] * f_e
@@ -988,28 +997,36 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
     for a in range(N_HUB):
         k[a] = kh[a]
     kwc = kh[K.IWC]
-    for j in range(n_b):
-        a0 = k[o_rd + j]
-        a1 = k[o_psid + j]
-        a2 = k[o_wr + j]
-        for hcol in range(N_HUB):
-            a0 += G[hcol, j] * kh[hcol]
-            a1 += G[N_HUB + hcol, j] * kh[hcol]
-            a2 += G[2 * N_HUB + hcol, j] * kh[hcol]
+    k0, k1, k2, k3, k4, k5 = kh[0], kh[1], kh[2], kh[3], kh[4], kh[5]
+    # (the sums over the hub columns written out: a loop inside would keep the element
+    # loops from compiling to SIMD code)
+    for j in range(u):
+        a0 = (k[o_rd + j] + G[0, j] * k0 + G[1, j] * k1 + G[2, j] * k2 + G[3, j] * k3
+              + G[4, j] * k4 + G[5, j] * k5)
+        a1 = (k[o_psid + j] + G[6, j] * k0 + G[7, j] * k1 + G[8, j] * k2 + G[9, j] * k3
+              + G[10, j] * k4 + G[11, j] * k5)
+        a2 = (k[o_wr + j] + G[12, j] * k0 + G[13, j] * k1 + G[14, j] * k2 + G[15, j] * k3
+              + G[16, j] * k4 + G[17, j] * k5)
         k[o_rd + j] = a0
         k[o_psid + j] = a1
         k[o_wr + j] = a2
         k[o_r + j] = f[o_r + j] + gh * a0
         k[o_eps + j] = f[o_eps + j] + gh * (a1 - kwc)
-    for j in range(n_b):
-        for a in range(3):
-            o_e = K.HEAD + (K.B_EI + a) * n_b + j
-            acc = 0.0
-            for b in range(N_LOC):
-                acc += E[a, b, j] * k[K.HEAD + LOC_BLOCKS[b] * n_b + j]
-            for hcol in range(N_HUB):
-                acc += E[a, N_LOC + hcol, j] * k[hcol]
-            k[o_e] = f[o_e] + gh * acc
+    o_ei = o_wr + u
+    o_eo = o_ei + u
+    o_ec = o_eo + u
+    for j in range(u):
+        kr = k[o_r + j]
+        krd = k[o_rd + j]
+        keps = k[o_eps + j]
+        kpsid = k[o_psid + j]
+        kwr = k[o_wr + j]
+        k[o_ei + j] = f[o_ei + j] + gh * _energy_row(E, 0, j, kr, krd, keps, kpsid, kwr, k0,
+                                                     k1, k2, k3, k4, k5)
+        k[o_eo + j] = f[o_eo + j] + gh * _energy_row(E, 1, j, kr, krd, keps, kpsid, kwr, k0,
+                                                     k1, k2, k3, k4, k5)
+        k[o_ec + j] = f[o_ec + j] + gh * _energy_row(E, 2, j, kr, krd, keps, kpsid, kwr, k0,
+                                                     k1, k2, k3, k4, k5)
 
 
 @nb.njit(inline='always', **_JIT)
