@@ -1042,7 +1042,10 @@ def _element_row(hub, loc, j, omega_i, p, c, law, out):
     psi_c = hub[K.IPSIC]
     g = K.shared_of(hub, omega_i, psi_c, math.cos(psi_c), math.sin(psi_c))
     e = K._element(loc[0], loc[1], loc[2], loc[3], loc[4], p[K.P_TABLE + j],
-                   p[K.P_TABLE + n_b + j], g, c, law, True, False)
+                   p[K.P_TABLE + n_b + j], g, c, law, False, False)
+    if e.eta_abs >= K.ETA_SERIES:  # beyond the series of the rotation: sin and cos
+        e = K._element(loc[0], loc[1], loc[2], loc[3], loc[4], p[K.P_TABLE + j],
+                       p[K.P_TABLE + n_b + j], g, c, law, True, False)
     out[0] = loc[1]
     out[1] = e.rdd
     out[2] = loc[3] - hub[K.IWC]
@@ -1066,13 +1069,14 @@ that at its start (0 when open or clipped) gets its element's blocks re-taken, -
 
 
 @nb.njit(inline='always', **_JIT)
-def _race_q2(st, j, n_b, cos_c, sin_c, p, c, law):
+def _race_q2(st, j, n_b, cos_c, sin_c, p, c, law, exact):
     """
     Return q^2 of the inner and the outer race contact of element j at state st (0: open).
 
     The tangent stiffness of a contact is n K q^2 (:func:`~.laws.hertz_q`); cos_c, sin_c
     are those of st's cage angle, and theta_j is rotated from it by eps_j as in the kernel
-    (a series below :data:`~.kernel.ETA_SERIES`).
+    (a series below :data:`~.kernel.ETA_SERIES`; beyond it sin and cos if ``exact``, else
+    the series, to be redone: the third value says so).
     """
     r = st[K.HEAD + K.B_R * n_b + j]
     rd = st[K.HEAD + K.B_RD * n_b + j]
@@ -1085,7 +1089,8 @@ def _race_q2(st, j, n_b, cos_c, sin_c, p, c, law):
     e2 = eps * eps
     cos_e = 1.0 - 0.5 * e2 + e2 * e2 / 24.0
     sin_e = eps * (1.0 - e2 / 6.0 + e2 * e2 / 120.0)
-    if abs(eps) >= K.ETA_SERIES:
+    far = abs(eps) >= K.ETA_SERIES
+    if exact and far:
         cos_e = math.cos(eps)
         sin_e = math.sin(eps)
     cos_t = cos_b * cos_e - sin_b * sin_e
@@ -1096,7 +1101,23 @@ def _race_q2(st, j, n_b, cos_c, sin_c, p, c, law):
     delta_i_dot = st[K.IXD] * cos_t + st[K.IYD] * sin_t + (-x * sin_t + y * cos_t) * psid - rd
     q_i = K.hertz_q(delta_i, delta_i_dot, c.K_i, c.cd_i, c.n, law, c.da)[1]
     q_o = K.hertz_q(r, rd, c.K_o, c.cd_o, c.n, law, c.da)[1]
-    return q_i * q_i, q_o * q_o
+    return q_i * q_i, q_o * q_o, far
+
+
+@nb.njit(inline='always', **_JIT)
+def _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p, exact):
+    """:func:`_stiffening`'s loop; returns (flagged, elements beyond the series)."""
+    n_b = int(p[K.P_NB])
+    n = 0
+    n_far = 0
+    for j in range(n_b):
+        q2_i, q2_o, far_s = _race_q2(s, j, n_b, cos_s, sin_s, p, c, law, exact)
+        p2_i, p2_o, far_p = _race_q2(sp, j, n_b, cos_p, sin_p, p, c, law, exact)
+        stiffer = (p2_i > STIFFENING * q2_i) | (p2_o > STIFFENING * q2_o)
+        flags[j] = stiffer
+        n += 1 if stiffer else 0
+        n_far += 1 if (far_s | far_p) else 0
+    return n, n_far
 
 
 @nb.njit(**_JIT)
@@ -1110,19 +1131,16 @@ def _stiffening(s, sp, p, flags, law):
     does not know. ``law`` is the power law (LAW_ code). Returns the number flagged.
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
-    n_b = int(p[K.P_NB])
     c = K.params_of(p)
     cos_s = math.cos(s[K.IPSIC])
     sin_s = math.sin(s[K.IPSIC])
     cos_p = math.cos(sp[K.IPSIC])
     sin_p = math.sin(sp[K.IPSIC])
-    n = 0
-    for j in range(n_b):
-        q2_i, q2_o = _race_q2(s, j, n_b, cos_s, sin_s, p, c, law)
-        p2_i, p2_o = _race_q2(sp, j, n_b, cos_p, sin_p, p, c, law)
-        stiffer = (p2_i > STIFFENING * q2_i) or (p2_o > STIFFENING * q2_o)
-        flags[j] = stiffer
-        n += 1 if stiffer else 0
+    # The series of the rotation first (a loop that compiles to SIMD code), sin and cos only
+    # if an element is beyond it.
+    n, n_far = _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p, False)
+    if n_far > 0:
+        n, n_far = _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p, True)
     return n
 
 
