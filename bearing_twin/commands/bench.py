@@ -262,6 +262,8 @@ def run_envelope(args: argparse.Namespace) -> int:
     from ..validation import envelope as E
     if not (0.0 < args.span <= 1.0):
         raise ValueError(f'--span must be in (0, 1] s, got {args.span}')
+    if args.repeats < 1:
+        raise ValueError(f'--repeats must be >= 1, got {args.repeats}')
     if args.integrator == 'implicit':
         return run_envelope_implicit(args)
     print(f'bearing-twin bench --envelope: each point {args.span:g} s, automatic step against '
@@ -286,7 +288,8 @@ def run_envelope_implicit(args: argparse.Namespace) -> int:
     from ..validation import envelope as E
     print(f'bearing-twin bench --envelope --integrator implicit: each point {args.span:g} s, '
           'the implicit integrator (ROS2, 1e-4 s) against converged RK4 (a quarter of the '
-          'automatic step); a difference is the worst fraction of its tolerance '
+          f'automatic step); real-time factors: medians of {args.repeats} runs; a difference '
+          'is the worst fraction of its tolerance '
           f'({"; ".join(f"{k}: {v}" for k, v in E.IMPLICIT_CRITERIA.items())}); <= 1 passes')
     failed = 0
     for bearing in ('6304', 'harris1966'):
@@ -295,7 +298,7 @@ def run_envelope_implicit(args: argparse.Namespace) -> int:
               f'{env.speed_limit_rpm:.0f} rpm')
         print(E.integrator_table([]))
         for point in E.grid(bearing, span=args.span, full=True):
-            r = E.check_integrators(point)
+            r = E.check_integrators(point, repeats=args.repeats)
             failed += not r.passed
             print(E.integrator_table([r]).splitlines()[-1], flush=True)
     print(f'\n{failed} point(s) beyond a tolerance')

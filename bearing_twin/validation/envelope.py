@@ -101,16 +101,20 @@ def inputs(point: Point, params: BearingParams) -> tuple[Profile, Profile, float
     return Profile.constant(w), Profile.constant(point.W), w, point.W
 
 
-def run(point: Point, config: TwinConfig, params: BearingParams | None = None):
-    """Run a point; return (outputs, wall time in s, twin)."""
+def run(point: Point, config: TwinConfig, params: BearingParams | None = None,
+        repeats: int = 1):
+    """Run a point; return (outputs, wall time in s: the median of ``repeats`` runs, twin)."""
     params = params or preset(point.bearing)
     speed, load, w0, W0 = inputs(point, params)
     # a throwaway twin first, so that the time below holds no compilation
     Twin(params, config, omega_i=w0, W=W0).advance(1e-4, speed, load)
-    twin = Twin(params, config, omega_i=w0, W=W0)
-    t0 = time.perf_counter()
-    out = twin.advance(point.span, speed, load)
-    return out, time.perf_counter() - t0, twin
+    walls = []
+    for _ in range(max(1, repeats)):
+        twin = Twin(params, config, omega_i=w0, W=W0)
+        t0 = time.perf_counter()
+        out = twin.advance(point.span, speed, load)
+        walls.append(time.perf_counter() - t0)
+    return out, float(np.median(walls)), twin
 
 
 def compare(a, b) -> dict[str, float]:
@@ -283,14 +287,19 @@ class IntegratorResult:
 
 
 def check_integrators(point: Point, config: TwinConfig | None = None,
-                      reference: TwinConfig = REFERENCE) -> IntegratorResult:
-    """Run a point with the implicit integrator and with converged RK4, and compare."""
+                      reference: TwinConfig = REFERENCE, repeats: int = 1) -> IntegratorResult:
+    """
+    Run a point with the implicit integrator and with converged RK4, and compare.
+
+    The real-time factors of the implicit integrator and of RK4's automatic step are the
+    medians of ``repeats`` runs each.
+    """
     config = config or TwinConfig(integrator='implicit')
     fast = dataclasses.replace(reference, stability_margin=0.9, dt_max=5e-5)
     try:
-        out, wall, twin = run(point, config)
+        out, wall, twin = run(point, config, repeats=repeats)
         ref, _, _ = run(point, reference)
-        _, wall_rk4, _ = run(point, fast)
+        _, wall_rk4, _ = run(point, fast, repeats=repeats)
     except ModelDivergedError as exc:
         return IntegratorResult(point, math.nan, math.nan, config.implicit_step, 0, {},
                                 error=str(exc))
