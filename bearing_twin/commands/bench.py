@@ -23,7 +23,6 @@ import dataclasses
 import statistics
 import time
 
-import numba as nb
 import numpy as np
 
 from ..model import implicit as IM
@@ -97,14 +96,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    'default) or implicit (against converged RK4)')
 
 
-def _rhs_loop_impl(s, p, ds, forces, n):
-    for _ in range(n):
-        K.rhs(s, 100.0, 1.0, p, ds, forces, False, s[K.IPSIC], 1.0, 0.0)
-
-
-_rhs_loop = nb.njit(cache=True)(_rhs_loop_impl)
-
-
 def _config(case: Case) -> TwinConfig:
     return TwinConfig(dt=case.dt, output_rate=OUTPUT_RATE, integrator=case.integrator)
 
@@ -162,9 +153,9 @@ def _rhs_ns(twin: Twin, calls: int) -> float:
     s = twin.state.copy()
     ds = np.zeros_like(s)
     forces = np.empty((9, twin.params.N_b))
-    _rhs_loop(s, twin._p, ds, forces, 10)
+    K.rhs_repeat(s, twin._p, ds, forces, 10)
     t0 = time.perf_counter()
-    _rhs_loop(s, twin._p, ds, forces, calls)
+    K.rhs_repeat(s, twin._p, ds, forces, calls)
     return (time.perf_counter() - t0) / calls * 1e9
 
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 
-from llvmlite import binding as llvm_binding
 from llvmlite import ir as llvm_ir
 import numba as nb
 from numba.core import cgutils, types
@@ -25,13 +24,6 @@ from . import cache
 
 cache.install()  # before the first compiled function of the model (cache.py)
 
-# The analytic Jacobian's element loop (implicit.py) writes about 120 streams of one buffer.
-# LLVM cannot prove them apart at compile time and checks them for overlap at run time, but
-# gives up vectorising a loop beyond 128 such checks by default: the loop then ran scalar
-# (Harris 1966, 36 rollers: 5.8 us per Jacobian, 3.4 us vectorised with the checks). Set
-# before any of the model's functions is compiled, in every process (the same code compiled
-# or cached); it only lets more loops vectorise.
-llvm_binding.set_option('bearing_twin', '--vectorize-memory-check-threshold=4096')
 
 # fastmath without 'nnan'/'ninf': the divergence check relies on NaN and inf propagating.
 JIT = {'cache': True, 'error_model': 'numpy',

@@ -82,12 +82,13 @@ N_LU = 15
 """Slots per element of the reduced factors (:func:`_factor`): l10, l20, l21, u01, u02, u12,
 1/u00, 1/u11, 1/u22, then gh A_j[a, 0] and gh A_j[a, 2] for the rows a = 1, 3, 4."""
 HUB_ROWS = (K.IXD, K.IYD, K.IWC)
+"""Hub rows that depend on the elements (the inner race force sums and the cage torque)."""
 
 # Rows of the Jacobian's one buffer (Workspace.jac, rows x N_b: the element last). A_j, B_j,
 # C_j and E_j are views of it; the analytic Jacobian's element pass writes all of its output
-# there, then copies f0, hub0 and Jw's element part out (one array written by the loop: LLVM
-# checks every pair of arrays a loop writes and reads for overlap at run time, and gives up
-# vectorising beyond 8 such checks).
+# there, then copies f0, hub0 and Jw's element part out. LLVM still cannot prove the loop's
+# ~120 streams apart and leaves it scalar beyond 128 run-time overlap checks (raising that
+# limit vectorised it but made its compile 35 s longer: docs/performance.md).
 J_A = 0
 J_B = J_A + N_LOC * N_LOC
 J_C = J_B + N_LOC * N_HUB
@@ -100,9 +101,8 @@ J_H = J_F + 8
 """Rows of hub0 (hx, hy, hc)."""
 J_S = J_H + 3
 """Rows of the element states r, rd, eps, psi_dot, omega_r and cos, sin of theta_j0, copied in
-(the loop then reads and writes this one array: no run-time overlap checks at all)."""
+(the element loop then reads and writes this one array)."""
 J_ROWS = J_S + 7
-"""Hub rows that depend on the elements (the inner race force sums and the cage torque)."""
 
 # Relative and absolute perturbations of the finite differences, per element state and per
 # hub state (m, m/s, rad, rad/s). The absolute parts are far below the smallest contact
@@ -203,12 +203,7 @@ def _blocks(jac, n_b):
 
 @nb.njit(inline='always', **_JIT)
 def _ix(row, u, j):
-    """
-    Index of element j (uint64) in row ``row`` of the Jacobian's buffer, N_b = u (uint64).
-
-    Rows u apart, in one array, and a loop of u iterations: LLVM proves the rows apart and
-    needs no run-time overlap checks (it gives up vectorising beyond a few of those).
-    """
+    """Index of element j (uint64) in row ``row`` of the Jacobian's buffer, N_b = u (uint64)."""
     return np.uint64(row) * u + j
 
 
@@ -1042,10 +1037,7 @@ def _element_row(hub, loc, j, omega_i, p, c, law, out):
     psi_c = hub[K.IPSIC]
     g = K.shared_of(hub, omega_i, psi_c, math.cos(psi_c), math.sin(psi_c))
     e = K._element(loc[0], loc[1], loc[2], loc[3], loc[4], p[K.P_TABLE + j],
-                   p[K.P_TABLE + n_b + j], g, c, law, False, False)
-    if e.eta_abs >= K.ETA_SERIES:  # beyond the series of the rotation: sin and cos
-        e = K._element(loc[0], loc[1], loc[2], loc[3], loc[4], p[K.P_TABLE + j],
-                       p[K.P_TABLE + n_b + j], g, c, law, True, False)
+                   p[K.P_TABLE + n_b + j], g, c, law, True, False)
     out[0] = loc[1]
     out[1] = e.rdd
     out[2] = loc[3] - hub[K.IWC]

@@ -1043,3 +1043,10 @@ def pack(params) -> np.ndarray:
     p[P_TABLE:P_TABLE + pr.N_b] = np.cos(angles)
     p[P_TABLE + pr.N_b:] = np.sin(angles)
     return p
+
+
+@nb.njit(**_JIT)
+def rhs_repeat(s, p, ds, forces, n):
+    """Evaluate :func:`rhs` at s n times (omega_i 100 rad/s, W 1 N; the bench's timing)."""
+    for _ in range(n):
+        rhs(s, 100.0, 1.0, p, ds, forces, False, s[IPSIC], 1.0, 0.0)
