@@ -418,7 +418,8 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, exact):
     G_r = c.G_r
     r_ratio = R_r / R_m
     # Unsigned offsets and index, as in the kernel's element pass, and the blocks laid out
-    # with the element last: unit-stride accesses, so that the loop compiles to SIMD code.
+    # with the element last (unit strides); the loop still runs scalar: LLVM wants more than
+    # its 128 run-time overlap checks for it (docs/performance.md, "Sixth session").
     u = np.uint64(n_b)
     o_r = np.uint64(K.HEAD + K.B_R * n_b)
     o_rd = o_r + u
