@@ -84,11 +84,10 @@ N_LU = 15
 HUB_ROWS = (K.IXD, K.IYD, K.IWC)
 """Hub rows that depend on the elements (the inner race force sums and the cage torque)."""
 
-# Rows of the Jacobian's one buffer (Workspace.jac, rows x N_b: the element last). A_j, B_j,
-# C_j and E_j are views of it; the analytic Jacobian's element pass writes all of its output
-# there, then copies f0, hub0 and Jw's element part out. LLVM still cannot prove the loop's
-# ~120 streams apart and leaves it scalar beyond 128 run-time overlap checks (raising that
-# limit vectorised it but made its compile 35 s longer: docs/performance.md).
+# Rows of the Jacobian's one buffer (Workspace.jac, rows x N_b: the element last): A_j, B_j,
+# C_j and E_j are views of it. The analytic Jacobian's element pass writes these rows and
+# those of d f / d omega_i, f0 and hub0 to a buffer on the stack, rows x JL lanes, and copies
+# them out from there (:func:`_jacobian`).
 J_A = 0
 J_B = J_A + N_LOC * N_LOC
 J_C = J_B + N_LOC * N_HUB
@@ -99,10 +98,14 @@ J_F = J_W + 3
 """Rows of f0's eight element blocks (r, rd, eps, psi_dot, omega_r, E_i, E_o, E_c)."""
 J_H = J_F + 8
 """Rows of hub0 (hx, hy, hc)."""
-J_S = J_H + 3
-"""Rows of the element states r, rd, eps, psi_dot, omega_r and cos, sin of theta_j0, copied in
-(the element loop then reads and writes this one array)."""
-J_ROWS = J_S + 7
+N_BUF = J_H + 3
+"""Rows of the analytic Jacobian's stack buffer."""
+J_ROWS = J_W
+"""Rows of Workspace.jac (the blocks A, B, C, E)."""
+JL = K.LANES
+"""Elements per SIMD iteration of the analytic Jacobian (4 doubles: AVX2)."""
+_N_INP = 7 * JL
+_N_OUT = N_BUF * JL
 
 # Relative and absolute perturbations of the finite differences, per element state and per
 # hub state (m, m/s, rad, rad/s). The absolute parts are far below the smallest contact
@@ -387,7 +390,7 @@ def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, l
 
 
 @nb.njit(**_JIT)
-def _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, exact):
+def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law):
     """
     Take the analytic Jacobian at s in one element pass; write f0, hub0 as :func:`_pass_law`.
 
@@ -396,8 +399,14 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, exact):
     (:func:`~.laws.traction_derivative`), the pocket friction's smooth sign
     (:func:`~.laws.pocket_friction_derivatives`), the centrifugal force, gravity and the
     rotation of theta_j (d theta_j / d eps_j = d theta_j / d psi_c = 1). Writes A, B, C, D,
-    E and Jw (d f / d omega_i, all rows) as :func:`_jacobian_fd` does. Returns the number of
-    elements beyond the series range of the rotation (only with ``exact`` false).
+    E and Jw (d f / d omega_i, all rows) as :func:`_jacobian_fd` does.
+
+    The elements run :data:`JL` at a time, each chunk as one SIMD iteration whose stores all
+    go to a buffer on the stack (LLVM then needs no run-time overlap checks), and from there
+    to the Jacobian's buffer and f0, hub0, Jw. theta_j is rotated by the series whatever
+    eps_j: returns the number of elements beyond its range, whose f0 and hub0 the caller
+    must take again (:func:`_stage`, :func:`_pass`); in J the series is as good as exact
+    (its error is eps^8 / 8!, 2.5e-13 at 0.1 rad) and any J keeps the order.
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     n_b = int(p[K.P_NB])
@@ -417,9 +426,7 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, exact):
     fr = c.frame_term
     G_r = c.G_r
     r_ratio = R_r / R_m
-    # Unsigned offsets and index, as in the kernel's element pass, and the blocks laid out
-    # with the element last (unit strides); the loop still runs scalar: LLVM wants more than
-    # its 128 run-time overlap checks for it (docs/performance.md, "Sixth session").
+    # Unsigned offsets and index, as in the kernel's element pass.
     u = np.uint64(n_b)
     o_r = np.uint64(K.HEAD + K.B_R * n_b)
     o_rd = o_r + u
@@ -442,267 +449,281 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, exact):
     hx_x = hx_y = hx_xd = hx_yd = hx_pc = hx_wi = 0.0
     hy_x = hy_y = hy_xd = hy_yd = hy_pc = hy_wi = 0.0
     hc_wc = 0.0
-    # The entries that are constant (the kinematic rows r' = rd and eps' = psi_dot - omega_c,
-    # and the zeros) in a loop of their own: LLVM's dependence analysis gives up on a loop
-    # with more than 100 memory accesses, and the element loop would not compile to SIMD code.
-    for j in range(u):
-        jac[_ix(J_A + 0, u, j)] = 0.0
-        jac[_ix(J_A + 1, u, j)] = 1.0
-        jac[_ix(J_A + 2, u, j)] = 0.0
-        jac[_ix(J_A + 3, u, j)] = 0.0
-        jac[_ix(J_A + 4, u, j)] = 0.0
-        jac[_ix(J_A + 10, u, j)] = 0.0
-        jac[_ix(J_A + 11, u, j)] = 0.0
-        jac[_ix(J_A + 12, u, j)] = 0.0
-        jac[_ix(J_A + 13, u, j)] = 1.0
-        jac[_ix(J_A + 14, u, j)] = 0.0
-        jac[_ix(J_B + 0, u, j)] = 0.0
-        jac[_ix(J_B + 1, u, j)] = 0.0
-        jac[_ix(J_B + 2, u, j)] = 0.0
-        jac[_ix(J_B + 3, u, j)] = 0.0
-        jac[_ix(J_B + 4, u, j)] = 0.0
-        jac[_ix(J_B + 5, u, j)] = 0.0
-        jac[_ix(J_B + 12, u, j)] = 0.0
-        jac[_ix(J_B + 13, u, j)] = 0.0
-        jac[_ix(J_B + 14, u, j)] = 0.0
-        jac[_ix(J_B + 15, u, j)] = 0.0
-        jac[_ix(J_B + 16, u, j)] = 0.0
-        jac[_ix(J_B + 17, u, j)] = -1.0
-        jac[_ix(J_C + 10, u, j)] = 0.0
-        jac[_ix(J_E + 10, u, j)] = 0.0
-        jac[_ix(J_E + 13, u, j)] = 0.0
-        jac[_ix(J_E + 16, u, j)] = 0.0
-        jac[_ix(J_E + 17, u, j)] = 0.0
-        jac[_ix(J_E + 18, u, j)] = 0.0
-        jac[_ix(J_E + 19, u, j)] = 0.0
-        jac[_ix(J_E + 20, u, j)] = 0.0
-        jac[_ix(J_E + 21, u, j)] = 0.0
-        jac[_ix(J_E + 22, u, j)] = 0.0
-        jac[_ix(J_E + 27, u, j)] = 0.0
-        jac[_ix(J_E + 28, u, j)] = 0.0
-        jac[_ix(J_E + 29, u, j)] = 0.0
-        jac[_ix(J_E + 30, u, j)] = 0.0
-        jac[_ix(J_E + 31, u, j)] = 0.0
-    for j in range(u):
-        jac[_ix(J_S, u, j)] = s[o_r + j]
-        jac[_ix(J_S + 1, u, j)] = s[o_rd + j]
-        jac[_ix(J_S + 2, u, j)] = s[o_eps + j]
-        jac[_ix(J_S + 3, u, j)] = s[o_psid + j]
-        jac[_ix(J_S + 4, u, j)] = s[o_wr + j]
-        jac[_ix(J_S + 5, u, j)] = p[o_cos + j]
-        jac[_ix(J_S + 6, u, j)] = p[o_sin + j]
-    for j in range(u):
-        r = jac[_ix(J_S, u, j)]
-        rd = jac[_ix(J_S + 1, u, j)]
-        eps = jac[_ix(J_S + 2, u, j)]
-        psid = jac[_ix(J_S + 3, u, j)]
-        omega_r = jac[_ix(J_S + 4, u, j)]
-        e = K._element(r, rd, eps, psid, omega_r, jac[_ix(J_S + 5, u, j)],
-                       jac[_ix(J_S + 6, u, j)], g, c, law, exact, False)
-        t = _element_terms(e, rd, psid, omega_c, r_ratio)
-        for q in range(8):  # (unrolled: a constant count)
-            jac[_ix(J_F + q, u, j)] = t[q]
-        hx = t[8]
-        hy = t[9]
-        hc = t[10]
-        jac[_ix(J_H, u, j)] = hx
-        jac[_ix(J_H + 1, u, j)] = hy
-        jac[_ix(J_H + 2, u, j)] = hc
-        ct = e.cos_t
-        st = e.sin_t
-        sum_x += hx
-        sum_y += hy
-        sum_cage += hc
-        n_far += 1.0 if e.eta_abs >= K.ETA_SERIES else 0.0
+    inp = nb.carray(K.fm.stack_doubles(_N_INP), _N_INP)
+    buf = nb.carray(K.fm.stack_doubles(_N_OUT), _N_OUT)
+    for base in range(np.uint64(0), u, np.uint64(JL)):
+        # The chunk's element states and cos, sin of theta_j0 on the stack; lanes past the
+        # last element repeat it (and are left out of the sums and of the copy out).
+        for k in range(JL):
+            jk = min(base + np.uint64(k), u - np.uint64(1))
+            inp[k] = s[o_r + jk]
+            inp[JL + k] = s[o_rd + jk]
+            inp[2 * JL + k] = s[o_eps + jk]
+            inp[3 * JL + k] = s[o_psid + jk]
+            inp[4 * JL + k] = s[o_wr + jk]
+            inp[5 * JL + k] = p[o_cos + jk]
+            inp[6 * JL + k] = p[o_sin + jk]
+        for k in range(JL):  # one SIMD iteration: every store goes to the stack
+            live = base + np.uint64(k) < u
+            r = inp[k]
+            rd = inp[JL + k]
+            eps = inp[2 * JL + k]
+            psid = inp[3 * JL + k]
+            omega_r = inp[4 * JL + k]
+            e = K._element(r, rd, eps, psid, omega_r, inp[5 * JL + k], inp[6 * JL + k], g, c,
+                           law, False, False)
+            t = _element_terms(e, rd, psid, omega_c, r_ratio)
+            for q in range(8):  # (unrolled: a constant count)
+                buf[(J_F + q) * JL + k] = t[q]
+            hx = t[8]
+            hy = t[9]
+            hc = t[10]
+            buf[J_H * JL + k] = hx
+            buf[(J_H + 1) * JL + k] = hy
+            buf[(J_H + 2) * JL + k] = hc
+            buf[(J_A + 0) * JL + k] = 0.0
+            buf[(J_A + 1) * JL + k] = 1.0
+            buf[(J_A + 2) * JL + k] = 0.0
+            buf[(J_A + 3) * JL + k] = 0.0
+            buf[(J_A + 4) * JL + k] = 0.0
+            buf[(J_A + 10) * JL + k] = 0.0
+            buf[(J_A + 11) * JL + k] = 0.0
+            buf[(J_A + 12) * JL + k] = 0.0
+            buf[(J_A + 13) * JL + k] = 1.0
+            buf[(J_A + 14) * JL + k] = 0.0
+            buf[(J_B + 0) * JL + k] = 0.0
+            buf[(J_B + 1) * JL + k] = 0.0
+            buf[(J_B + 2) * JL + k] = 0.0
+            buf[(J_B + 3) * JL + k] = 0.0
+            buf[(J_B + 4) * JL + k] = 0.0
+            buf[(J_B + 5) * JL + k] = 0.0
+            buf[(J_B + 12) * JL + k] = 0.0
+            buf[(J_B + 13) * JL + k] = 0.0
+            buf[(J_B + 14) * JL + k] = 0.0
+            buf[(J_B + 15) * JL + k] = 0.0
+            buf[(J_B + 16) * JL + k] = 0.0
+            buf[(J_B + 17) * JL + k] = -1.0
+            buf[(J_C + 10) * JL + k] = 0.0
+            buf[(J_E + 10) * JL + k] = 0.0
+            buf[(J_E + 13) * JL + k] = 0.0
+            buf[(J_E + 16) * JL + k] = 0.0
+            buf[(J_E + 17) * JL + k] = 0.0
+            buf[(J_E + 18) * JL + k] = 0.0
+            buf[(J_E + 19) * JL + k] = 0.0
+            buf[(J_E + 20) * JL + k] = 0.0
+            buf[(J_E + 21) * JL + k] = 0.0
+            buf[(J_E + 22) * JL + k] = 0.0
+            buf[(J_E + 27) * JL + k] = 0.0
+            buf[(J_E + 28) * JL + k] = 0.0
+            buf[(J_E + 29) * JL + k] = 0.0
+            buf[(J_E + 30) * JL + k] = 0.0
+            buf[(J_E + 31) * JL + k] = 0.0
+            ct = e.cos_t
+            st = e.sin_t
+            sum_x += hx if live else 0.0
+            sum_y += hy if live else 0.0
+            sum_cage += hc if live else 0.0
+            n_far += 1.0 if (live and e.eta_abs >= K.ETA_SERIES) else 0.0
 
-        # Inner race contact: delta_i, its rate and their derivatives (theta: T1, T2).
-        t1 = -x * st + y * ct
-        delta_i = x * ct + y * st - r
-        ddot_i = xd * ct + yd * st + t1 * psid - rd
-        t2 = -xd * st + yd * ct - (x * ct + y * st) * psid
-        kn_i, cn_i = hertz_derivatives(delta_i, ddot_i, e.q_i, c.K_i, c.cd_i, n)
-        Ni_r = -kn_i
-        Ni_rd = -cn_i
-        Ni_th = kn_i * t1 + cn_i * t2
-        Ni_p = cn_i * t1
-        Ni_x = kn_i * ct - cn_i * st * psid
-        Ni_y = kn_i * st + cn_i * ct * psid
-        Ni_xd = cn_i * ct
-        Ni_yd = cn_i * st
-        # Outer race contact.
-        kn_o, cn_o = hertz_derivatives(r, rd, e.q_o, c.K_o, c.cd_o, n)
-        # Pocket contact (front: sg = 1, N_c1; rear: sg = -1, N_c2).
-        touch = eps == 0.0  # at touch: as a front contact, with TOUCH's secant (below)
-        front = eps * R_m > 0.0 or touch
-        sg = 1.0 if front else -1.0
-        d_c = abs(eps * R_m)
-        dd_c = sg * (psid - omega_c) * R_m
-        kn_c, cn_c = hertz_derivatives(d_c, dd_c, e.q_c, c.K_c, c.cd_c, n)
-        kn_c = kn_touch if touch else kn_c
-        N_c = e.N_c1 + e.N_c2
-        Nc_e = kn_c * sg * R_m
-        Nc_p = cn_c * sg * R_m
-        Nc_wc = -Nc_p
-        # Race traction (Eq. 8 slopes), F = mu N.
-        mp_i = e.dmu_i
-        mp_o = e.dmu_o
-        mu_i = e.mu_i if e.N_i > 0.0 else 0.0
-        mu_o = e.mu_o if e.N_o > 0.0 else 0.0
-        s_i = e.N_i * mp_i
-        s_o = e.N_o * mp_o
-        Fi_r = mu_i * Ni_r
-        Fi_rd = mu_i * Ni_rd
-        Fi_th = mu_i * Ni_th
-        Fi_p = mu_i * Ni_p - R_i * s_i
-        Fi_w = -R_r * s_i
-        Fi_wi = R_i * s_i
-        Fi_x = mu_i * Ni_x
-        Fi_y = mu_i * Ni_y
-        Fi_xd = mu_i * Ni_xd
-        Fi_yd = mu_i * Ni_yd
-        Fo_r = mu_o * kn_o
-        Fo_rd = mu_o * cn_o
-        Fo_p = R_o * s_o
-        Fo_w = -R_r * s_o
-        # Pocket friction F_cp = mu_c N_c sign_s(v_c), v_c = rd - sg Omega_c R_r.
-        v_c = e.v_c1 if front else e.v_c2
-        F_cp = e.F_c1 + e.F_c2
-        g_N, g_v = pocket_friction_derivatives(N_c, v_c, c)
-        g_N = g_N if (N_c > 0.0 or touch) else 0.0
-        g_v = g_v if N_c > 0.0 else 0.0
-        sR = sg * R_r
-        Fc_e = g_N * Nc_e
-        Fc_p = g_N * Nc_p - sR * g_v
-        Fc_wc = g_N * Nc_wc + sR * g_v
-        Fc_rd = g_v
-        Fc_w = sR * g_v
+            # Inner race contact: delta_i, its rate and their derivatives (theta: T1, T2).
+            t1 = -x * st + y * ct
+            delta_i = x * ct + y * st - r
+            ddot_i = xd * ct + yd * st + t1 * psid - rd
+            t2 = -xd * st + yd * ct - (x * ct + y * st) * psid
+            kn_i, cn_i = hertz_derivatives(delta_i, ddot_i, e.q_i, c.K_i, c.cd_i, n)
+            Ni_r = -kn_i
+            Ni_rd = -cn_i
+            Ni_th = kn_i * t1 + cn_i * t2
+            Ni_p = cn_i * t1
+            Ni_x = kn_i * ct - cn_i * st * psid
+            Ni_y = kn_i * st + cn_i * ct * psid
+            Ni_xd = cn_i * ct
+            Ni_yd = cn_i * st
+            # Outer race contact.
+            kn_o, cn_o = hertz_derivatives(r, rd, e.q_o, c.K_o, c.cd_o, n)
+            # Pocket contact (front: sg = 1, N_c1; rear: sg = -1, N_c2).
+            touch = eps == 0.0  # at touch: as a front contact, with TOUCH's secant (below)
+            front = eps * R_m > 0.0 or touch
+            sg = 1.0 if front else -1.0
+            d_c = abs(eps * R_m)
+            dd_c = sg * (psid - omega_c) * R_m
+            kn_c, cn_c = hertz_derivatives(d_c, dd_c, e.q_c, c.K_c, c.cd_c, n)
+            kn_c = kn_touch if touch else kn_c
+            N_c = e.N_c1 + e.N_c2
+            Nc_e = kn_c * sg * R_m
+            Nc_p = cn_c * sg * R_m
+            Nc_wc = -Nc_p
+            # Race traction (Eq. 8 slopes), F = mu N.
+            mp_i = e.dmu_i
+            mp_o = e.dmu_o
+            mu_i = e.mu_i if e.N_i > 0.0 else 0.0
+            mu_o = e.mu_o if e.N_o > 0.0 else 0.0
+            s_i = e.N_i * mp_i
+            s_o = e.N_o * mp_o
+            Fi_r = mu_i * Ni_r
+            Fi_rd = mu_i * Ni_rd
+            Fi_th = mu_i * Ni_th
+            Fi_p = mu_i * Ni_p - R_i * s_i
+            Fi_w = -R_r * s_i
+            Fi_wi = R_i * s_i
+            Fi_x = mu_i * Ni_x
+            Fi_y = mu_i * Ni_y
+            Fi_xd = mu_i * Ni_xd
+            Fi_yd = mu_i * Ni_yd
+            Fo_r = mu_o * kn_o
+            Fo_rd = mu_o * cn_o
+            Fo_p = R_o * s_o
+            Fo_w = -R_r * s_o
+            # Pocket friction F_cp = mu_c N_c sign_s(v_c), v_c = rd - sg Omega_c R_r.
+            v_c = e.v_c1 if front else e.v_c2
+            F_cp = e.F_c1 + e.F_c2
+            g_N, g_v = pocket_friction_derivatives(N_c, v_c, c)
+            g_N = g_N if (N_c > 0.0 or touch) else 0.0
+            g_v = g_v if N_c > 0.0 else 0.0
+            sR = sg * R_r
+            Fc_e = g_N * Nc_e
+            Fc_p = g_N * Nc_p - sR * g_v
+            Fc_wc = g_N * Nc_wc + sR * g_v
+            Fc_rd = g_v
+            Fc_w = sR * g_v
 
-        # Eq. 15: rdd = (N_i - N_o - F_cp + m_r psid^2 R_m + G_r cos_t) / m_r
-        jac[_ix(J_A + 5, u, j)] = (Ni_r - kn_o) / m_r
-        jac[_ix(J_A + 6, u, j)] = (Ni_rd - cn_o - Fc_rd) / m_r
-        jac[_ix(J_A + 7, u, j)] = (Ni_th - Fc_e - G_r * st) / m_r
-        jac[_ix(J_A + 8, u, j)] = (Ni_p - Fc_p) / m_r + 2.0 * psid * R_m
-        jac[_ix(J_A + 9, u, j)] = -Fc_w / m_r
-        # Eq. 16: psidd = (F_i - F_o - sg N_c - G_r sin_t - c_rd psid R_m) / (m_r R_m)
-        p_r = (Fi_r - Fo_r) / mR
-        p_rd = (Fi_rd - Fo_rd) / mR
-        p_e = (Fi_th - sg * Nc_e - G_r * ct) / mR
-        p_p = (Fi_p - Fo_p - sg * Nc_p - c.c_rd * R_m) / mR
-        p_w = (Fi_w - Fo_w) / mR
-        jac[_ix(J_A + 15, u, j)] = p_r
-        jac[_ix(J_A + 16, u, j)] = p_rd
-        jac[_ix(J_A + 17, u, j)] = p_e
-        jac[_ix(J_A + 18, u, j)] = p_p
-        jac[_ix(J_A + 19, u, j)] = p_w
-        # Eq. 17: omega_r_dot = ((F_i + F_o) - sg F_cp) R_r / J_r + frame psidd
-        jac[_ix(J_A + 20, u, j)] = (Fi_r + Fo_r) * Rj + fr * p_r
-        jac[_ix(J_A + 21, u, j)] = (Fi_rd + Fo_rd - sg * Fc_rd) * Rj + fr * p_rd
-        jac[_ix(J_A + 22, u, j)] = (Fi_th - sg * Fc_e) * Rj + fr * p_e
-        jac[_ix(J_A + 23, u, j)] = (Fi_p + Fo_p - sg * Fc_p) * Rj + fr * p_p
-        jac[_ix(J_A + 24, u, j)] = (Fi_w + Fo_w - sg * Fc_w) * Rj + fr * p_w
-        # B: on the hub states x, y, xd, yd, psi_c (theta), omega_c
-        jac[_ix(J_B + 6, u, j)] = Ni_x / m_r
-        jac[_ix(J_B + 7, u, j)] = Ni_y / m_r
-        jac[_ix(J_B + 8, u, j)] = Ni_xd / m_r
-        jac[_ix(J_B + 9, u, j)] = Ni_yd / m_r
-        jac[_ix(J_B + 10, u, j)] = (Ni_th - G_r * st) / m_r
-        jac[_ix(J_B + 11, u, j)] = -Fc_wc / m_r
-        b_x = Fi_x / mR
-        b_y = Fi_y / mR
-        b_xd = Fi_xd / mR
-        b_yd = Fi_yd / mR
-        b_pc = (Fi_th - G_r * ct) / mR
-        b_wc = -sg * Nc_wc / mR
-        jac[_ix(J_B + 18, u, j)] = b_x
-        jac[_ix(J_B + 19, u, j)] = b_y
-        jac[_ix(J_B + 20, u, j)] = b_xd
-        jac[_ix(J_B + 21, u, j)] = b_yd
-        jac[_ix(J_B + 22, u, j)] = b_pc
-        jac[_ix(J_B + 23, u, j)] = b_wc
-        jac[_ix(J_B + 24, u, j)] = Fi_x * Rj + fr * b_x
-        jac[_ix(J_B + 25, u, j)] = Fi_y * Rj + fr * b_y
-        jac[_ix(J_B + 26, u, j)] = Fi_xd * Rj + fr * b_xd
-        jac[_ix(J_B + 27, u, j)] = Fi_yd * Rj + fr * b_yd
-        jac[_ix(J_B + 28, u, j)] = Fi_th * Rj + fr * b_pc
-        jac[_ix(J_B + 29, u, j)] = -sg * Fc_wc * Rj + fr * b_wc
-        # C: hx = N_i cos_t - F_i sin_t, hy = N_i sin_t + F_i cos_t, hc = sg (N_c - r F_cp)
-        jac[_ix(J_C + 0, u, j)] = ct * Ni_r - st * Fi_r
-        jac[_ix(J_C + 1, u, j)] = ct * Ni_rd - st * Fi_rd
-        jac[_ix(J_C + 2, u, j)] = ct * Ni_th - st * Fi_th - hy
-        jac[_ix(J_C + 3, u, j)] = ct * Ni_p - st * Fi_p
-        jac[_ix(J_C + 4, u, j)] = -st * Fi_w
-        jac[_ix(J_C + 5, u, j)] = st * Ni_r + ct * Fi_r
-        jac[_ix(J_C + 6, u, j)] = st * Ni_rd + ct * Fi_rd
-        jac[_ix(J_C + 7, u, j)] = st * Ni_th + ct * Fi_th + hx
-        jac[_ix(J_C + 8, u, j)] = st * Ni_p + ct * Fi_p
-        jac[_ix(J_C + 9, u, j)] = ct * Fi_w
-        jac[_ix(J_C + 11, u, j)] = -sg * r_ratio * Fc_rd
-        jac[_ix(J_C + 12, u, j)] = sg * (Nc_e - r_ratio * Fc_e)
-        jac[_ix(J_C + 13, u, j)] = sg * (Nc_p - r_ratio * Fc_p)
-        jac[_ix(J_C + 14, u, j)] = -sg * r_ratio * Fc_w
-        hx_x += ct * Ni_x - st * Fi_x
-        hx_y += ct * Ni_y - st * Fi_y
-        hx_xd += ct * Ni_xd - st * Fi_xd
-        hx_yd += ct * Ni_yd - st * Fi_yd
-        hx_pc += ct * Ni_th - st * Fi_th - hy
-        hx_wi += -st * Fi_wi
-        hy_x += st * Ni_x + ct * Fi_x
-        hy_y += st * Ni_y + ct * Fi_y
-        hy_xd += st * Ni_xd + ct * Fi_xd
-        hy_yd += st * Ni_yd + ct * Fi_yd
-        hy_pc += st * Ni_th + ct * Fi_th + hx
-        hy_wi += ct * Fi_wi
-        hc_wc += sg * (Nc_wc - r_ratio * Fc_wc)
-        # E: P_i = F_i V_i, P_o = F_o V_o, P_c = F_cp v_c on the element, then hub states
-        V_i = e.V_i
-        V_o = e.V_o
-        F_i = e.F_i
-        F_o = e.F_o
-        jac[_ix(J_E + 0, u, j)] = V_i * Fi_r
-        jac[_ix(J_E + 1, u, j)] = V_i * Fi_rd
-        jac[_ix(J_E + 2, u, j)] = V_i * Fi_th
-        jac[_ix(J_E + 3, u, j)] = V_i * Fi_p - F_i * R_i
-        jac[_ix(J_E + 4, u, j)] = V_i * Fi_w - F_i * R_r
-        jac[_ix(J_E + 5, u, j)] = V_i * Fi_x
-        jac[_ix(J_E + 6, u, j)] = V_i * Fi_y
-        jac[_ix(J_E + 7, u, j)] = V_i * Fi_xd
-        jac[_ix(J_E + 8, u, j)] = V_i * Fi_yd
-        jac[_ix(J_E + 9, u, j)] = V_i * Fi_th
-        jac[_ix(J_E + 11, u, j)] = V_o * Fo_r
-        jac[_ix(J_E + 12, u, j)] = V_o * Fo_rd
-        jac[_ix(J_E + 14, u, j)] = V_o * Fo_p + F_o * R_o
-        jac[_ix(J_E + 15, u, j)] = V_o * Fo_w - F_o * R_r
-        jac[_ix(J_E + 23, u, j)] = v_c * Fc_rd + F_cp
-        jac[_ix(J_E + 24, u, j)] = v_c * Fc_e
-        jac[_ix(J_E + 25, u, j)] = v_c * Fc_p - sR * F_cp
-        jac[_ix(J_E + 26, u, j)] = v_c * Fc_w + sR * F_cp
-        jac[_ix(J_E + 32, u, j)] = v_c * Fc_wc + sR * F_cp
-        # d f / d omega_i (through V_i)
-        w_p = Fi_wi / mR
-        jac[_ix(J_W, u, j)] = w_p
-        jac[_ix(J_W + 1, u, j)] = Fi_wi * Rj + fr * w_p
-        jac[_ix(J_W + 2, u, j)] = V_i * Fi_wi + F_i * R_i
-    # f0, hub0 and Jw's element blocks out of the buffer
-    for j in range(u):
-        f0[o_r + j] = jac[_ix(J_F, u, j)]
-        f0[o_rd + j] = jac[_ix(J_F + 1, u, j)]
-        f0[o_eps + j] = jac[_ix(J_F + 2, u, j)]
-        f0[o_psid + j] = jac[_ix(J_F + 3, u, j)]
-        f0[o_wr + j] = jac[_ix(J_F + 4, u, j)]
-        f0[o_ei + j] = jac[_ix(J_F + 5, u, j)]
-        f0[o_eo + j] = jac[_ix(J_F + 6, u, j)]
-        f0[o_ec + j] = jac[_ix(J_F + 7, u, j)]
-        hub0[j] = jac[_ix(J_H, u, j)]
-        hub0[u + j] = jac[_ix(J_H + 1, u, j)]
-        hub0[u + u + j] = jac[_ix(J_H + 2, u, j)]
-        Jw[o_r + j] = 0.0
-        Jw[o_rd + j] = 0.0
-        Jw[o_eps + j] = 0.0
-        Jw[o_psid + j] = jac[_ix(J_W, u, j)]
-        Jw[o_wr + j] = jac[_ix(J_W + 1, u, j)]
-        Jw[o_ei + j] = jac[_ix(J_W + 2, u, j)]
-        Jw[o_eo + j] = 0.0
-        Jw[o_ec + j] = 0.0
+            # Eq. 15: rdd = (N_i - N_o - F_cp + m_r psid^2 R_m + G_r cos_t) / m_r
+            buf[(J_A + 5) * JL + k] = (Ni_r - kn_o) / m_r
+            buf[(J_A + 6) * JL + k] = (Ni_rd - cn_o - Fc_rd) / m_r
+            buf[(J_A + 7) * JL + k] = (Ni_th - Fc_e - G_r * st) / m_r
+            buf[(J_A + 8) * JL + k] = (Ni_p - Fc_p) / m_r + 2.0 * psid * R_m
+            buf[(J_A + 9) * JL + k] = -Fc_w / m_r
+            # Eq. 16: psidd = (F_i - F_o - sg N_c - G_r sin_t - c_rd psid R_m) / (m_r R_m)
+            p_r = (Fi_r - Fo_r) / mR
+            p_rd = (Fi_rd - Fo_rd) / mR
+            p_e = (Fi_th - sg * Nc_e - G_r * ct) / mR
+            p_p = (Fi_p - Fo_p - sg * Nc_p - c.c_rd * R_m) / mR
+            p_w = (Fi_w - Fo_w) / mR
+            buf[(J_A + 15) * JL + k] = p_r
+            buf[(J_A + 16) * JL + k] = p_rd
+            buf[(J_A + 17) * JL + k] = p_e
+            buf[(J_A + 18) * JL + k] = p_p
+            buf[(J_A + 19) * JL + k] = p_w
+            # Eq. 17: omega_r_dot = ((F_i + F_o) - sg F_cp) R_r / J_r + frame psidd
+            buf[(J_A + 20) * JL + k] = (Fi_r + Fo_r) * Rj + fr * p_r
+            buf[(J_A + 21) * JL + k] = (Fi_rd + Fo_rd - sg * Fc_rd) * Rj + fr * p_rd
+            buf[(J_A + 22) * JL + k] = (Fi_th - sg * Fc_e) * Rj + fr * p_e
+            buf[(J_A + 23) * JL + k] = (Fi_p + Fo_p - sg * Fc_p) * Rj + fr * p_p
+            buf[(J_A + 24) * JL + k] = (Fi_w + Fo_w - sg * Fc_w) * Rj + fr * p_w
+            # B: on the hub states x, y, xd, yd, psi_c (theta), omega_c
+            buf[(J_B + 6) * JL + k] = Ni_x / m_r
+            buf[(J_B + 7) * JL + k] = Ni_y / m_r
+            buf[(J_B + 8) * JL + k] = Ni_xd / m_r
+            buf[(J_B + 9) * JL + k] = Ni_yd / m_r
+            buf[(J_B + 10) * JL + k] = (Ni_th - G_r * st) / m_r
+            buf[(J_B + 11) * JL + k] = -Fc_wc / m_r
+            b_x = Fi_x / mR
+            b_y = Fi_y / mR
+            b_xd = Fi_xd / mR
+            b_yd = Fi_yd / mR
+            b_pc = (Fi_th - G_r * ct) / mR
+            b_wc = -sg * Nc_wc / mR
+            buf[(J_B + 18) * JL + k] = b_x
+            buf[(J_B + 19) * JL + k] = b_y
+            buf[(J_B + 20) * JL + k] = b_xd
+            buf[(J_B + 21) * JL + k] = b_yd
+            buf[(J_B + 22) * JL + k] = b_pc
+            buf[(J_B + 23) * JL + k] = b_wc
+            buf[(J_B + 24) * JL + k] = Fi_x * Rj + fr * b_x
+            buf[(J_B + 25) * JL + k] = Fi_y * Rj + fr * b_y
+            buf[(J_B + 26) * JL + k] = Fi_xd * Rj + fr * b_xd
+            buf[(J_B + 27) * JL + k] = Fi_yd * Rj + fr * b_yd
+            buf[(J_B + 28) * JL + k] = Fi_th * Rj + fr * b_pc
+            buf[(J_B + 29) * JL + k] = -sg * Fc_wc * Rj + fr * b_wc
+            # C: hx = N_i cos_t - F_i sin_t, hy = N_i sin_t + F_i cos_t, hc = sg (N_c - r F_cp)
+            buf[(J_C + 0) * JL + k] = ct * Ni_r - st * Fi_r
+            buf[(J_C + 1) * JL + k] = ct * Ni_rd - st * Fi_rd
+            buf[(J_C + 2) * JL + k] = ct * Ni_th - st * Fi_th - hy
+            buf[(J_C + 3) * JL + k] = ct * Ni_p - st * Fi_p
+            buf[(J_C + 4) * JL + k] = -st * Fi_w
+            buf[(J_C + 5) * JL + k] = st * Ni_r + ct * Fi_r
+            buf[(J_C + 6) * JL + k] = st * Ni_rd + ct * Fi_rd
+            buf[(J_C + 7) * JL + k] = st * Ni_th + ct * Fi_th + hx
+            buf[(J_C + 8) * JL + k] = st * Ni_p + ct * Fi_p
+            buf[(J_C + 9) * JL + k] = ct * Fi_w
+            buf[(J_C + 11) * JL + k] = -sg * r_ratio * Fc_rd
+            buf[(J_C + 12) * JL + k] = sg * (Nc_e - r_ratio * Fc_e)
+            buf[(J_C + 13) * JL + k] = sg * (Nc_p - r_ratio * Fc_p)
+            buf[(J_C + 14) * JL + k] = -sg * r_ratio * Fc_w
+            hx_x += ct * Ni_x - st * Fi_x if live else 0.0
+            hx_y += ct * Ni_y - st * Fi_y if live else 0.0
+            hx_xd += ct * Ni_xd - st * Fi_xd if live else 0.0
+            hx_yd += ct * Ni_yd - st * Fi_yd if live else 0.0
+            hx_pc += ct * Ni_th - st * Fi_th - hy if live else 0.0
+            hx_wi += -st * Fi_wi if live else 0.0
+            hy_x += st * Ni_x + ct * Fi_x if live else 0.0
+            hy_y += st * Ni_y + ct * Fi_y if live else 0.0
+            hy_xd += st * Ni_xd + ct * Fi_xd if live else 0.0
+            hy_yd += st * Ni_yd + ct * Fi_yd if live else 0.0
+            hy_pc += st * Ni_th + ct * Fi_th + hx if live else 0.0
+            hy_wi += ct * Fi_wi if live else 0.0
+            hc_wc += sg * (Nc_wc - r_ratio * Fc_wc) if live else 0.0
+            # E: P_i = F_i V_i, P_o = F_o V_o, P_c = F_cp v_c on the element, then hub states
+            V_i = e.V_i
+            V_o = e.V_o
+            F_i = e.F_i
+            F_o = e.F_o
+            buf[(J_E + 0) * JL + k] = V_i * Fi_r
+            buf[(J_E + 1) * JL + k] = V_i * Fi_rd
+            buf[(J_E + 2) * JL + k] = V_i * Fi_th
+            buf[(J_E + 3) * JL + k] = V_i * Fi_p - F_i * R_i
+            buf[(J_E + 4) * JL + k] = V_i * Fi_w - F_i * R_r
+            buf[(J_E + 5) * JL + k] = V_i * Fi_x
+            buf[(J_E + 6) * JL + k] = V_i * Fi_y
+            buf[(J_E + 7) * JL + k] = V_i * Fi_xd
+            buf[(J_E + 8) * JL + k] = V_i * Fi_yd
+            buf[(J_E + 9) * JL + k] = V_i * Fi_th
+            buf[(J_E + 11) * JL + k] = V_o * Fo_r
+            buf[(J_E + 12) * JL + k] = V_o * Fo_rd
+            buf[(J_E + 14) * JL + k] = V_o * Fo_p + F_o * R_o
+            buf[(J_E + 15) * JL + k] = V_o * Fo_w - F_o * R_r
+            buf[(J_E + 23) * JL + k] = v_c * Fc_rd + F_cp
+            buf[(J_E + 24) * JL + k] = v_c * Fc_e
+            buf[(J_E + 25) * JL + k] = v_c * Fc_p - sR * F_cp
+            buf[(J_E + 26) * JL + k] = v_c * Fc_w + sR * F_cp
+            buf[(J_E + 32) * JL + k] = v_c * Fc_wc + sR * F_cp
+            # d f / d omega_i (through V_i)
+            w_p = Fi_wi / mR
+            buf[(J_W) * JL + k] = w_p
+            buf[(J_W + 1) * JL + k] = Fi_wi * Rj + fr * w_p
+            buf[(J_W + 2) * JL + k] = V_i * Fi_wi + F_i * R_i
+        # out of the stack: the blocks to the Jacobian's buffer, f0, hub0 and Jw's element
+        # blocks to theirs (whole vectors for a whole chunk)
+        n_live = min(u - base, np.uint64(JL))
+        if n_live == JL:
+            for row in range(J_W):
+                for k in range(JL):
+                    jac[np.uint64(row) * u + base + np.uint64(k)] = buf[row * JL + k]
+        else:
+            for row in range(J_W):
+                for k in range(n_live):
+                    jac[np.uint64(row) * u + base + k] = buf[row * JL + k]
+        for k in range(n_live):
+            j = base + k
+            f0[o_r + j] = buf[J_F * JL + k]
+            f0[o_rd + j] = buf[(J_F + 1) * JL + k]
+            f0[o_eps + j] = buf[(J_F + 2) * JL + k]
+            f0[o_psid + j] = buf[(J_F + 3) * JL + k]
+            f0[o_wr + j] = buf[(J_F + 4) * JL + k]
+            f0[o_ei + j] = buf[(J_F + 5) * JL + k]
+            f0[o_eo + j] = buf[(J_F + 6) * JL + k]
+            f0[o_ec + j] = buf[(J_F + 7) * JL + k]
+            hub0[j] = buf[J_H * JL + k]
+            hub0[u + j] = buf[(J_H + 1) * JL + k]
+            hub0[u + u + j] = buf[(J_H + 2) * JL + k]
+            Jw[o_r + j] = 0.0
+            Jw[o_rd + j] = 0.0
+            Jw[o_eps + j] = 0.0
+            Jw[o_psid + j] = buf[J_W * JL + k]
+            Jw[o_wr + j] = buf[(J_W + 1) * JL + k]
+            Jw[o_ei + j] = buf[(J_W + 2) * JL + k]
+            Jw[o_eo + j] = 0.0
+            Jw[o_ec + j] = 0.0
     K._shared_rates(s, W, p, f0, sum_x, sum_y, sum_cage)
     # D: the hub rows (Eqs. 20, 22-23) on the hub states
     inv_mi = 1.0 / p[K.P_MI]
@@ -728,19 +749,6 @@ def _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, exact):
     Jw[K.IXD] = -hx_wi * inv_mi
     Jw[K.IYD] = -hy_wi * inv_mi
     return n_far
-
-
-@nb.njit(**_JIT)
-def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law):
-    """
-    Take the analytic Jacobian at s (:func:`_jacobian_law`, with the sin/cos fall-back).
-
-    One element pass in place of the 12 of :func:`_jacobian_fd`; it also writes f0 and hub0
-    (the pass at s, as :func:`_pass`).
-    """
-    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
-    if _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, False) > 0.0:
-        _jacobian_law(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, True)
 
 
 @nb.njit(**_JIT)
@@ -1137,6 +1145,11 @@ def _stiffening(s, sp, p, flags, law):
     return n
 
 
+N_EVAL = 2 + 2 * N_HUB + N_LOC
+"""Evaluations of :func:`_element_row` per re-taken element: at s the base and one per hub
+state; at sp the base, one per local state and one per hub state."""
+
+
 @nb.njit(**_JIT)
 def _contact_blocks(s, omega_s, sp, omega_p, p, flags, A, B, C, D, E, law):
     """
@@ -1150,6 +1163,10 @@ def _contact_blocks(s, omega_s, sp, omega_p, p, flags, A, B, C, D, E, law):
     traction slopes the element will have in the step; its share of the hub block D (its
     hub contributions' derivatives on the hub states) is swapped from s to sp. J stays a
     valid matrix of a W-method (any J keeps order 2). Returns nothing.
+
+    The :data:`N_EVAL` evaluations of an element run in one loop with one call of
+    :func:`_element_row`: each inlined copy of the element's law costs seconds of compile
+    time.
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     n_b = int(p[K.P_NB])
@@ -1160,51 +1177,52 @@ def _contact_blocks(s, omega_s, sp, omega_p, p, flags, A, B, C, D, E, law):
     fp = np.empty(N_ROW)
     old = np.empty((3, N_HUB))
     hub_scale = (-1.0 / p[K.P_MI], -1.0 / p[K.P_MI], p[K.P_RM] / p[K.P_JC])
+    at_s = 1 + N_HUB  # evaluations at s: the base, then the hub states
     for j in range(n_b):
         if not flags[j]:
             continue
-        # the element's share of D at s, to take out
-        for q in range(N_HUB):
-            hub[q] = s[q]
-        for b in range(N_LOC):
-            loc[b] = s[K.HEAD + LOC_BLOCKS[b] * n_b + j]
-        _element_row(hub, loc, j, omega_s, p, c, law, f0)
-        for hcol in range(N_HUB):
-            hub[hcol] = s[hcol] + (_REL * abs(s[hcol]) + _ABS_HUB[hcol])
-            inv = 1.0 / (hub[hcol] - s[hcol])
-            _element_row(hub, loc, j, omega_s, p, c, law, fp)
-            for a in range(3):
-                old[a, hcol] = (fp[5 + a] - f0[5 + a]) * inv
-            hub[hcol] = s[hcol]
-        # its blocks at sp
-        for q in range(N_HUB):
-            hub[q] = sp[q]
-        for b in range(N_LOC):
-            loc[b] = sp[K.HEAD + LOC_BLOCKS[b] * n_b + j]
-        _element_row(hub, loc, j, omega_p, p, c, law, f0)
-        for b in range(N_LOC):
-            x0 = loc[b]
-            loc[b] = x0 + (_REL * abs(x0) + _ABS_LOC[b])
-            inv = 1.0 / (loc[b] - x0)
-            _element_row(hub, loc, j, omega_p, p, c, law, fp)
-            for a in range(N_LOC):
-                A[a, b, j] = (fp[a] - f0[a]) * inv
-            for a in range(3):
-                C[a, b, j] = (fp[5 + a] - f0[5 + a]) * inv
-                E[a, b, j] = (fp[8 + a] - f0[8 + a]) * inv
-            loc[b] = x0
-        for hcol in range(N_HUB):
-            x0 = hub[hcol]
-            hub[hcol] = x0 + (_REL * abs(x0) + _ABS_HUB[hcol])
-            inv = 1.0 / (hub[hcol] - x0)
-            _element_row(hub, loc, j, omega_p, p, c, law, fp)
-            for a in range(N_LOC):
-                B[a, hcol, j] = (fp[a] - f0[a]) * inv
-            for a in range(3):
-                E[a, N_LOC + hcol, j] = (fp[8 + a] - f0[8 + a]) * inv
-                D[HUB_ROWS[a], hcol] += hub_scale[a] * ((fp[5 + a] - f0[5 + a]) * inv
-                                                        - old[a, hcol])
-            hub[hcol] = x0
+        for m in range(N_EVAL):
+            at_p = m >= at_s
+            k = m - at_s if at_p else m  # 0: the base; then the local and hub states
+            src = sp if at_p else s
+            for q in range(N_HUB):
+                hub[q] = src[q]
+            for b in range(N_LOC):
+                loc[b] = src[K.HEAD + LOC_BLOCKS[b] * n_b + j]
+            n_loc = N_LOC if at_p else 0  # perturbed local states (at sp only)
+            inv = 0.0
+            if 1 <= k <= n_loc:
+                x0 = loc[k - 1]
+                loc[k - 1] = x0 + (_REL * abs(x0) + _ABS_LOC[k - 1])
+                inv = 1.0 / (loc[k - 1] - x0)
+            elif k > n_loc:
+                hcol = k - 1 - n_loc
+                x0 = hub[hcol]
+                hub[hcol] = x0 + (_REL * abs(x0) + _ABS_HUB[hcol])
+                inv = 1.0 / (hub[hcol] - x0)
+            _element_row(hub, loc, j, omega_p if at_p else omega_s, p, c, law, fp)
+            if k == 0:
+                for a in range(N_ROW):
+                    f0[a] = fp[a]
+            elif not at_p:
+                # the element's share of D at s, to take out
+                for a in range(3):
+                    old[a, k - 1] = (fp[5 + a] - f0[5 + a]) * inv
+            elif k <= N_LOC:
+                b = k - 1
+                for a in range(N_LOC):
+                    A[a, b, j] = (fp[a] - f0[a]) * inv
+                for a in range(3):
+                    C[a, b, j] = (fp[5 + a] - f0[5 + a]) * inv
+                    E[a, b, j] = (fp[8 + a] - f0[8 + a]) * inv
+            else:
+                hcol = k - 1 - N_LOC
+                for a in range(N_LOC):
+                    B[a, hcol, j] = (fp[a] - f0[a]) * inv
+                for a in range(3):
+                    E[a, N_LOC + hcol, j] = (fp[8 + a] - f0[8 + a]) * inv
+                    D[HUB_ROWS[a], hcol] += hub_scale[a] * ((fp[5 + a] - f0[5 + a]) * inv
+                                                            - old[a, hcol])
 
 
 @nb.njit(**_JIT)
@@ -1258,7 +1276,7 @@ def implicit_run(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, ou
                  ws.iws, ctl)
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline='always', **_JIT)
 def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
               out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, jac, D, lu,
               piv, G, S, piv_s, vec, hub, iws, ctl, law, wide):
@@ -1316,8 +1334,10 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             gh = GAMMA * h
             if not retaken:  # (a step taken again keeps its f0 + gamma h f_t)
                 if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
-                    # the Jacobian's pass is the first stage's f (no _stage of its own)
-                    _jacobian(s, omega_0, W_0, p, f0, hub0, jac, D, Jw, law)
+                    # the Jacobian's pass is the first stage's f (no _stage of its own,
+                    # unless an element is beyond the series of the rotation)
+                    if _jacobian(s, omega_0, W_0, p, f0, hub0, jac, D, Jw, law) > 0.0:
+                        _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
                     iws[W_AGE] = 0
                     iws[W_STEPS] = 0
                     iws[W_JACS] += 1
