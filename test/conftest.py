@@ -5,7 +5,10 @@ On a cold numba cache (a fresh clone, CI, a changed kernel) the first test that 
 bearing law and integrator compiles it, 30-70 s of CPU each, one after the other. Two
 interpreters compile them at once into the same cache before the first test (the ball
 kernels in one, the roller kernels in the other), so that a 2-core machine spends about
-half the wall time on it. On a warm cache each loads in a few seconds.
+half the wall time on it. On a warm cache each loads in a few seconds. Not for
+``--collect-only``, nor with ``BEARING_TWIN_WARM=0`` in the environment (a run of a few tests
+that compile nothing, such as test_colcon's runs in a copy of the package: there each
+warm-up would compile the copy afresh, 2 minutes).
 """
 
 import os
@@ -27,7 +30,12 @@ for integrator in ('rk4', 'implicit'):
 """
 
 
-def pytest_sessionstart(session):
+def pytest_collection_finish(session):
+    """Warm the kernels once the tests are known (not for --collect-only, nor if told not to)."""
+    if session.config.option.collectonly or not session.items:
+        return
+    if os.environ.get('BEARING_TWIN_WARM', '1') == '0':  # e.g. test_colcon's inner runs
+        return
     env = dict(os.environ,
                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')]))
     procs = [subprocess.Popen([sys.executable, '-c', WARM, bearing], env=env, cwd=ROOT,

@@ -52,6 +52,9 @@ def clean_env():
     # When this test itself runs under `colcon test`, PYTEST_ADDOPTS carries the outer run's
     # --junit-xml: an inner pytest would overwrite the outer result file.
     env.pop('PYTEST_ADDOPTS', None)
+    # The copy's conftest would compile every kernel of the copy afresh (its numba cache is
+    # its own): 2 minutes for a selection that compiles nothing.
+    env['BEARING_TWIN_WARM'] = '0'
     return env
 
 
