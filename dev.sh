@@ -45,7 +45,8 @@ case "$cmd" in
     bearing-twin demo "$@" ;;
   test)
     setup; activate
-    python -m pytest -q "$@" ;;
+    # one pytest-xdist worker per core, a test file per worker at a time (test/conftest.py)
+    python -m pytest -q -n auto --dist loadfile "$@" ;;
   bench)
     setup; activate
     bearing-twin bench "$@" ;;

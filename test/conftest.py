@@ -9,6 +9,12 @@ half the wall time on it. On a warm cache each loads in a few seconds. Not for
 ``--collect-only``, nor with ``BEARING_TWIN_WARM=0`` in the environment (a run of a few tests
 that compile nothing, such as test_colcon's runs in a copy of the package: there each
 warm-up would compile the copy afresh, 2 minutes).
+
+``./dev.sh test`` runs the tests in two pytest-xdist workers (``-n auto --dist loadfile``):
+many tests wait on ROS topics and child processes more than they compute. The warm-up runs
+once, in the controller, before the workers start; each worker draws its private ROS domain
+IDs from a range of its own (:mod:`bearing_twin.ros.domain`), so that the nodes of two tests
+running at once never hear each other.
 """
 
 import os
@@ -16,7 +22,25 @@ from pathlib import Path
 import subprocess
 import sys
 
+from bearing_twin.ros.domain import DEFAULT_RANGE, ENV  # (setup.cfg: pythonpath = .)
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _worker_domains():
+    """Give this pytest-xdist worker (gw0, gw1, ...) its own share of the domain IDs."""
+    worker = os.environ.get('PYTEST_XDIST_WORKER', '')
+    if not worker.startswith('gw'):
+        return
+    index = int(worker[2:])
+    count = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
+    lo, hi = DEFAULT_RANGE
+    width = (hi - lo + 1) // max(count, 1)
+    os.environ[ENV] = f'{lo + index * width}-{lo + (index + 1) * width - 1}'
+
+
+_worker_domains()
 
 WARM = r"""
 import sys
@@ -30,9 +54,10 @@ for integrator in ('rk4', 'implicit'):
 """
 
 
-def pytest_collection_finish(session):
-    """Warm the kernels once the tests are known (not for --collect-only, nor if told not to)."""
-    if session.config.option.collectonly or not session.items:
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session):
+    """Warm the kernels (once: not in an xdist worker; not for --collect-only, or if told not)."""
+    if hasattr(session.config, 'workerinput') or session.config.option.collectonly:
         return
     if os.environ.get('BEARING_TWIN_WARM', '1') == '0':  # e.g. test_colcon's inner runs
         return

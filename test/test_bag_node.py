@@ -3,7 +3,6 @@
 import contextlib
 import os
 from pathlib import Path
-import random
 import re
 import subprocess
 import sys
@@ -14,6 +13,7 @@ from bearing_twin.bag import open_bag
 from bearing_twin.bag.recording import topic_map
 from bearing_twin.bag.replay import replay
 from bearing_twin.cli import main
+from bearing_twin.ros.domain import private_domain_id
 from bearing_twin.ros.player import play, PlayOptions
 import numpy as np
 import pytest
@@ -32,7 +32,7 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture()
 def context():
-    domain = random.randint(50, 200)
+    domain = private_domain_id()
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)

@@ -2,13 +2,13 @@
 
 import errno
 import os
-import random
 import time
 
 from bearing_twin.bag import open_bag
 from bearing_twin.bag import recorder as recorder_module
 from bearing_twin.bag import rosbag2 as rb
 from bearing_twin.cli import main
+from bearing_twin.ros.domain import private_domain_id
 import pytest
 from rosbags.rosbag2 import StoragePlugin
 
@@ -35,7 +35,7 @@ class FullDisk(recorder_module.McapStorage):
 
 @pytest.fixture()
 def context():
-    domain = random.randint(50, 200)
+    domain = private_domain_id()
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)

@@ -16,13 +16,13 @@ import errno
 import itertools
 import math
 import os
-import random
 import time
 
 from bearing_twin.bag import open_bag
 from bearing_twin.bag import recorder as recorder_module
 from bearing_twin.bag import rosbag2 as rb
 from bearing_twin.cli import main
+from bearing_twin.ros.domain import private_domain_id
 from bearing_twin.ros.twin_node import TwinNode
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
@@ -82,7 +82,7 @@ class FullDisk(recorder_module.McapStorage):
 @pytest.fixture(scope='module')
 def context():
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=random.randint(50, 200))
+    rclpy.init(context=ctx, domain_id=private_domain_id())
     yield ctx
     rclpy.shutdown(context=ctx)
 

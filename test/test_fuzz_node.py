@@ -15,6 +15,7 @@ import os
 import random
 import time
 
+from bearing_twin.ros.domain import private_domain_id
 from bearing_twin.ros.twin_node import TwinNode
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
@@ -93,7 +94,7 @@ def _garble(rng, msg):
 @pytest.fixture(scope='module')
 def context():
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=random.randint(50, 200))
+    rclpy.init(context=ctx, domain_id=private_domain_id())
     yield ctx
     rclpy.shutdown(context=ctx)
 

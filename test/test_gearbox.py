@@ -13,7 +13,6 @@ exit 0, and the recording of one twin must replay to its live outputs.
 
 import os
 from pathlib import Path
-import random
 import signal
 import subprocess
 import time
@@ -21,6 +20,7 @@ import time
 from bearing_twin.engine import settings as S
 from bearing_twin.engine.gearbox import GearboxError, Inputs, load_gearbox, parse_gearbox
 from bearing_twin.model import resolve_bearing
+from bearing_twin.ros.domain import private_domain_id
 import pytest
 import yaml
 
@@ -182,7 +182,7 @@ def test_bad_gearbox_file_exits_2_with_one_line(tmp_path, content, args, match):
         path = tmp_path / 'gearbox.yaml'
         path.write_text(content)
         argv += ['--gearbox', str(path)]
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(50, 200)))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(private_domain_id()))
     # global_ns constructs a twin first: with a cold kernel cache that compiles its law
     proc = subprocess.run(argv + list(args), env=env, capture_output=True, text=True,
                           timeout=300)
@@ -199,7 +199,7 @@ def test_sigterm_exits_0_once_the_twins_run(tmp_path):
     exe = gearbox_executable()
     path = tmp_path / 'gearbox.yaml'
     path.write_text('twins: [{namespace: /a}, {namespace: /b}]\n')
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(50, 200)))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(private_domain_id()))
     proc = subprocess.Popen([str(exe), '--gearbox', str(path)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     seen = []
@@ -254,7 +254,7 @@ def test_six_twins_in_one_process_each_on_its_namespace_and_only_the_driven_shaf
     speed = {'input_shaft': 120.0, 'intermediate_shaft': 80.0, 'output_shaft': 40.0}  # rad/s
     load = {'input_shaft': 100.0, 'intermediate_shaft': 200.0}  # N
 
-    domain_id = random.randint(50, 200)
+    domain_id = private_domain_id()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     proc = subprocess.Popen([str(exe), '--gearbox', str(gearbox_file)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

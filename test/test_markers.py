@@ -12,10 +12,10 @@ import json
 import math
 import os
 from pathlib import Path
-import random
 import time
 
 from bearing_twin.model import kernel as K
+from bearing_twin.ros.domain import private_domain_id
 from bearing_twin.ros.twin_node import TwinNode
 from builtin_interfaces.msg import Time
 import numpy as np
@@ -37,7 +37,7 @@ T0 = 50.0  # sim time of the first chunk, s
 
 @pytest.fixture(scope='module')
 def context():
-    domain_id = random.randint(50, 200)
+    domain_id = private_domain_id()
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     yield ctx

@@ -8,12 +8,12 @@ results do not depend on the machine's load.
 
 import math
 import os
-import random
 import threading
 import time
 
 from bearing_twin.engine.runner import runner_from_parameters
 from bearing_twin.model import preset, Profile, Twin, TwinConfig
+from bearing_twin.ros.domain import private_domain_id
 from bearing_twin.ros.twin_node import LATCHED_QOS, TwinNode
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
@@ -37,7 +37,7 @@ T_START = 100.0  # sim time of the first chunk, s
 
 @pytest.fixture(scope='module')
 def context():
-    domain_id = random.randint(50, 200)
+    domain_id = private_domain_id()
     os.environ['ROS_DOMAIN_ID'] = str(domain_id)  # for the demo's own context
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
@@ -496,7 +496,7 @@ def test_chunk_after_shutdown_stops_quietly():
     # SIGINT shuts the context down while a timer callback runs (seen as a traceback and
     # exit 1 before): the chunk's publish fails, and the node must stop without raising.
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=random.randint(201, 230))
+    rclpy.init(context=ctx, domain_id=private_domain_id())
     node = TwinNode(namespace='/shutdown_race', context=ctx)
     try:
         node._on_timer()
@@ -545,7 +545,7 @@ def test_chunk_cut_by_shutdown_is_still_recorded(tmp_path):
     """Issue 10 case 3: the messages of a chunk during which the context shuts down."""
     from bearing_twin.bag import open_bag
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=random.randint(201, 230))
+    rclpy.init(context=ctx, domain_id=private_domain_id())
     node = TwinNode(namespace='/shutdown_rec', context=ctx,
                     parameter_overrides=[Parameter('record_dir', value=str(tmp_path / 'r'))])
     try:

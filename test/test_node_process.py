@@ -9,11 +9,11 @@ The colcon-installed ``twin_node``, resolved as ``ros2 run`` does, run as a proc
 
 import os
 from pathlib import Path
-import random
 import signal
 import subprocess
 import time
 
+from bearing_twin.ros.domain import private_domain_id
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -41,7 +41,7 @@ def twin_node_executable():
 
 @pytest.fixture(scope='module')
 def domain():
-    domain_id = random.randint(50, 200)
+    domain_id = private_domain_id()
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     yield domain_id, ctx

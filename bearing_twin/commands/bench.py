@@ -13,7 +13,8 @@ case runs again with the implicit integrator (ROS2, 1e-4 s; Harris at C0 and 550
 added), and a table puts both side by side, with the cost of one analytic Jacobian.
 ``--envelope`` prints the envelope grid of each preset instead
 (:mod:`bearing_twin.validation.envelope`; with ``--integrator implicit``: the implicit
-integrator against converged RK4).
+integrator against converged RK4, and its speed also scaled to the goals' machine by the
+fixed-step 6304 case timed around each point).
 """
 
 from __future__ import annotations
@@ -274,23 +275,65 @@ def run_envelope(args: argparse.Namespace) -> int:
     return 0
 
 
+REFERENCE_SPAN = 0.1
+"""Simulated time of each interleaved run of the reference case (the first 0.1 s of the 6304's
+1 N run-up at dt 1e-5 s: 10 000 steps, 10-20 ms of wall time), s."""
+
+
+class _Reference:
+    """The fixed-step reference case, timed between the envelope points (speed goals' unit)."""
+
+    def __init__(self) -> None:
+        self.case = CASES[0]
+        self.known_x = REFERENCE_X[self.case.label]
+        params = preset(self.case.bearing)
+        self.speed, self.load, self.w0, self.W0 = _inputs(self.case, params)
+        self.twin = Twin(params, _config(self.case), self.w0, self.W0)
+        self.twin.advance(2e-3, self.speed, self.load, record=False)  # compiled or loaded
+
+    def realtime(self) -> float:
+        """Real-time factor of one run of REFERENCE_SPAN, x."""
+        wall = _timed_run(self.twin, self.speed, self.load, self.w0, self.W0, REFERENCE_SPAN,
+                          False)
+        return REFERENCE_SPAN / wall
+
+
 def run_envelope_implicit(args: argparse.Namespace) -> int:
     """Print the envelope grid of each preset, implicit against converged RK4."""
     from ..validation import envelope as E
+    reference = _Reference()
     print(f'bearing-twin bench --envelope --integrator implicit: each point {args.span:g} s, '
           'the implicit integrator (ROS2, 1e-4 s) against converged RK4 (a quarter of the '
           f'automatic step); real-time factors: medians of {args.repeats} runs; a difference '
           'is the worst fraction of its tolerance '
           f'({"; ".join(f"{k}: {v}" for k, v in E.IMPLICIT_CRITERIA.items())}); <= 1 passes')
+    print(f'Around each point {REFERENCE_SPAN:g} s of "{reference.case.label}" is timed '
+          f'{args.repeats} times: the implicit speed as a ratio to its median, times '
+          f'{reference.known_x:g} x (that case on the machine the speed goals are stated for), '
+          'is the last column.')
     failed = 0
+    scaled = []
     for bearing in ('6304', 'harris1966'):
         env = preset(bearing).limits
         print(f'\n{preset(bearing).name}: C0 = {env.C0:g} N, limiting speed '
               f'{env.speed_limit_rpm:.0f} rpm')
-        print(E.integrator_table([]))
+        head, rule = E.integrator_table([]).splitlines()
+        print(head + " reference [x] | implicit at the goals' machine [x] |")
+        print(rule + '---|---|')
         for point in E.grid(bearing, span=args.span, full=True):
+            ref = [reference.realtime() for _ in range(args.repeats)]
             r = E.check_integrators(point, repeats=args.repeats)
+            ref += [reference.realtime() for _ in range(args.repeats)]
+            ref_x = statistics.median(ref)
+            at_goal = r.realtime_implicit / ref_x * reference.known_x
             failed += not r.passed
-            print(E.integrator_table([r]).splitlines()[-1], flush=True)
+            if not r.error:
+                scaled.append((at_goal, f'{preset(bearing).name}, {point.label}'))
+            print(E.integrator_table([r]).splitlines()[-1] + f' {ref_x:.2f} | {at_goal:.1f} |',
+                  flush=True)
+    if scaled:
+        low, where = min(scaled)
+        print(f"\nimplicit at the goals' machine: lowest {low:.1f} x ({where}), median "
+              f'{statistics.median(x for x, _ in scaled):.1f} x over {len(scaled)} points')
     print(f'\n{failed} point(s) beyond a tolerance')
     return 0

@@ -35,10 +35,10 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import random
 import statistics
 
 from ..model import RPM
+from ..ros.domain import private_domain_id
 
 NAME = 'bench-node'
 HELP = 'measure the live node: CPU per second of real time and shaft-speed step latency'
@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         from ..ros.bench_node import measure
     except ImportError as exc:
         raise CommandError(f'bench-node needs rclpy ({exc})') from None
-    domain = int(os.environ.get('BENCH_ROS_DOMAIN_ID', random.randint(50, 200)))
+    domain = int(os.environ.get('BENCH_ROS_DOMAIN_ID', private_domain_id()))
     print(f'bench-node: twin_node on {args.bearing}, dt = {args.dt:g} s, chunk '
           f'{args.chunk * 1e3:g} ms, {args.load:g} N, {args.steps} steps {rpm_a:g} <-> '
           f'{rpm_b:g} rpm (ROS domain {domain})', flush=True)
@@ -178,7 +178,7 @@ def run_gearbox(args: argparse.Namespace) -> int:
         from ..ros.bench_node import measure_gearbox
     except ImportError as exc:
         raise CommandError(f'bench-node needs rclpy ({exc})') from None
-    domain = int(os.environ.get('BENCH_ROS_DOMAIN_ID', random.randint(50, 200)))
+    domain = int(os.environ.get('BENCH_ROS_DOMAIN_ID', private_domain_id()))
 
     def speed_of_joint(joint: str) -> float:
         return rpm.get(joint, DEFAULT_SHAFT_RPM) * RPM

@@ -45,6 +45,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from .bench_node import stop_process
+from .domain import private_domain_id
 from ..interface.stamps import NS_PER_S
 
 BATCH_PERIOD_S = 0.01
@@ -210,7 +211,7 @@ def soak(duration_s: float, out_dir: Path, fault_period_s: float = 20.0, seed: i
          domain: int | None = None, sample_period_s: float = 60.0, rate: float = 1000.0,
          say: Callable[[str], None] = print, warm_up_s: float = WARM_UP_S) -> SoakFigures:
     """Run the soak for ``duration_s`` s of wall time after ``warm_up_s``, inputs at ``rate``."""
-    domain = domain if domain is not None else random.randint(50, 200)
+    domain = domain if domain is not None else private_domain_id()
     ns = f'/soak{os.getpid()}'
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     out_dir.mkdir(parents=True, exist_ok=True)
