@@ -22,7 +22,7 @@ from pathlib import Path
 import subprocess
 import sys
 
-from bearing_twin.ros.domain import DEFAULT_RANGE, ENV  # (setup.cfg: pythonpath = .)
+from bearing_twin.ros.domain import domain_range, ENV  # (setup.cfg: pythonpath = .)
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,8 +35,10 @@ def _worker_domains():
         return
     index = int(worker[2:])
     count = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
-    lo, hi = DEFAULT_RANGE
+    lo, hi = domain_range()  # the user's BEARING_TWIN_DOMAIN_RANGE, or the default
     width = (hi - lo + 1) // max(count, 1)
+    if width < 1:
+        raise pytest.UsageError(f'{ENV}={lo}-{hi} has fewer IDs than the {count} workers')
     os.environ[ENV] = f'{lo + index * width}-{lo + (index + 1) * width - 1}'
 
 
@@ -54,13 +56,30 @@ for integrator in ('rk4', 'implicit'):
 """
 
 
+def _distributed(config):
+    """Tell whether pytest-xdist runs the tests in workers (this is then the controller)."""
+    return bool(getattr(config.option, 'numprocesses', None)) and not hasattr(config,
+                                                                              'workerinput')
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_sessionstart(session):
-    """Warm the kernels (once: not in an xdist worker; not for --collect-only, or if told not)."""
-    if hasattr(session.config, 'workerinput') or session.config.option.collectonly:
-        return
-    if os.environ.get('BEARING_TWIN_WARM', '1') == '0':  # e.g. test_colcon's inner runs
-        return
+    """With xdist: warm the kernels in the controller, before the workers start."""
+    if _distributed(session.config):
+        _warm(session.config)
+
+
+def pytest_collection_finish(session):
+    """Without xdist: warm the kernels once the tests are known (none selected: no warm-up)."""
+    if not hasattr(session.config, 'workerinput') and not _distributed(session.config) \
+            and session.items:
+        _warm(session.config)
+
+
+def _warm(config):
+    """Compile (or load) the kernels in two processes at once; not for --collect-only."""
+    if config.option.collectonly or os.environ.get('BEARING_TWIN_WARM', '1') == '0':
+        return  # (BEARING_TWIN_WARM=0: e.g. test_colcon's runs in a copy of the package)
     env = dict(os.environ,
                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')]))
     procs = [subprocess.Popen([sys.executable, '-c', WARM, bearing], env=env, cwd=ROOT,

@@ -26,6 +26,7 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
 SELECTION = 'test/test_alarms.py'  # quick and without ROS: what is tested is colcon's wiring
 NOT_COPIED = ('.git', '.venv', 'build', 'install', 'log', '__pycache__', '.pytest_cache',
+              '.hypothesis',  # written by the hypothesis tests of the other xdist worker
               '*.egg-info', 'out', 'runs')
 FAILING_TEST = """
 def test_passes():

@@ -9,8 +9,8 @@ import pytest
 def test_default_range_without_the_variable(monkeypatch):
     monkeypatch.delenv(domain.ENV, raising=False)
     assert domain.domain_range() == domain.DEFAULT_RANGE
-    ids = {domain.private_domain_id(random.Random(k)) for k in range(200)}
-    assert min(ids) >= 50 and max(ids) <= 230 and len(ids) > 50
+    ids = {domain.private_domain_id(random.Random(k)) for k in range(300)}
+    assert min(ids) >= 1 and max(ids) <= 101 and len(ids) > 50  # clear of the ephemeral ports
 
 
 def test_the_range_of_the_variable_bounds_every_draw(monkeypatch):
@@ -28,7 +28,7 @@ def test_a_bad_range_is_refused_in_one_line(monkeypatch, text):
 
 
 def test_this_worker_draws_from_its_own_share():
-    """Under ./dev.sh test (two xdist workers) the conftest gave each worker half the IDs."""
+    """Under ./dev.sh test (xdist workers) the conftest gave each worker its share of the IDs."""
     import os
     worker = os.environ.get('PYTEST_XDIST_WORKER')
     if worker is None:

@@ -156,10 +156,37 @@ def test_analytic_jacobian_writes_the_pass_at_the_state():
     f0 = np.empty(m)
     hub0 = np.empty(3 * n_b)
     ws = IM.Workspace(n_b)
-    IM._jacobian(s, omega_i, W, p, f0, hub0, ws.jac, ws.D, ws.vec[7],
-                 K._law(p))
+    far = IM._jacobian(s, omega_i, W, p, f0, hub0, ws.jac, ws.D, ws.vec[7], K._law(p))
+    assert far == 0.0  # every element within the series range of the rotation
     ref = _rhs(s, omega_i, W, p)
     np.testing.assert_allclose(f0, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
+
+
+def test_a_partial_chunk_and_an_element_beyond_the_series():
+    """
+    Nine rollers: the pass runs chunks of 4, 4 and 1 (three lanes repeat the last roller).
+
+    Roller 8, the one alone in its chunk, is put 0.02 rad ahead in its pocket, beyond the
+    series range of the rotation (0.01 rad): the pass counts it, and its f0 and J still equal
+    the right-hand side and the central differences (the series' error there is 1e-21).
+    Were the repeated lanes summed into the hub rows, D and f0's hub states would be off by
+    three times roller 8's share.
+    """
+    params = dataclasses.replace(preset('harris1966'), N_b=9)
+    twin = Twin(params, TwinConfig(dt=1e-6), omega_i=2000.0 * RPM, W=2e4)
+    twin.advance(2e-3, Profile.constant(2000.0 * RPM), Profile.constant(2e4), record=False)
+    s = twin.state.copy()
+    p = twin._p
+    s[K.HEAD + K.B_EPS * 9 + 8] = 0.02
+    omega_i, W = 2000.0 * RPM, 2e4
+    ws = IM.Workspace(9)
+    f0 = np.empty(s.shape[0])
+    far = IM._jacobian(s, omega_i, W, p, f0, np.empty(27), ws.jac, ws.D, ws.vec[7], K._law(p))
+    assert far == 1.0
+    ref = _rhs(s, omega_i, W, p)
+    np.testing.assert_allclose(f0, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
+    ours = _full(IM.jacobian_blocks(s, omega_i, W, p), p)
+    assert _misfit(ours, _central(s, omega_i, W, p)) < 1e-4
 
 
 @pytest.mark.parametrize('case', ['ball-C0', 'roller-C0', 'roller-1kN'])

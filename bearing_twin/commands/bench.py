@@ -277,7 +277,9 @@ def run_envelope(args: argparse.Namespace) -> int:
 
 REFERENCE_SPAN = 0.1
 """Simulated time of each interleaved run of the reference case (the first 0.1 s of the 6304's
-1 N run-up at dt 1e-5 s: 10 000 steps, 10-20 ms of wall time), s."""
+1 N run-up at dt 1e-5 s: 10 000 steps, 10-20 ms of wall time), s. The fixed step costs the
+same all along the run-up: measured interleaved, 0.1 s ran at 1.006 times the speed of the
+whole 1 s (medians of 5), for which REFERENCE_X is stated."""
 
 
 class _Reference:
@@ -308,7 +310,8 @@ def run_envelope_implicit(args: argparse.Namespace) -> int:
           'is the worst fraction of its tolerance '
           f'({"; ".join(f"{k}: {v}" for k, v in E.IMPLICIT_CRITERIA.items())}); <= 1 passes')
     print(f'Around each point {REFERENCE_SPAN:g} s of "{reference.case.label}" is timed '
-          f'{args.repeats} times: the implicit speed as a ratio to its median, times '
+          f'{args.repeats} times before and {args.repeats} after: the implicit speed as a '
+          'ratio to the median of these, times '
           f'{reference.known_x:g} x (that case on the machine the speed goals are stated for), '
           'is the last column.')
     failed = 0

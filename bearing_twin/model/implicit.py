@@ -205,12 +205,6 @@ def _blocks(jac, n_b):
 
 
 @nb.njit(inline='always', **_JIT)
-def _ix(row, u, j):
-    """Index of element j (uint64) in row ``row`` of the Jacobian's buffer, N_b = u (uint64)."""
-    return np.uint64(row) * u + j
-
-
-@nb.njit(inline='always', **_JIT)
 def _element_terms(e, rd, psid, omega_c, r_ratio):
     """
     Return element j's eight rates and its three hub terms, from its :func:`~.kernel._element`.
@@ -392,7 +386,7 @@ def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, l
 @nb.njit(**_JIT)
 def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law):
     """
-    Take the analytic Jacobian at s in one element pass; write f0, hub0 as :func:`_pass_law`.
+    Take the analytic Jacobian at s in one element pass; write f0, hub0 (series rotation).
 
     Closed-form derivatives of each element's forces (docs/model.md, "Jacobian"): the Hertz
     contacts (:func:`~.laws.hertz_derivatives`), the traction slope of Eq. 8
@@ -404,9 +398,10 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law):
     The elements run :data:`JL` at a time, each chunk as one SIMD iteration whose stores all
     go to a buffer on the stack (LLVM then needs no run-time overlap checks), and from there
     to the Jacobian's buffer and f0, hub0, Jw. theta_j is rotated by the series whatever
-    eps_j: returns the number of elements beyond its range, whose f0 and hub0 the caller
-    must take again (:func:`_stage`, :func:`_pass`); in J the series is as good as exact
-    (its error is eps^8 / 8!, 2.5e-13 at 0.1 rad) and any J keeps the order.
+    eps_j: returns the number of elements beyond its range; then f0 is not exact, and the
+    integrator takes it again (:func:`_stage`; hub0, which it does not use, stays as it
+    is). In J the series is as good as exact (its error is eps^8 / 8!, 2.5e-13 at 0.1 rad),
+    and a W-method keeps its order with any J.
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     n_b = int(p[K.P_NB])

@@ -13,8 +13,11 @@ from __future__ import annotations
 import os
 import random
 
-DEFAULT_RANGE = (50, 230)
-"""Domain IDs a private run draws from (ROS 2 allows 0-232 on Linux; 0 is the default)."""
+DEFAULT_RANGE = (1, 101)
+"""Domain IDs a private run draws from. On Linux the ports of domains 102-214 fall in the
+kernel's ephemeral range (32768-60999), where another program's connection can hold a port
+DDS wants; the ROS 2 documentation ("The ROS_DOMAIN_ID") recommends 0-101. 0 is the default
+of every ROS program, left to the user's own nodes."""
 
 ENV = 'BEARING_TWIN_DOMAIN_RANGE'
 
