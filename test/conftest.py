@@ -46,6 +46,7 @@ _worker_domains()
 
 WARM = r"""
 import sys
+from bearing_twin.model import implicit as IM
 from bearing_twin.model.inputs import Profile
 from bearing_twin.model.params import preset
 from bearing_twin.model.twin import Twin, TwinConfig
@@ -53,6 +54,10 @@ for integrator in ('rk4', 'implicit'):
     twin = Twin(preset(sys.argv[1]), TwinConfig(integrator=integrator))
     twin.reset(10.0, 100.0, 0.0)
     twin.advance(1e-3, Profile.constant(10.0), Profile.constant(100.0), record=False)
+    twin.sample()  # the forces of the outputs: what a twin_node's warm-up compiles
+# the Jacobians the tests compare (tests only): compiled here, on both cores at once
+IM.jacobian_blocks(twin.state, 10.0, 100.0, twin._p)
+IM.jacobian_blocks(twin.state, 10.0, 100.0, twin._p, analytic=False)
 """
 
 

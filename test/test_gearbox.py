@@ -204,7 +204,9 @@ def test_sigterm_exits_0_once_the_twins_run(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     seen = []
     try:
-        deadline = time.monotonic() + 60.0
+        # start-up: the twins' warm-ups (a kernel compile if the cache is cold) while the
+        # other xdist worker may hold both cores
+        deadline = time.monotonic() + 180.0
         while not any('2 twins in one executor' in line for line in seen):
             assert time.monotonic() < deadline and proc.poll() is None, ''.join(seen)
             if select.select([proc.stdout], [], [], 0.5)[0]:
