@@ -1042,17 +1042,12 @@ def _element_row(hub, loc, j, omega_i, p, c, law, out):
     g = K.shared_of(hub, omega_i, psi_c, math.cos(psi_c), math.sin(psi_c))
     e = K._element(loc[0], loc[1], loc[2], loc[3], loc[4], p[K.P_TABLE + j],
                    p[K.P_TABLE + n_b + j], g, c, law, True, False)
-    out[0] = loc[1]
-    out[1] = e.rdd
-    out[2] = loc[3] - hub[K.IWC]
-    out[3] = e.psidd
-    out[4] = e.omega_r_dot
-    out[5] = e.N_i * e.cos_t - e.F_i * e.sin_t
-    out[6] = e.N_i * e.sin_t + e.F_i * e.cos_t
-    out[7] = (e.N_c1 - e.N_c2) - p[K.P_RR] / p[K.P_RM] * (e.F_c1 - e.F_c2)
-    out[8] = e.F_i * e.V_i
-    out[9] = e.F_o * e.V_o
-    out[10] = e.F_c1 * e.v_c1 + e.F_c2 * e.v_c2
+    t = _element_terms(e, loc[1], loc[3], hub[K.IWC], p[K.P_RR] / p[K.P_RM])
+    for q in range(N_LOC):  # the rates of the element's five states
+        out[q] = t[q]
+    for q in range(3):  # its hub terms, then its three sliding powers
+        out[5 + q] = t[8 + q]
+        out[8 + q] = t[5 + q]
 
 
 N_ROW = 11
