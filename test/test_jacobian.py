@@ -156,7 +156,8 @@ def test_analytic_jacobian_writes_the_pass_at_the_state():
     f0 = np.empty(m)
     hub0 = np.empty(3 * n_b)
     ws = IM.Workspace(n_b)
-    far = IM._jacobian(s, omega_i, W, p, f0, hub0, ws.jac, ws.D, ws.vec[7], K._law(p))
+    far = IM._jacobian(s, omega_i, W, p, f0, hub0, ws.jac, ws.D, ws.vec[7], K._law(p),
+                       np.zeros(n_b, dtype=bool), IM.JAC_ALL)
     assert far == 0.0  # every element within the series range of the rotation
     ref = _rhs(s, omega_i, W, p)
     np.testing.assert_allclose(f0, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
@@ -181,12 +182,62 @@ def test_a_partial_chunk_and_an_element_beyond_the_series():
     omega_i, W = 2000.0 * RPM, 2e4
     ws = IM.Workspace(9)
     f0 = np.empty(s.shape[0])
-    far = IM._jacobian(s, omega_i, W, p, f0, np.empty(27), ws.jac, ws.D, ws.vec[7], K._law(p))
+    far = IM._jacobian(s, omega_i, W, p, f0, np.empty(27), ws.jac, ws.D, ws.vec[7], K._law(p),
+                       np.zeros(9, dtype=bool), IM.JAC_ALL)
     assert far == 1.0
     ref = _rhs(s, omega_i, W, p)
     np.testing.assert_allclose(f0, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
     ours = _full(IM.jacobian_blocks(s, omega_i, W, p), p)
     assert _misfit(ours, _central(s, omega_i, W, p)) < 1e-4
+
+
+def _retaken(ws, s, omega_s, sp, omega_p, W, p, flags):
+    """Re-take the flagged elements' blocks of ws (taken at s) at sp, as a refused step does."""
+    m = s.shape[0]
+    IM._contact_blocks(s, omega_s, W, sp, omega_p, W, p, flags, ws.jac, ws.D, np.empty(m),
+                       np.empty(3 * flags.shape[0]), ws.vec[7], K._law(p))
+
+
+@pytest.mark.parametrize('bearing', ['harris9', '6304'])
+def test_retaken_blocks_are_those_at_the_prediction(bearing):
+    """
+    A re-take (``_contact_blocks``) puts the flagged elements' blocks of J at sp in place.
+
+    Against the whole analytic Jacobian at s and at sp: the flagged elements' blocks equal
+    those at sp, the others those at s, and re-taking the other elements too leaves exactly
+    the Jacobian at sp, D included (the share of D taken out at s and put in at sp per
+    element). Nine rollers give chunks of 4, 4 and 1: a lane of a chunk that is not flagged,
+    or a repeated pad lane, summed into D would show as a difference in D.
+    """
+    if bearing == 'harris9':
+        params = dataclasses.replace(preset('harris1966'), N_b=9)
+        rpm, W = 2000.0, 2e5
+    else:
+        params, rpm, W = preset('6304'), 12000.0, 5000.0
+    omega_s, omega_p = rpm * RPM, 1.01 * rpm * RPM
+    twin = Twin(params, TwinConfig(dt=1e-6), omega_i=omega_s, W=W)
+    twin.advance(1e-3, Profile.constant(omega_s), Profile.constant(W), record=False)
+    s = twin.state.copy()
+    twin.advance(1.2e-3, Profile.constant(omega_s), Profile.constant(W), record=False)
+    sp = twin.state.copy()
+    p = twin._p
+    n_b = params.N_b
+    at_s = IM.jacobian_blocks(s, omega_s, W, p)
+    at_p = IM.jacobian_blocks(sp, omega_p, W, p)
+    assert not np.allclose(at_s.D, at_p.D, rtol=1e-3, atol=0.0)  # the test sees a change
+    flags = np.zeros(n_b, dtype=bool)
+    flags[[0, 5, n_b - 1]] = True
+    ws = IM.jacobian_blocks(s, omega_s, W, p)
+    _retaken(ws, s, omega_s, sp, omega_p, W, p, flags)
+    for name in ('A', 'B', 'C', 'E'):
+        got, want_s, want_p = getattr(ws, name), getattr(at_s, name), getattr(at_p, name)
+        np.testing.assert_array_equal(got[..., flags], want_p[..., flags])
+        np.testing.assert_array_equal(got[..., ~flags], want_s[..., ~flags])
+    np.testing.assert_array_equal(ws.vec[7], at_s.vec[7])  # d f / d omega_i: left as at s
+    _retaken(ws, s, omega_s, sp, omega_p, W, p, ~flags)
+    np.testing.assert_allclose(ws.D, at_p.D, rtol=1e-9, atol=1e-9 * np.max(np.abs(at_p.D)))
+    for name in ('A', 'B', 'C', 'E'):
+        np.testing.assert_array_equal(getattr(ws, name), getattr(at_p, name))
 
 
 @pytest.mark.parametrize('case', ['ball-C0', 'roller-C0', 'roller-1kN'])

@@ -104,7 +104,7 @@ J_ROWS = J_W
 """Rows of Workspace.jac (the blocks A, B, C, E)."""
 JL = K.LANES
 """Elements per SIMD iteration of the analytic Jacobian (4 doubles: AVX2)."""
-_N_INP = 7 * JL
+_N_INP = 8 * JL
 _N_OUT = N_BUF * JL
 
 # Relative and absolute perturbations of the finite differences, per element state and per
@@ -141,6 +141,16 @@ ERR_ABS_LOC = (1e-6, 1e-1, 1e-4, 1.0, 1.0)
 """Absolute tolerances on the element states r, rd, eps, psi_dot, omega_r (m, m/s, rad, rad/s)."""
 
 STALE = 1 << 60
+
+# What one call of :func:`_jacobian` does.
+JAC_ALL = 0
+"""Take the whole Jacobian (and f0, hub0, Jw) at the state."""
+JAC_TAKE_OUT = 1
+"""Take the flagged elements' share of the hub block D at the state out of D; write nothing
+else."""
+JAC_PUT_IN = 2
+"""Write the flagged elements' blocks A_j, B_j, C_j, E_j at the state and put their share of
+D there in (the re-take of :func:`_contact_blocks`)."""
 
 TOUCH = 1e-13
 """A pocket contact exactly at touch (eps_j = 0: the static start gives it to the elements at
@@ -384,9 +394,14 @@ def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, l
 
 
 @nb.njit(**_JIT)
-def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law):
+def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode):
     """
     Take the analytic Jacobian at s in one element pass; write f0, hub0 (series rotation).
+
+    ``mode`` :data:`JAC_ALL` takes all of it (``flags`` unused); :data:`JAC_TAKE_OUT` and
+    :data:`JAC_PUT_IN` run only the chunks that hold an element flagged in ``flags`` (bool,
+    N_b) and act on those elements alone: their share of D taken out of D, or their blocks
+    written and their share of D put in (f0, hub0 and Jw untouched).
 
     Closed-form derivatives of each element's forces (docs/model.md, "Jacobian"): the Hertz
     contacts (:func:`~.laws.hertz_derivatives`), the traction slope of Eq. 8
@@ -449,8 +464,16 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law):
     for base in range(np.uint64(0), u, np.uint64(JL)):
         # The chunk's element states and cos, sin of theta_j0 on the stack; lanes past the
         # last element repeat it (and are left out of the sums and of the copy out).
+        if mode != JAC_ALL:
+            n_on = 0
+            for k in range(min(u - base, np.uint64(JL))):
+                n_on += 1 if flags[base + k] else 0
+            if n_on == 0:
+                continue
         for k in range(JL):
             jk = min(base + np.uint64(k), u - np.uint64(1))
+            on = base + np.uint64(k) < u and (mode == JAC_ALL or flags[jk])
+            inp[7 * JL + k] = 1.0 if on else 0.0
             inp[k] = s[o_r + jk]
             inp[JL + k] = s[o_rd + jk]
             inp[2 * JL + k] = s[o_eps + jk]
@@ -459,7 +482,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law):
             inp[5 * JL + k] = p[o_cos + jk]
             inp[6 * JL + k] = p[o_sin + jk]
         for k in range(JL):  # one SIMD iteration: every store goes to the stack
-            live = base + np.uint64(k) < u
+            live = inp[7 * JL + k] != 0.0  # (in the sums: a live lane, flagged if not JAC_ALL)
             r = inp[k]
             rd = inp[JL + k]
             eps = inp[2 * JL + k]
@@ -690,6 +713,14 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law):
         # out of the stack: the blocks to the Jacobian's buffer, f0, hub0 and Jw's element
         # blocks to theirs (whole vectors for a whole chunk)
         n_live = min(u - base, np.uint64(JL))
+        if mode == JAC_TAKE_OUT:
+            continue
+        if mode == JAC_PUT_IN:
+            for k in range(n_live):
+                if flags[base + k]:
+                    for row in range(J_W):
+                        jac[np.uint64(row) * u + base + k] = buf[row * JL + k]
+            continue
         if n_live == JL:
             for row in range(J_W):
                 for k in range(JL):
@@ -719,9 +750,25 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law):
             Jw[o_ei + j] = buf[(J_W + 2) * JL + k]
             Jw[o_eo + j] = 0.0
             Jw[o_ec + j] = 0.0
+    inv_mi = 1.0 / p[K.P_MI]
+    if mode != JAC_ALL:
+        # the flagged elements' share of D's hub rows, out or in
+        sg = inv_mi if mode == JAC_TAKE_OUT else -inv_mi
+        D[K.IXD, K.IX] += sg * hx_x
+        D[K.IXD, K.IY] += sg * hx_y
+        D[K.IXD, K.IXD] += sg * hx_xd
+        D[K.IXD, K.IYD] += sg * hx_yd
+        D[K.IXD, K.IPSIC] += sg * hx_pc
+        D[K.IYD, K.IX] += sg * hy_x
+        D[K.IYD, K.IY] += sg * hy_y
+        D[K.IYD, K.IXD] += sg * hy_xd
+        D[K.IYD, K.IYD] += sg * hy_yd
+        D[K.IYD, K.IPSIC] += sg * hy_pc
+        sc = R_m / p[K.P_JC]
+        D[K.IWC, K.IWC] += -sc * hc_wc if mode == JAC_TAKE_OUT else sc * hc_wc
+        return n_far
     K._shared_rates(s, W, p, f0, sum_x, sum_y, sum_cage)
     # D: the hub rows (Eqs. 20, 22-23) on the hub states
-    inv_mi = 1.0 / p[K.P_MI]
     for a in range(N_HUB):
         for b in range(N_HUB):
             D[a, b] = 0.0
@@ -1028,32 +1075,6 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
                                                      k1, k2, k3, k4, k5)
 
 
-@nb.njit(inline='always', **_JIT)
-def _element_row(hub, loc, j, omega_i, p, c, law, out):
-    """
-    One element's rates, hub contributions and energy rates at hub and local states, in out.
-
-    out[0:5]: the rates of r, rd, eps, psi_dot, omega_r; out[5:8]: its terms of the inner
-    race's force sums and the cage torque sum (as :func:`_pass_law`); out[8:11]: the rates of
-    its sliding energies. theta_j is referred to the cage angle of ``hub``.
-    """
-    n_b = int(p[K.P_NB])
-    psi_c = hub[K.IPSIC]
-    g = K.shared_of(hub, omega_i, psi_c, math.cos(psi_c), math.sin(psi_c))
-    e = K._element(loc[0], loc[1], loc[2], loc[3], loc[4], p[K.P_TABLE + j],
-                   p[K.P_TABLE + n_b + j], g, c, law, True, False)
-    t = _element_terms(e, loc[1], loc[3], hub[K.IWC], p[K.P_RR] / p[K.P_RM])
-    for q in range(N_LOC):  # the rates of the element's five states
-        out[q] = t[q]
-    for q in range(3):  # its hub terms, then its three sliding powers
-        out[5 + q] = t[8 + q]
-        out[8 + q] = t[5 + q]
-
-
-N_ROW = 11
-"""Length of :func:`_element_row`'s output."""
-
-
 STIFFENING = 2.0
 """A race contact whose tangent stiffness at the step's prediction is beyond this many times
 that at its start (0 when open or clipped) gets its element's blocks re-taken, -."""
@@ -1135,84 +1156,23 @@ def _stiffening(s, sp, p, flags, law):
     return n
 
 
-N_EVAL = 2 + 2 * N_HUB + N_LOC
-"""Evaluations of :func:`_element_row` per re-taken element: at s the base and one per hub
-state; at sp the base, one per local state and one per hub state."""
-
-
-@nb.njit(**_JIT)
-def _contact_blocks(s, omega_s, sp, omega_p, p, flags, A, B, C, D, E, law):
+@nb.njit(inline='always', **_JIT)
+def _contact_blocks(s, omega_s, W_s, sp, omega_p, W_p, p, flags, jac, D, f0, hub0, Jw, law):
     """
     Re-take the blocks A_j, B_j, C_j, E_j of the flagged elements at state sp; correct D.
 
     A flagged element's race contact closes (or stiffens) inside the step
     (:func:`_stiffening`): at the step's start it has no stiffness in J (or far too little),
-    and the linear prediction overshoots the contact by far.
-    Its blocks are taken again, by finite differences of that element alone, at sp (the
-    prediction, where the contact is closed), so that J holds the stiffness, damping and
-    traction slopes the element will have in the step; its share of the hub block D (its
-    hub contributions' derivatives on the hub states) is swapped from s to sp. J stays a
-    valid matrix of a W-method (any J keeps order 2). Returns nothing.
-
-    The :data:`N_EVAL` evaluations of an element run in one loop with one call of
-    :func:`_element_row`: each inlined copy of the element's law costs seconds of compile
-    time.
+    and the linear prediction overshoots the contact by far. Its blocks are taken again,
+    analytically, at sp (the prediction, where the contact is closed), so that J holds the
+    stiffness, damping and traction slopes the element will have in the step; its share of
+    the hub block D (its hub terms' derivatives on the hub states) is swapped from s to sp.
+    J stays a valid matrix of a W-method (any J keeps order 2). Two passes of
+    :func:`_jacobian` over the chunks that hold a flagged element (one compiled copy of the
+    element's law for all three uses). f0, hub0 and Jw are left as they are.
     """
-    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
-    n_b = int(p[K.P_NB])
-    c = K.params_of(p)
-    hub = np.empty(N_HUB)
-    loc = np.empty(N_LOC)
-    f0 = np.empty(N_ROW)
-    fp = np.empty(N_ROW)
-    old = np.empty((3, N_HUB))
-    hub_scale = (-1.0 / p[K.P_MI], -1.0 / p[K.P_MI], p[K.P_RM] / p[K.P_JC])
-    at_s = 1 + N_HUB  # evaluations at s: the base, then the hub states
-    for j in range(n_b):
-        if not flags[j]:
-            continue
-        for m in range(N_EVAL):
-            at_p = m >= at_s
-            k = m - at_s if at_p else m  # 0: the base; then the local and hub states
-            src = sp if at_p else s
-            for q in range(N_HUB):
-                hub[q] = src[q]
-            for b in range(N_LOC):
-                loc[b] = src[K.HEAD + LOC_BLOCKS[b] * n_b + j]
-            n_loc = N_LOC if at_p else 0  # perturbed local states (at sp only)
-            inv = 0.0
-            if 1 <= k <= n_loc:
-                x0 = loc[k - 1]
-                loc[k - 1] = x0 + (_REL * abs(x0) + _ABS_LOC[k - 1])
-                inv = 1.0 / (loc[k - 1] - x0)
-            elif k > n_loc:
-                hcol = k - 1 - n_loc
-                x0 = hub[hcol]
-                hub[hcol] = x0 + (_REL * abs(x0) + _ABS_HUB[hcol])
-                inv = 1.0 / (hub[hcol] - x0)
-            _element_row(hub, loc, j, omega_p if at_p else omega_s, p, c, law, fp)
-            if k == 0:
-                for a in range(N_ROW):
-                    f0[a] = fp[a]
-            elif not at_p:
-                # the element's share of D at s, to take out
-                for a in range(3):
-                    old[a, k - 1] = (fp[5 + a] - f0[5 + a]) * inv
-            elif k <= N_LOC:
-                b = k - 1
-                for a in range(N_LOC):
-                    A[a, b, j] = (fp[a] - f0[a]) * inv
-                for a in range(3):
-                    C[a, b, j] = (fp[5 + a] - f0[5 + a]) * inv
-                    E[a, b, j] = (fp[8 + a] - f0[8 + a]) * inv
-            else:
-                hcol = k - 1 - N_LOC
-                for a in range(N_LOC):
-                    B[a, hcol, j] = (fp[a] - f0[a]) * inv
-                for a in range(3):
-                    E[a, N_LOC + hcol, j] = (fp[8 + a] - f0[8 + a]) * inv
-                    D[HUB_ROWS[a], hcol] += hub_scale[a] * ((fp[5 + a] - f0[5 + a]) * inv
-                                                            - old[a, hcol])
+    _jacobian(s, omega_s, W_s, p, f0, hub0, jac, D, Jw, law, flags, JAC_TAKE_OUT)
+    _jacobian(sp, omega_p, W_p, p, f0, hub0, jac, D, Jw, law, flags, JAC_PUT_IN)
 
 
 @nb.njit(**_JIT)
@@ -1326,7 +1286,8 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
                     # the Jacobian's pass is the first stage's f (no _stage of its own,
                     # unless an element is beyond the series of the rotation)
-                    if _jacobian(s, omega_0, W_0, p, f0, hub0, jac, D, Jw, law) > 0.0:
+                    if _jacobian(s, omega_0, W_0, p, f0, hub0, jac, D, Jw, law, flags,
+                                 JAC_ALL) > 0.0:
                         _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
                     iws[W_AGE] = 0
                     iws[W_STEPS] = 0
@@ -1361,7 +1322,8 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             # the contact is closed (tmp holds the prediction y + h k1).
             if (not (err <= 1.0) and not retaken and sub > MIN_TICKS
                     and _stiffening(s, tmp, p, flags, law) > 0):
-                _contact_blocks(s, omega_0, tmp, omega_1, p, flags, A, B, C, D, E, law)
+                _contact_blocks(s, omega_0, W_0, tmp, omega_1, W_1, p, flags, jac, D, f0, hub0,
+                                Jw, law)
                 iws[W_STEPS] = 0
                 iws[W_RETAKES] += 1
                 retaken = True
@@ -1453,8 +1415,9 @@ def _implicit_general(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_
 def _jacobian_at(s, omega_i, W, p, jac, D, Jw, law):
     """Take the integrator's (analytic) Jacobian at s (scratch of its own; tests, bench)."""
     m = s.shape[0]
-    _jacobian(s, omega_i, W, p, np.empty(m), np.empty(3 * int(p[K.P_NB])), jac, D, Jw,
-              law)
+    n_b = int(p[K.P_NB])
+    _jacobian(s, omega_i, W, p, np.empty(m), np.empty(3 * n_b), jac, D, Jw, law,
+              np.zeros(n_b, dtype=np.bool_), JAC_ALL)
 
 
 @nb.njit(**_JIT)
