@@ -152,10 +152,27 @@ def test_roller_bearing_at_c0_refuses_few_steps_and_matches_rk4():
     """
     env = preset('harris1966').limits
     w = env.speed_limit
-    rate, worst, _ = _refusals_and_accuracy('harris1966', Profile.constant(w),
-                                            Profile.constant(env.C0), w, env.C0, 0.01)
+    rate, worst, twin = _refusals_and_accuracy('harris1966', Profile.constant(w),
+                                               Profile.constant(env.C0), w, env.C0, 0.01)
     assert rate <= 0.1, rate
     assert max(worst.values()) <= 1.0, worst
+    # rollers entering the load zone are seen ahead: blocks re-taken before a refusal
+    assert twin.workspace.iws[IM.W_AHEAD] > 0
+
+
+def test_light_load_looks_ahead_for_nothing():
+    """
+    Harris 1966 at 100 N and 2750 rpm: closing contacts never spoil a step there.
+
+    No step is refused, so none looks ahead for closing contacts (``W_CHECKS``), and no
+    block is re-taken that a step did not need.
+    """
+    w = 2750 * RPM
+    twin = Twin(preset('harris1966'), IMPLICIT, omega_i=w, W=100.0)
+    twin.advance(0.01, Profile.constant(w), Profile.constant(100.0), record=False)
+    iws = twin.workspace.iws
+    assert iws[IM.W_JACS] >= 100  # the span ran (a Jacobian per step)
+    assert iws[IM.W_RETAKES] == 0 and iws[IM.W_CHECKS] == 0 and iws[IM.W_SPLITS] == 0
 
 
 def test_chunking_invariance_and_refused_steps():

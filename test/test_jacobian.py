@@ -156,8 +156,8 @@ def test_analytic_jacobian_writes_the_pass_at_the_state():
     f0 = np.empty(m)
     hub0 = np.empty(3 * n_b)
     ws = IM.Workspace(n_b)
-    far = IM._jacobian(s, omega_i, W, p, f0, hub0, ws.jac, ws.D, ws.vec[7], K._law(p),
-                       np.zeros(n_b, dtype=bool), IM.JAC_ALL)
+    far, _ = IM._jacobian(s, omega_i, W, p, f0, hub0, ws.jac, ws.D, ws.vec[7], K._law(p),
+                          np.zeros(n_b, dtype=bool), IM.JAC_ALL, 0.0)
     assert far == 0.0  # every element within the series range of the rotation
     ref = _rhs(s, omega_i, W, p)
     np.testing.assert_allclose(f0, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
@@ -182,13 +182,58 @@ def test_a_partial_chunk_and_an_element_beyond_the_series():
     omega_i, W = 2000.0 * RPM, 2e4
     ws = IM.Workspace(9)
     f0 = np.empty(s.shape[0])
-    far = IM._jacobian(s, omega_i, W, p, f0, np.empty(27), ws.jac, ws.D, ws.vec[7], K._law(p),
-                       np.zeros(9, dtype=bool), IM.JAC_ALL)
+    far, _ = IM._jacobian(s, omega_i, W, p, f0, np.empty(27), ws.jac, ws.D, ws.vec[7],
+                          K._law(p), np.zeros(9, dtype=bool), IM.JAC_ALL, 0.0)
     assert far == 1.0
     ref = _rhs(s, omega_i, W, p)
     np.testing.assert_allclose(f0, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
     ours = _full(IM.jacobian_blocks(s, omega_i, W, p), p)
     assert _misfit(ours, _central(s, omega_i, W, p)) < 1e-4
+
+
+def _near(s, omega_i, W, p, h_near):
+    """Return the Jacobian pass's count of elements near closing within h_near s."""
+    n_b = int(p[K.P_NB])
+    ws = IM.Workspace(n_b)
+    return IM._jacobian(s, omega_i, W, p, np.empty(s.shape[0]), np.empty(3 * n_b), ws.jac,
+                        ws.D, ws.vec[7], K._law(p), np.zeros(n_b, dtype=bool), IM.JAC_ALL,
+                        h_near)[1]
+
+
+def test_an_open_contact_approaching_counts_as_near_closing_when_it_closes_in_time():
+    """
+    Roller 1's inner contact, lifted off by ``_state``, approaches at 0.1 m/s.
+
+    It counts as near closing exactly when its gap closes within h_near at that rate (the
+    gap and its rate computed here from the geometry); moving away from it, never.
+    """
+    s, omega_i, W, p = _state('roller-1kN')
+    n_b = int(p[K.P_NB])
+    o_r, o_rd = K.HEAD + K.B_R * n_b, K.HEAD + K.B_RD * n_b
+    o_eps, o_psid = K.HEAD + K.B_EPS * n_b, K.HEAD + K.B_PSID * n_b
+    theta = s[o_eps + 1] + s[K.IPSIC] + 2 * math.pi / n_b
+    ct, st = math.cos(theta), math.sin(theta)
+
+    def gap_and_rate():
+        delta = s[K.IX] * ct + s[K.IY] * st - s[o_r + 1]
+        rate = (s[K.IXD] * ct + s[K.IYD] * st + (-s[K.IX] * st + s[K.IY] * ct)
+                * s[o_psid + 1] - s[o_rd + 1])
+        return delta, rate
+
+    s[o_rd + 1] = 0.0
+    _, rate_0 = gap_and_rate()
+    s[o_rd + 1] = rate_0 - 0.1  # approaching the inner race at 0.1 m/s
+    delta, rate = gap_and_rate()
+    assert delta < 0.0 and rate == pytest.approx(0.1)
+    t_close = -delta / rate
+    base = _near(s, omega_i, W, p, 0.0)
+    assert _near(s, omega_i, W, p, 0.99 * t_close) == base
+    assert _near(s, omega_i, W, p, 1.01 * t_close) == base + 1
+    # Away from the inner race at 0.1 m/s: roller 1 no longer counts (its outer contact is
+    # loaded), the others as before.
+    s[o_rd + 1] = rate_0 + 0.1
+    assert _near(s, omega_i, W, p, 1.01 * t_close) == base
+    assert _near(s, omega_i, W, p, 0.0) == base
 
 
 def _retaken(ws, s, omega_s, sp, omega_p, W, p, flags):
@@ -267,6 +312,43 @@ def test_factor_and_solve_equal_a_dense_solve(case, h):
     scale = np.maximum(np.abs(dense), 1e-9 * np.max(np.abs(dense)))
     assert np.max(np.abs(k - dense) / scale) < 1e-6
     assert n_b == ws.lu.shape[1]
+
+
+def test_refactoring_the_retaken_elements_equals_a_whole_factorisation():
+    """
+    After a re-take, ``_refactor`` factors only the flagged elements again (and S).
+
+    Against ``_factor`` of the re-taken Jacobian from scratch: the factors of every element
+    and of S agree; the factors of before the re-take do not (the test sees a change).
+    """
+    params = dataclasses.replace(preset('harris1966'), N_b=9)
+    omega, W = 2000.0 * RPM, 2e5
+    twin = Twin(params, TwinConfig(dt=1e-6), omega_i=omega, W=W)
+    twin.advance(1e-3, Profile.constant(omega), Profile.constant(W), record=False)
+    s = twin.state.copy()
+    twin.advance(1.2e-3, Profile.constant(omega), Profile.constant(W), record=False)
+    sp = twin.state.copy()
+    p = twin._p
+    gh = IM.GAMMA * 1e-4
+    flags = np.zeros(9, dtype=bool)
+    flags[[1, 8]] = True
+
+    def factor(ws):
+        IM._factor(p, gh, ws.A, ws.B, ws.C, ws.D, ws.lu, ws.piv, ws.G, ws.S, ws.piv_s,
+                   np.empty(IM.N_LOC))
+
+    ws = IM.jacobian_blocks(s, omega, W, p)
+    factor(ws)
+    before = (ws.lu.copy(), ws.G.copy(), ws.S.copy())
+    _retaken(ws, s, omega, sp, omega, W, p, flags)
+    IM._refactor(p, gh, ws.A, ws.B, ws.C, ws.D, ws.lu, ws.G, ws.S, ws.piv_s, flags)
+    whole = IM.jacobian_blocks(s, omega, W, p)
+    _retaken(whole, s, omega, sp, omega, W, p, flags)
+    factor(whole)
+    for got, want, old in zip((ws.lu, ws.G, ws.S), (whole.lu, whole.G, whole.S), before):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.max(np.abs(want)))
+        assert not np.allclose(old, want, rtol=1e-6, atol=0.0)
+    np.testing.assert_array_equal(ws.piv_s, whole.piv_s)
 
 
 def test_a_pocket_exactly_at_touch_gets_the_secant_stiffness():

@@ -98,7 +98,9 @@ J_F = J_W + 3
 """Rows of f0's eight element blocks (r, rd, eps, psi_dot, omega_r, E_i, E_o, E_c)."""
 J_H = J_F + 8
 """Rows of hub0 (hx, hy, hc)."""
-N_BUF = J_H + 3
+J_N = J_H + 3
+"""Row of the elements near closing (1.0 or 0.0)."""
+N_BUF = J_N + 1
 """Rows of the analytic Jacobian's stack buffer."""
 J_ROWS = J_W
 """Rows of Workspace.jac (the blocks A, B, C, E)."""
@@ -127,7 +129,16 @@ W_WHY = 4
 """state index with the largest error of the last refused step"""
 W_RETAKES = 5
 """steps taken again with re-taken blocks of the elements whose contact closes (so far)"""
-N_IWS = 6
+W_CHECKS = 6
+"""steps whose prediction was checked for closing contacts before their second stage (an
+element near closing: :func:`_jacobian`)"""
+W_AHEAD = 7
+"""steps whose closing contacts that check found: their blocks re-taken before the second
+stage, with no refused attempt (counted in W_RETAKES too)"""
+W_HOT = 8
+"""accepted steps left in which an element near closing gets its prediction checked (set to
+:data:`HOT_STEPS` by each refused attempt that re-took blocks)"""
+N_IWS = 9
 
 MAX_LEVEL = 8
 """A step is split into at most 2^MAX_LEVEL shorter steps."""
@@ -141,6 +152,15 @@ ERR_ABS_LOC = (1e-6, 1e-1, 1e-4, 1.0, 1.0)
 """Absolute tolerances on the element states r, rd, eps, psi_dot, omega_r (m, m/s, rad, rad/s)."""
 
 STALE = 1 << 60
+
+NEAR = 2.0
+"""An open race contact that closes within NEAR steps at its present rate of approach is
+near closing (:func:`_jacobian`): the step's prediction is then checked before its second
+stage, -."""
+HOT_STEPS = 100
+"""Steps after a refused attempt that re-took blocks in which closing contacts are looked
+for ahead (:data:`W_HOT`). Where closing contacts never spoil a step (light loads) no
+prediction is checked, and no block re-taken that the step did not need."""
 
 # What one call of :func:`_jacobian` does.
 JAC_ALL = 0
@@ -394,7 +414,7 @@ def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, l
 
 
 @nb.njit(**_JIT)
-def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode):
+def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
     """
     Take the analytic Jacobian at s in one element pass; write f0, hub0 (series rotation).
 
@@ -402,6 +422,12 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode):
     :data:`JAC_PUT_IN` run only the chunks that hold an element flagged in ``flags`` (bool,
     N_b) and act on those elements alone: their share of D taken out of D, or their blocks
     written and their share of D put in (f0, hub0 and Jw untouched).
+
+    Returns (elements beyond the series of the rotation, elements near closing): an element
+    is near closing if a race contact of its is open (no force) at s and approaches so fast
+    that it closes within ``h_near`` s at its present rate (0: none counted); :data:`JAC_ALL`
+    flags them in ``flags``. The integrator then checks the step's prediction for those
+    elements' contacts before its second stage (:func:`_stiffening` of them alone).
 
     Closed-form derivatives of each element's forces (docs/model.md, "Jacobian"): the Hertz
     contacts (:func:`~.laws.hertz_derivatives`), the traction slope of Eq. 8
@@ -454,6 +480,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode):
     sum_y = 0.0
     sum_cage = 0.0
     n_far = 0.0
+    n_near = 0.0
     # sums over the elements of d hx, d hy (hub columns x, y, xd, yd, psi_c; omega_i) and
     # d hc / d omega_c
     hx_x = hx_y = hx_xd = hx_yd = hx_pc = hx_wi = 0.0
@@ -559,6 +586,10 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode):
             Ni_yd = cn_i * st
             # Outer race contact.
             kn_o, cn_o = hertz_derivatives(r, rd, e.q_o, c.K_o, c.cd_o, n)
+            near = (((e.N_i <= 0.0) & (ddot_i > 0.0) & (delta_i + h_near * ddot_i > 0.0))
+                    | ((e.N_o <= 0.0) & (rd > 0.0) & (r + h_near * rd > 0.0)))
+            n_near += 1.0 if (live & near) else 0.0
+            buf[J_N * JL + k] = 1.0 if near else 0.0
             # Pocket contact (front: sg = 1, N_c1; rear: sg = -1, N_c2).
             touch = eps == 0.0  # at touch: as a front contact, with TOUCH's secant (below)
             front = eps * R_m > 0.0 or touch
@@ -742,6 +773,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode):
             hub0[j] = buf[J_H * JL + k]
             hub0[u + j] = buf[(J_H + 1) * JL + k]
             hub0[u + u + j] = buf[(J_H + 2) * JL + k]
+            flags[j] = buf[J_N * JL + k] != 0.0
             Jw[o_r + j] = 0.0
             Jw[o_rd + j] = 0.0
             Jw[o_eps + j] = 0.0
@@ -766,7 +798,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode):
         D[K.IYD, K.IPSIC] += sg * hy_pc
         sc = R_m / p[K.P_JC]
         D[K.IWC, K.IWC] += -sc * hc_wc if mode == JAC_TAKE_OUT else sc * hc_wc
-        return n_far
+        return n_far, n_near
     K._shared_rates(s, W, p, f0, sum_x, sum_y, sum_cage)
     # D: the hub rows (Eqs. 20, 22-23) on the hub states
     for a in range(N_HUB):
@@ -790,7 +822,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode):
         Jw[a] = 0.0
     Jw[K.IXD] = -hx_wi * inv_mi
     Jw[K.IYD] = -hy_wi * inv_mi
-    return n_far
+    return n_far, n_near
 
 
 @nb.njit(**_JIT)
@@ -877,23 +909,56 @@ def _cg_column(C, G, j, hcol, gh):
              + C[2, 4, j] * x2 - C[2, 2, j] * wg))
 
 
-@nb.njit(**_JIT)
-def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
-    """
-    Factors of W = I - gh J for gh = gamma h: the reduced M_j, G_j and the Schur S.
+@nb.njit(inline='always', **_JIT)
+def _factor_element(gh, g2, A, B, lu, G, j):
+    """Write element j's reduced factors (M_j's LU and the slots of ``lu``) and its G_j."""
+    # M_j on (rd, psid, omega_r): rows 1, 3, 4 of I - gh A with r and eps put in
+    m00 = 1.0 - gh * A[1, 1, j] - g2 * A[1, 0, j]
+    m01 = -gh * A[1, 3, j] - g2 * A[1, 2, j]
+    m02 = -gh * A[1, 4, j]
+    m10 = -gh * A[3, 1, j] - g2 * A[3, 0, j]
+    m11 = 1.0 - gh * A[3, 3, j] - g2 * A[3, 2, j]
+    m12 = -gh * A[3, 4, j]
+    m20 = -gh * A[4, 1, j] - g2 * A[4, 0, j]
+    m21 = -gh * A[4, 3, j] - g2 * A[4, 2, j]
+    m22 = 1.0 - gh * A[4, 4, j]
+    d0 = 1.0 / m00
+    l10 = m10 * d0
+    l20 = m20 * d0
+    u12 = m12 - l10 * m02
+    d1 = 1.0 / (m11 - l10 * m01)
+    l21 = (m21 - l20 * m01) * d1
+    d2 = 1.0 / (m22 - l20 * m02 - l21 * u12)
+    lu[0, j] = l10
+    lu[1, j] = l20
+    lu[2, j] = l21
+    lu[3, j] = m01
+    lu[4, j] = m02
+    lu[5, j] = u12
+    lu[6, j] = d0
+    lu[7, j] = d1
+    lu[8, j] = d2
+    lu[9, j] = gh * A[1, 0, j]
+    lu[10, j] = gh * A[3, 0, j]
+    lu[11, j] = gh * A[4, 0, j]
+    lu[12, j] = gh * A[1, 2, j]
+    lu[13, j] = gh * A[3, 2, j]
+    lu[14, j] = gh * A[4, 2, j]
+    # G_j per hub column, written out (a loop inside would keep the element loop
+    # from compiling to SIMD code)
+    _g_column(B, A, G, j, 0, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+    _g_column(B, A, G, j, 1, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+    _g_column(B, A, G, j, 2, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+    _g_column(B, A, G, j, 3, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+    _g_column(B, A, G, j, 4, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
+    _g_column(B, A, G, j, 5, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
 
-    The rows r and eps of J are kinematic, r' = rd and eps' = psi_dot - omega_c (rows 0 and 2
-    of A_j and B_j are those of :func:`_jacobian`, whatever else changes A_j), so
-    k_r = f_r + gh k_rd and k_eps = f_eps + gh (k_psid - k_omega_c) are put into the other
-    three rows. Per element that leaves the 3 x 3 block M_j on (rd, psi_dot, omega_r),
-    LU-factored without pivoting (its pivots were checked over the envelope grid:
-    docs/performance.md), into ``lu`` (N_LU x N_b: one row per slot, unit strides over the
-    elements), and G_j = gh M_j^-1 B'_j into ``G`` (3 N_HUB x N_b). The rows of C act on the
-    hub rows IXD, IYD (minus the sums over m_i) and IWC (R_m / J_c times the torque sum).
-    ``piv`` and ``col`` are not used (the 5 x 5 blocks of before needed them).
-    """
-    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
+
+@nb.njit(inline='always', **_JIT)
+def _schur(p, gh, C, D, G, S, piv_s):
+    """S = I - gh D - gh sum_j C_j G_j (scaled to the hub rows), LU-factored in place."""
     n_b = int(p[K.P_NB])
+    u = np.uint64(n_b)
     sc0 = -gh / p[K.P_MI]
     sc2 = gh * p[K.P_RM] / p[K.P_JC]
     for a in range(N_HUB):
@@ -902,49 +967,6 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     sx0 = sx1 = sx2 = sx3 = sx4 = sx5 = 0.0
     sy0 = sy1 = sy2 = sy3 = sy4 = sy5 = 0.0
     sc0_ = sc1_ = sc2_ = sc3_ = sc4_ = sc5_ = 0.0
-    g2 = gh * gh
-    u = np.uint64(n_b)
-    for j in range(u):
-        # M_j on (rd, psid, omega_r): rows 1, 3, 4 of I - gh A with r and eps put in
-        m00 = 1.0 - gh * A[1, 1, j] - g2 * A[1, 0, j]
-        m01 = -gh * A[1, 3, j] - g2 * A[1, 2, j]
-        m02 = -gh * A[1, 4, j]
-        m10 = -gh * A[3, 1, j] - g2 * A[3, 0, j]
-        m11 = 1.0 - gh * A[3, 3, j] - g2 * A[3, 2, j]
-        m12 = -gh * A[3, 4, j]
-        m20 = -gh * A[4, 1, j] - g2 * A[4, 0, j]
-        m21 = -gh * A[4, 3, j] - g2 * A[4, 2, j]
-        m22 = 1.0 - gh * A[4, 4, j]
-        d0 = 1.0 / m00
-        l10 = m10 * d0
-        l20 = m20 * d0
-        u12 = m12 - l10 * m02
-        d1 = 1.0 / (m11 - l10 * m01)
-        l21 = (m21 - l20 * m01) * d1
-        d2 = 1.0 / (m22 - l20 * m02 - l21 * u12)
-        lu[0, j] = l10
-        lu[1, j] = l20
-        lu[2, j] = l21
-        lu[3, j] = m01
-        lu[4, j] = m02
-        lu[5, j] = u12
-        lu[6, j] = d0
-        lu[7, j] = d1
-        lu[8, j] = d2
-        lu[9, j] = gh * A[1, 0, j]
-        lu[10, j] = gh * A[3, 0, j]
-        lu[11, j] = gh * A[4, 0, j]
-        lu[12, j] = gh * A[1, 2, j]
-        lu[13, j] = gh * A[3, 2, j]
-        lu[14, j] = gh * A[4, 2, j]
-        # G_j per hub column, written out (a loop inside would keep the element loop
-        # from compiling to SIMD code)
-        _g_column(B, A, G, j, 0, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
-        _g_column(B, A, G, j, 1, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
-        _g_column(B, A, G, j, 2, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
-        _g_column(B, A, G, j, 3, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
-        _g_column(B, A, G, j, 4, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
-        _g_column(B, A, G, j, 5, gh, l10, l20, l21, m01, m02, u12, d0, d1, d2)
     # S -= sum_j C_j G_j (scaled), as sums in registers: a loop of its own
     for j in range(u):
         a0 = _cg_column(C, G, j, 0, gh)
@@ -978,6 +1000,47 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
         S[K.IYD, hcol] -= sc0 * sums[hcol][1]
         S[K.IWC, hcol] -= sc2 * sums[hcol][2]
     _lu(S, piv_s, N_HUB)
+
+
+@nb.njit(**_JIT)
+def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
+    """
+    Factors of W = I - gh J for gh = gamma h: the reduced M_j, G_j and the Schur S.
+
+    The rows r and eps of J are kinematic, r' = rd and eps' = psi_dot - omega_c (rows 0 and 2
+    of A_j and B_j are those of :func:`_jacobian`, whatever else changes A_j), so
+    k_r = f_r + gh k_rd and k_eps = f_eps + gh (k_psid - k_omega_c) are put into the other
+    three rows. Per element that leaves the 3 x 3 block M_j on (rd, psi_dot, omega_r),
+    LU-factored without pivoting (its pivots were checked over the envelope grid:
+    docs/performance.md), into ``lu`` (N_LU x N_b: one row per slot, unit strides over the
+    elements), and G_j = gh M_j^-1 B'_j into ``G`` (3 N_HUB x N_b). The rows of C act on the
+    hub rows IXD, IYD (minus the sums over m_i) and IWC (R_m / J_c times the torque sum).
+    ``piv`` and ``col`` are not used (the 5 x 5 blocks of before needed them).
+    """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
+    n_b = int(p[K.P_NB])
+    g2 = gh * gh
+    for j in range(np.uint64(n_b)):
+        _factor_element(gh, g2, A, B, lu, G, j)
+    _schur(p, gh, C, D, G, S, piv_s)
+
+
+@nb.njit(**_JIT)
+def _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags):
+    """
+    Form the factors of :func:`_factor` again after a re-take of the flagged elements' blocks.
+
+    Only the flagged elements' M_j and G_j are factored again; S, which sums over all
+    elements, is formed again from D and every C_j G_j. Equal to :func:`_factor` up to the
+    rounding of its SIMD loop.
+    """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
+    n_b = int(p[K.P_NB])
+    g2 = gh * gh
+    for j in range(n_b):
+        if flags[j]:
+            _factor_element(gh, g2, A, B, lu, G, j)
+    _schur(p, gh, C, D, G, S, piv_s)
 
 
 @nb.njit(inline='always', **_JIT)
@@ -1133,9 +1196,12 @@ def _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p, exact)
 
 
 @nb.njit(**_JIT)
-def _stiffening(s, sp, p, flags, law):
+def _stiffening(s, sp, p, flags, law, only):
     """
     Flag the elements with a race contact far stiffer at state sp than at state s.
+
+    ``only``: look at the elements flagged already (those near closing, :func:`_jacobian`)
+    alone, and keep the flags of those found.
 
     sp is the step's first-order prediction y + h k1. A contact open at s (or touching with
     its force clipped at 0) and loaded at sp, or one whose tangent stiffness n K
@@ -1148,11 +1214,32 @@ def _stiffening(s, sp, p, flags, law):
     sin_s = math.sin(s[K.IPSIC])
     cos_p = math.cos(sp[K.IPSIC])
     sin_p = math.sin(sp[K.IPSIC])
+    if only:
+        n_b = int(p[K.P_NB])
+        n = 0
+        for j in range(n_b):
+            if flags[j]:
+                q2_i, q2_o, _ = _race_q2(s, j, n_b, cos_s, sin_s, p, c, law, True)
+                p2_i, p2_o, _ = _race_q2(sp, j, n_b, cos_p, sin_p, p, c, law, True)
+                stiffer = (p2_i > STIFFENING * q2_i) | (p2_o > STIFFENING * q2_o)
+                flags[j] = stiffer
+                n += 1 if stiffer else 0
+        return n
     # The series of the rotation first (a loop that compiles to SIMD code), sin and cos only
     # if an element is beyond it.
     n, n_far = _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p, False)
     if n_far > 0:
         n, n_far = _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p, True)
+    return n
+
+
+@nb.njit(inline='always', **_JIT)
+def _others(flags, done, n_b):
+    """Unflag the elements flagged in ``done``; return the number left flagged."""
+    n = 0
+    for j in range(n_b):
+        flags[j] = flags[j] and not done[j]
+        n += 1 if flags[j] else 0
     return n
 
 
@@ -1171,8 +1258,8 @@ def _contact_blocks(s, omega_s, W_s, sp, omega_p, W_p, p, flags, jac, D, f0, hub
     :func:`_jacobian` over the chunks that hold a flagged element (one compiled copy of the
     element's law for all three uses). f0, hub0 and Jw are left as they are.
     """
-    _jacobian(s, omega_s, W_s, p, f0, hub0, jac, D, Jw, law, flags, JAC_TAKE_OUT)
-    _jacobian(sp, omega_p, W_p, p, f0, hub0, jac, D, Jw, law, flags, JAC_PUT_IN)
+    _jacobian(s, omega_s, W_s, p, f0, hub0, jac, D, Jw, law, flags, JAC_TAKE_OUT, 0.0)
+    _jacobian(sp, omega_p, W_p, p, f0, hub0, jac, D, Jw, law, flags, JAC_PUT_IN, 0.0)
 
 
 @nb.njit(**_JIT)
@@ -1251,6 +1338,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
     kh = np.empty(N_HUB)
     y = np.empty(N_LOC)
     flags = np.zeros(n_b, dtype=np.bool_)
+    done = np.zeros(n_b, dtype=np.bool_)
     forces = np.empty((9, 1))
     rates = K.new_rates(n_b)
     i_w = 0
@@ -1282,12 +1370,14 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             omega_0, i_w = K._input_from(t0, knots_ts, knots_w, i_w)
             W_0, i_W = K._input_from(t0, knots_tl, knots_W, i_W)
             gh = GAMMA * h
+            near = 0.0
             if not retaken:  # (a step taken again keeps its f0 + gamma h f_t)
                 if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
                     # the Jacobian's pass is the first stage's f (no _stage of its own,
                     # unless an element is beyond the series of the rotation)
-                    if _jacobian(s, omega_0, W_0, p, f0, hub0, jac, D, Jw, law, flags,
-                                 JAC_ALL) > 0.0:
+                    far, near = _jacobian(s, omega_0, W_0, p, f0, hub0, jac, D, Jw, law,
+                                          flags, JAC_ALL, NEAR * h)
+                    if far > 0.0:
                         _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
                     iws[W_AGE] = 0
                     iws[W_STEPS] = 0
@@ -1311,6 +1401,25 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             _solve(p, gh, f0, k1, lu, piv, C, G, S, piv_s, E, kh, y)
             for q in range(m):
                 tmp[q] = s[q] + h * k1[q]
+            # An element near closing: does the prediction y + h k1 close (or stiffen) a race
+            # contact? Then those elements' blocks are re-taken now, as a refused step's
+            # would be (below), without the refused attempt.
+            checked = near > 0.0 and iws[W_HOT] > 0 and not retaken and sub > MIN_TICKS
+            if checked:
+                iws[W_CHECKS] += 1
+            ahead = checked and _stiffening(s, tmp, p, flags, law, True) > 0
+            if ahead:
+                _contact_blocks(s, omega_0, W_0, tmp, omega_1, W_1, p, flags, jac, D, f0,
+                                hub0, Jw, law)
+                _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
+                for j in range(n_b):
+                    done[j] = flags[j]
+                iws[W_STEPS] = sub
+                iws[W_RETAKES] += 1
+                iws[W_AHEAD] += 1
+                _solve(p, gh, f0, k1, lu, piv, C, G, S, piv_s, E, kh, y)
+                for q in range(m):
+                    tmp[q] = s[q] + h * k1[q]
             _stage(tmp, omega_1, W_1, p, f1, forces, rates, law, wide)
             for q in range(m):
                 f1[q] -= 2.0 * k1[q] + ft[q]
@@ -1319,13 +1428,17 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             err, at = _error(s, k1, k2, h, n_b, n_dyn)
             # A refused step whose prediction closes (or stiffens) a race contact is taken
             # again, once, at the same length, with those elements' blocks of J taken where
-            # the contact is closed (tmp holds the prediction y + h k1).
+            # the contact is closed (tmp holds the prediction y + h k1); those re-taken
+            # ahead keep theirs.
             if (not (err <= 1.0) and not retaken and sub > MIN_TICKS
-                    and _stiffening(s, tmp, p, flags, law) > 0):
+                    and _stiffening(s, tmp, p, flags, law, False) > 0
+                    and (not ahead or _others(flags, done, n_b) > 0)):
                 _contact_blocks(s, omega_0, W_0, tmp, omega_1, W_1, p, flags, jac, D, f0, hub0,
                                 Jw, law)
-                iws[W_STEPS] = 0
+                _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
+                iws[W_STEPS] = sub
                 iws[W_RETAKES] += 1
+                iws[W_HOT] = HOT_STEPS
                 retaken = True
                 continue
             retaken = False
@@ -1343,6 +1456,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             elif s[K.IPSIC] < 0.0:
                 s[K.IPSIC] += K.TWO_PI
             iws[W_AGE] += 1
+            iws[W_HOT] -= 1 if iws[W_HOT] > 0 else 0
             kk += sub
             rem -= sub
             n_steps += 1
@@ -1417,7 +1531,7 @@ def _jacobian_at(s, omega_i, W, p, jac, D, Jw, law):
     m = s.shape[0]
     n_b = int(p[K.P_NB])
     _jacobian(s, omega_i, W, p, np.empty(m), np.empty(3 * n_b), jac, D, Jw, law,
-              np.zeros(n_b, dtype=np.bool_), JAC_ALL)
+              np.zeros(n_b, dtype=np.bool_), JAC_ALL, 0.0)
 
 
 @nb.njit(**_JIT)
