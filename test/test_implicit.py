@@ -160,6 +160,26 @@ def test_roller_bearing_at_c0_refuses_few_steps_and_matches_rk4():
     assert twin.workspace.iws[IM.W_AHEAD] > 0
 
 
+def test_a_reset_twin_runs_as_a_fresh_one():
+    """
+    A twin reset after a run at C0 (re-takes, looking ahead) gives a fresh twin's run to the bit.
+
+    The workspace keeps nothing that changes the steps across a reset (W_HOT included).
+    """
+    env = preset('harris1966').limits
+    w = env.speed_limit
+    speed, load = Profile.constant(w), Profile.constant(env.C0)
+    used = Twin(preset('harris1966'), IMPLICIT, omega_i=w, W=env.C0)
+    used.advance(0.005, speed, load, record=False)
+    assert used.workspace.iws[IM.W_HOT] > 0  # it was looking ahead when reset
+    used.reset(omega_i=w, W=env.C0)
+    fresh = Twin(preset('harris1966'), IMPLICIT, omega_i=w, W=env.C0)
+    a = used.advance(0.005, speed, load)
+    b = fresh.advance(0.005, speed, load)
+    np.testing.assert_array_equal(used.state, fresh.state)
+    np.testing.assert_array_equal(a.omega_c, b.omega_c)
+
+
 def test_light_load_looks_ahead_for_nothing():
     """
     Harris 1966 at 100 N and 2750 rpm: closing contacts never spoil a step there.
@@ -169,7 +189,18 @@ def test_light_load_looks_ahead_for_nothing():
     """
     w = 2750 * RPM
     twin = Twin(preset('harris1966'), IMPLICIT, omega_i=w, W=100.0)
-    twin.advance(0.01, Profile.constant(w), Profile.constant(100.0), record=False)
+    p = twin._p
+    n_b = int(p[K.P_NB])
+    near = 0.0
+    for i in range(10):  # elements near closing there are (the look-ahead would run)
+        twin.advance(1e-3 * (i + 1), Profile.constant(w), Profile.constant(100.0),
+                     record=False)
+        ws = IM.Workspace(n_b)
+        s = twin.state.copy()
+        near += IM._jacobian(s, w, 100.0, p, np.empty(s.shape[0]), np.empty(3 * n_b), ws.jac,
+                             ws.D, ws.vec[7], K._law(p), np.zeros(n_b, dtype=bool),
+                             IM.JAC_ALL, IM.NEAR * IMPLICIT.implicit_step)[1]
+    assert near > 0
     iws = twin.workspace.iws
     assert iws[IM.W_JACS] >= 100  # the span ran (a Jacobian per step)
     assert iws[IM.W_RETAKES] == 0 and iws[IM.W_CHECKS] == 0 and iws[IM.W_SPLITS] == 0
@@ -196,6 +227,8 @@ def test_chunking_invariance_and_refused_steps():
     assert np.array_equal(many.state, one.state)
     assert one.workspace.iws[IM.W_SPLITS] > 0  # the case exercises refused steps
     assert one.workspace.iws[IM.W_RETAKES] > 0  # and re-taken blocks
+    assert one.workspace.iws[IM.W_AHEAD] > 0  # also those seen ahead
+    np.testing.assert_array_equal(many.workspace.iws, one.workspace.iws)
     joined = type(out_one).concat(parts)
     np.testing.assert_array_equal(joined.omega_c, out_one.omega_c)
     np.testing.assert_array_equal(joined.E_i, out_one.E_i)

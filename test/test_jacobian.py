@@ -280,9 +280,48 @@ def test_retaken_blocks_are_those_at_the_prediction(bearing):
         np.testing.assert_array_equal(got[..., ~flags], want_s[..., ~flags])
     np.testing.assert_array_equal(ws.vec[7], at_s.vec[7])  # d f / d omega_i: left as at s
     _retaken(ws, s, omega_s, sp, omega_p, W, p, ~flags)
-    np.testing.assert_allclose(ws.D, at_p.D, rtol=1e-9, atol=1e-9 * np.max(np.abs(at_p.D)))
+    _assert_same_D(ws.D, at_p.D)
     for name in ('A', 'B', 'C', 'E'):
         np.testing.assert_array_equal(getattr(ws, name), getattr(at_p, name))
+    # the cage row's own entry (a sign of its own) sees the change too
+    assert not np.isclose(at_s.D[K.IWC, K.IWC], at_p.D[K.IWC, K.IWC], rtol=1e-6, atol=0.0)
+
+
+def _assert_same_D(got, want):
+    """Each row of D within 1e-9 of its largest entry (the rows span decades)."""
+    scale = np.max(np.abs(want), axis=1, keepdims=True)
+    assert np.all(np.abs(got - want) <= 1e-9 * scale), got - want
+
+
+def test_an_element_retaken_twice_keeps_d_exact():
+    """
+    Re-taken at sp1, then again at sp2: the same J as one re-take at sp2.
+
+    That happens when a refused step is split and keeps its J. The second re-take takes out
+    the share kept from the first, not the one at the step's start (D would hold the closed
+    contact's stiffness twice).
+    """
+    params = dataclasses.replace(preset('harris1966'), N_b=9)
+    omega, W = 2000.0 * RPM, 2e5
+    twin = Twin(params, TwinConfig(dt=1e-6), omega_i=omega, W=W)
+    states = []
+    for t in (1e-3, 1.1e-3, 1.25e-3):
+        twin.advance(t, Profile.constant(omega), Profile.constant(W), record=False)
+        states.append(twin.state.copy())
+    s, sp1, sp2 = states
+    p = twin._p
+    flags = np.zeros(9, dtype=bool)
+    flags[[2, 8]] = True
+    twice = IM.jacobian_blocks(s, omega, W, p)
+    _retaken(twice, s, omega, sp1, omega, W, p, flags.copy())
+    _retaken(twice, s, omega, sp2, omega, W, p, flags.copy())
+    once = IM.jacobian_blocks(s, omega, W, p)
+    _retaken(once, s, omega, sp2, omega, W, p, flags.copy())
+    np.testing.assert_array_equal(twice.jac, once.jac)
+    _assert_same_D(twice.D, once.D)
+    at_1 = IM.jacobian_blocks(s, omega, W, p)
+    _retaken(at_1, s, omega, sp1, omega, W, p, flags.copy())
+    assert not np.allclose(at_1.D, once.D, rtol=1e-6, atol=0.0)  # sp1 and sp2 differ
 
 
 @pytest.mark.parametrize('case', ['ball-C0', 'roller-C0', 'roller-1kN'])

@@ -40,10 +40,13 @@ nanometres, driven microns into the inner race). So a step whose error estimate 
 the first-order y + h k1) is beyond its tolerance, and whose prediction y + h k1 closes a race
 contact that is open (or clipped at 0 force) at the step's start, or makes it far stiffer
 (:func:`_stiffening`), is first taken again, once, at the same length with the blocks A_j,
-B_j, C_j, E_j of those elements taken at the prediction, where the contact is closed, by
-finite differences of those elements alone, and their share of D swapped
-(:func:`_contact_blocks`; any J keeps a W-method's order). A step still beyond tolerance is
-taken again as 2, 4, ... shorter steps, each with a new Jacobian.
+B_j, C_j, E_j of those elements taken at the prediction, where the contact is closed, by the
+analytic Jacobian's pass over those elements alone, and their share of D swapped
+(:func:`_contact_blocks`; any J keeps a W-method's order); only their blocks and the Schur
+complement are factored again (:func:`_refactor`). Where such re-takes occur
+(:data:`HOT_STEPS`), elements near closing (:data:`NEAR`) have their prediction checked
+before the second stage, and their blocks re-taken then, with no refused attempt. A step
+still beyond tolerance is taken again as 2, 4, ... shorter steps, each with a new Jacobian.
 
 **Linear solve, O(N_b).** W k = f is solved by a Schur complement on the hub states. The
 rows of r and eps are kinematic (r' = rd, eps' = psi_dot - omega_c), so k_r and k_eps are
@@ -85,14 +88,18 @@ HUB_ROWS = (K.IXD, K.IYD, K.IWC)
 """Hub rows that depend on the elements (the inner race force sums and the cage torque)."""
 
 # Rows of the Jacobian's one buffer (Workspace.jac, rows x N_b: the element last): A_j, B_j,
-# C_j and E_j are views of it. The analytic Jacobian's element pass writes these rows and
-# those of d f / d omega_i, f0 and hub0 to a buffer on the stack, rows x JL lanes, and copies
-# them out from there (:func:`_jacobian`).
+# C_j and E_j are views of it, then each element's share of D. The analytic Jacobian's
+# element pass writes these rows and those of d f / d omega_i, f0 and hub0 to a buffer on
+# the stack, rows x JL lanes, and copies them out from there (:func:`_jacobian`).
 J_A = 0
 J_B = J_A + N_LOC * N_LOC
 J_C = J_B + N_LOC * N_HUB
 J_E = J_C + 3 * N_LOC
-J_W = J_E + 3 * (N_LOC + N_HUB)
+J_S = J_E + 3 * (N_LOC + N_HUB)
+"""Rows of the element's share of D: d hx and d hy on x, y, xd, yd, psi_c, d hc on omega_c
+(the terms that D's hub rows sum, unscaled)."""
+N_SHARE = 11
+J_W = J_S + N_SHARE
 """Rows of d f / d omega_i of psi_dot, omega_r and the inner race's sliding power."""
 J_F = J_W + 3
 """Rows of f0's eight element blocks (r, rd, eps, psi_dot, omega_r, E_i, E_o, E_c)."""
@@ -103,7 +110,7 @@ J_N = J_H + 3
 N_BUF = J_N + 1
 """Rows of the analytic Jacobian's stack buffer."""
 J_ROWS = J_W
-"""Rows of Workspace.jac (the blocks A, B, C, E)."""
+"""Rows of Workspace.jac (the blocks A, B, C, E and the shares of D)."""
 JL = K.LANES
 """Elements per SIMD iteration of the analytic Jacobian (4 doubles: AVX2)."""
 _N_INP = 8 * JL
@@ -137,7 +144,7 @@ W_AHEAD = 7
 stage, with no refused attempt (counted in W_RETAKES too)"""
 W_HOT = 8
 """accepted steps left in which an element near closing gets its prediction checked (set to
-:data:`HOT_STEPS` by each refused attempt that re-took blocks)"""
+:data:`HOT_STEPS` by each re-take; 0 after a reset)"""
 N_IWS = 9
 
 MAX_LEVEL = 8
@@ -158,19 +165,16 @@ NEAR = 2.0
 near closing (:func:`_jacobian`): the step's prediction is then checked before its second
 stage, -."""
 HOT_STEPS = 100
-"""Steps after a refused attempt that re-took blocks in which closing contacts are looked
-for ahead (:data:`W_HOT`). Where closing contacts never spoil a step (light loads) no
-prediction is checked, and no block re-taken that the step did not need."""
+"""Steps after a re-take (of a refused attempt, or one ahead) in which closing contacts are
+looked for ahead (:data:`W_HOT`; 0 after a reset). Where closing contacts never spoil a step
+(light loads) no prediction is checked, and no block re-taken that the step did not need."""
 
 # What one call of :func:`_jacobian` does.
 JAC_ALL = 0
 """Take the whole Jacobian (and f0, hub0, Jw) at the state."""
-JAC_TAKE_OUT = 1
-"""Take the flagged elements' share of the hub block D at the state out of D; write nothing
-else."""
 JAC_PUT_IN = 2
-"""Write the flagged elements' blocks A_j, B_j, C_j, E_j at the state and put their share of
-D there in (the re-take of :func:`_contact_blocks`)."""
+"""Write the flagged elements' blocks A_j, B_j, C_j, E_j and shares of D at the state and put
+those shares in D (the re-take of :func:`_contact_blocks`, once their shares are out)."""
 
 TOUCH = 1e-13
 """A pocket contact exactly at touch (eps_j = 0: the static start gives it to the elements at
@@ -192,7 +196,7 @@ class Workspace:
         self.A = jac[J_A * n_b:J_B * n_b].reshape(N_LOC, N_LOC, n_b)
         self.B = jac[J_B * n_b:J_C * n_b].reshape(N_LOC, N_HUB, n_b)
         self.C = jac[J_C * n_b:J_E * n_b].reshape(3, N_LOC, n_b)
-        self.E = jac[J_E * n_b:J_W * n_b].reshape(3, N_LOC + N_HUB, n_b)  # element, hub states
+        self.E = jac[J_E * n_b:J_S * n_b].reshape(3, N_LOC + N_HUB, n_b)  # element, hub states
         self.D = np.zeros((N_HUB, N_HUB))
         self.lu = np.zeros((N_LU, n_b))  # reduced factors, one row per slot (_factor)
         # not used since the reduced blocks need no pivoting; kept for _factor's signature
@@ -208,9 +212,10 @@ class Workspace:
         self.invalidate()
 
     def invalidate(self) -> None:
-        """Take a new Jacobian at the next step (after a reset or a failure)."""
+        """Take a new Jacobian at the next step, look ahead for nothing (a reset, a failure)."""
         self.iws[W_AGE] = STALE
         self.iws[W_STEPS] = 0
+        self.iws[W_HOT] = 0
 
     @property
     def jacobians(self) -> int:
@@ -231,7 +236,7 @@ def _blocks(jac, n_b):
     return (jac[J_A * n_b:J_B * n_b].reshape((N_LOC, N_LOC, n_b)),
             jac[J_B * n_b:J_C * n_b].reshape((N_LOC, N_HUB, n_b)),
             jac[J_C * n_b:J_E * n_b].reshape((3, N_LOC, n_b)),
-            jac[J_E * n_b:J_W * n_b].reshape((3, N_LOC + N_HUB, n_b)))
+            jac[J_E * n_b:J_S * n_b].reshape((3, N_LOC + N_HUB, n_b)))
 
 
 @nb.njit(inline='always', **_JIT)
@@ -418,10 +423,11 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
     """
     Take the analytic Jacobian at s in one element pass; write f0, hub0 (series rotation).
 
-    ``mode`` :data:`JAC_ALL` takes all of it (``flags`` unused); :data:`JAC_TAKE_OUT` and
-    :data:`JAC_PUT_IN` run only the chunks that hold an element flagged in ``flags`` (bool,
-    N_b) and act on those elements alone: their share of D taken out of D, or their blocks
-    written and their share of D put in (f0, hub0 and Jw untouched).
+    ``mode`` :data:`JAC_ALL` takes all of it (and writes ``flags``, below);
+    :data:`JAC_PUT_IN` runs only the chunks that hold an element flagged in ``flags`` (bool,
+    N_b) and acts on those elements alone: their blocks and shares of D written, and those
+    shares added to D (f0, hub0 and Jw untouched). Each element's share of D is kept in
+    Workspace.jac (rows J_S), so that D always equals its constant part plus the shares kept.
 
     Returns (elements beyond the series of the rotation, elements near closing): an element
     is near closing if a race contact of its is open (no force) at s and approaches so fast
@@ -699,19 +705,42 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
             buf[(J_C + 12) * JL + k] = sg * (Nc_e - r_ratio * Fc_e)
             buf[(J_C + 13) * JL + k] = sg * (Nc_p - r_ratio * Fc_p)
             buf[(J_C + 14) * JL + k] = -sg * r_ratio * Fc_w
-            hx_x += ct * Ni_x - st * Fi_x if live else 0.0
-            hx_y += ct * Ni_y - st * Fi_y if live else 0.0
-            hx_xd += ct * Ni_xd - st * Fi_xd if live else 0.0
-            hx_yd += ct * Ni_yd - st * Fi_yd if live else 0.0
-            hx_pc += ct * Ni_th - st * Fi_th - hy if live else 0.0
+            # the element's share of D (kept: a re-take swaps it, :func:`_contact_blocks`)
+            d_hx_x = ct * Ni_x - st * Fi_x
+            d_hx_y = ct * Ni_y - st * Fi_y
+            d_hx_xd = ct * Ni_xd - st * Fi_xd
+            d_hx_yd = ct * Ni_yd - st * Fi_yd
+            d_hx_pc = ct * Ni_th - st * Fi_th - hy
+            d_hy_x = st * Ni_x + ct * Fi_x
+            d_hy_y = st * Ni_y + ct * Fi_y
+            d_hy_xd = st * Ni_xd + ct * Fi_xd
+            d_hy_yd = st * Ni_yd + ct * Fi_yd
+            d_hy_pc = st * Ni_th + ct * Fi_th + hx
+            d_hc_wc = sg * (Nc_wc - r_ratio * Fc_wc)
+            buf[J_S * JL + k] = d_hx_x
+            buf[(J_S + 1) * JL + k] = d_hx_y
+            buf[(J_S + 2) * JL + k] = d_hx_xd
+            buf[(J_S + 3) * JL + k] = d_hx_yd
+            buf[(J_S + 4) * JL + k] = d_hx_pc
+            buf[(J_S + 5) * JL + k] = d_hy_x
+            buf[(J_S + 6) * JL + k] = d_hy_y
+            buf[(J_S + 7) * JL + k] = d_hy_xd
+            buf[(J_S + 8) * JL + k] = d_hy_yd
+            buf[(J_S + 9) * JL + k] = d_hy_pc
+            buf[(J_S + 10) * JL + k] = d_hc_wc
+            hx_x += d_hx_x if live else 0.0
+            hx_y += d_hx_y if live else 0.0
+            hx_xd += d_hx_xd if live else 0.0
+            hx_yd += d_hx_yd if live else 0.0
+            hx_pc += d_hx_pc if live else 0.0
             hx_wi += -st * Fi_wi if live else 0.0
-            hy_x += st * Ni_x + ct * Fi_x if live else 0.0
-            hy_y += st * Ni_y + ct * Fi_y if live else 0.0
-            hy_xd += st * Ni_xd + ct * Fi_xd if live else 0.0
-            hy_yd += st * Ni_yd + ct * Fi_yd if live else 0.0
-            hy_pc += st * Ni_th + ct * Fi_th + hx if live else 0.0
+            hy_x += d_hy_x if live else 0.0
+            hy_y += d_hy_y if live else 0.0
+            hy_xd += d_hy_xd if live else 0.0
+            hy_yd += d_hy_yd if live else 0.0
+            hy_pc += d_hy_pc if live else 0.0
             hy_wi += ct * Fi_wi if live else 0.0
-            hc_wc += sg * (Nc_wc - r_ratio * Fc_wc) if live else 0.0
+            hc_wc += d_hc_wc if live else 0.0
             # E: P_i = F_i V_i, P_o = F_o V_o, P_c = F_cp v_c on the element, then hub states
             V_i = e.V_i
             V_o = e.V_o
@@ -744,8 +773,6 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
         # out of the stack: the blocks to the Jacobian's buffer, f0, hub0 and Jw's element
         # blocks to theirs (whole vectors for a whole chunk)
         n_live = min(u - base, np.uint64(JL))
-        if mode == JAC_TAKE_OUT:
-            continue
         if mode == JAC_PUT_IN:
             for k in range(n_live):
                 if flags[base + k]:
@@ -784,20 +811,18 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
             Jw[o_ec + j] = 0.0
     inv_mi = 1.0 / p[K.P_MI]
     if mode != JAC_ALL:
-        # the flagged elements' share of D's hub rows, out or in
-        sg = inv_mi if mode == JAC_TAKE_OUT else -inv_mi
-        D[K.IXD, K.IX] += sg * hx_x
-        D[K.IXD, K.IY] += sg * hx_y
-        D[K.IXD, K.IXD] += sg * hx_xd
-        D[K.IXD, K.IYD] += sg * hx_yd
-        D[K.IXD, K.IPSIC] += sg * hx_pc
-        D[K.IYD, K.IX] += sg * hy_x
-        D[K.IYD, K.IY] += sg * hy_y
-        D[K.IYD, K.IXD] += sg * hy_xd
-        D[K.IYD, K.IYD] += sg * hy_yd
-        D[K.IYD, K.IPSIC] += sg * hy_pc
-        sc = R_m / p[K.P_JC]
-        D[K.IWC, K.IWC] += -sc * hc_wc if mode == JAC_TAKE_OUT else sc * hc_wc
+        # the flagged elements' shares of D's hub rows, in
+        D[K.IXD, K.IX] -= hx_x * inv_mi
+        D[K.IXD, K.IY] -= hx_y * inv_mi
+        D[K.IXD, K.IXD] -= hx_xd * inv_mi
+        D[K.IXD, K.IYD] -= hx_yd * inv_mi
+        D[K.IXD, K.IPSIC] -= hx_pc * inv_mi
+        D[K.IYD, K.IX] -= hy_x * inv_mi
+        D[K.IYD, K.IY] -= hy_y * inv_mi
+        D[K.IYD, K.IXD] -= hy_xd * inv_mi
+        D[K.IYD, K.IYD] -= hy_yd * inv_mi
+        D[K.IYD, K.IPSIC] -= hy_pc * inv_mi
+        D[K.IWC, K.IWC] += R_m * hc_wc / p[K.P_JC]
         return n_far, n_near
     K._shared_rates(s, W, p, f0, sum_x, sum_y, sum_cage)
     # D: the hub rows (Eqs. 20, 22-23) on the hub states
@@ -1244,6 +1269,22 @@ def _others(flags, done, n_b):
 
 
 @nb.njit(inline='always', **_JIT)
+def _take_out(p, flags, jac, D):
+    """Take the flagged elements' shares of D (kept in jac's rows J_S) out of D."""
+    n_b = int(p[K.P_NB])
+    inv_mi = 1.0 / p[K.P_MI]
+    sc = p[K.P_RM] / p[K.P_JC]
+    cols = (K.IX, K.IY, K.IXD, K.IYD, K.IPSIC)
+    for j in range(n_b):
+        if not flags[j]:
+            continue
+        for q in range(5):
+            D[K.IXD, cols[q]] += jac[(J_S + q) * n_b + j] * inv_mi
+            D[K.IYD, cols[q]] += jac[(J_S + 5 + q) * n_b + j] * inv_mi
+        D[K.IWC, K.IWC] -= sc * jac[(J_S + 10) * n_b + j]
+
+
+@nb.njit(inline='always', **_JIT)
 def _contact_blocks(s, omega_s, W_s, sp, omega_p, W_p, p, flags, jac, D, f0, hub0, Jw, law):
     """
     Re-take the blocks A_j, B_j, C_j, E_j of the flagged elements at state sp; correct D.
@@ -1253,12 +1294,14 @@ def _contact_blocks(s, omega_s, W_s, sp, omega_p, W_p, p, flags, jac, D, f0, hub
     and the linear prediction overshoots the contact by far. Its blocks are taken again,
     analytically, at sp (the prediction, where the contact is closed), so that J holds the
     stiffness, damping and traction slopes the element will have in the step; its share of
-    the hub block D (its hub terms' derivatives on the hub states) is swapped from s to sp.
-    J stays a valid matrix of a W-method (any J keeps order 2). Two passes of
-    :func:`_jacobian` over the chunks that hold a flagged element (one compiled copy of the
-    element's law for all three uses). f0, hub0 and Jw are left as they are.
+    the hub block D (its hub terms' derivatives on the hub states) is swapped for that at sp:
+    the share kept in J (where J was taken, or where the element was re-taken last) out,
+    the one at sp in, so D stays exact after any number of re-takes. J stays a valid matrix
+    of a W-method (any J keeps order 2). One pass of :func:`_jacobian` over the chunks that
+    hold a flagged element (one compiled copy of the element's law for both uses). f0, hub0
+    and Jw are left as they are; s and omega_s, W_s are not used.
     """
-    _jacobian(s, omega_s, W_s, p, f0, hub0, jac, D, Jw, law, flags, JAC_TAKE_OUT, 0.0)
+    _take_out(p, flags, jac, D)
     _jacobian(sp, omega_p, W_p, p, f0, hub0, jac, D, Jw, law, flags, JAC_PUT_IN, 0.0)
 
 
@@ -1417,6 +1460,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 iws[W_STEPS] = sub
                 iws[W_RETAKES] += 1
                 iws[W_AHEAD] += 1
+                iws[W_HOT] = HOT_STEPS
                 _solve(p, gh, f0, k1, lu, piv, C, G, S, piv_s, E, kh, y)
                 for q in range(m):
                     tmp[q] = s[q] + h * k1[q]
