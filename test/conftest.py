@@ -46,7 +46,9 @@ _worker_domains()
 
 WARM = r"""
 import sys
+import numpy as np
 from bearing_twin.model import implicit as IM
+from bearing_twin.model import kernel as K
 from bearing_twin.model.inputs import Profile
 from bearing_twin.model.params import preset
 from bearing_twin.model.twin import Twin, TwinConfig
@@ -56,8 +58,15 @@ for integrator in ('rk4', 'implicit'):
     twin.advance(1e-3, Profile.constant(10.0), Profile.constant(100.0), record=False)
     twin.sample()  # the forces of the outputs: what a twin_node's warm-up compiles
 # the Jacobians the tests compare (tests only): compiled here, on both cores at once
-IM.jacobian_blocks(twin.state, 10.0, 100.0, twin._p)
+ws = IM.jacobian_blocks(twin.state, 10.0, 100.0, twin._p)
 IM.jacobian_blocks(twin.state, 10.0, 100.0, twin._p, analytic=False)
+# and the re-take and factorisations the tests call from Python
+s, p = twin.state.copy(), twin._p
+flags = np.zeros(int(p[K.P_NB]), dtype=bool)
+IM._contact_blocks(s, 10.0, 100.0, s, 10.0, 100.0, p, flags, ws.jac, ws.D,
+                   np.empty(s.shape[0]), np.empty(3 * flags.shape[0]), ws.vec[7], K._law(p))
+IM._factor(p, 1e-4, ws.A, ws.B, ws.C, ws.D, ws.lu, ws.piv, ws.G, ws.S, ws.piv_s, np.empty(5))
+IM._refactor(p, 1e-4, ws.A, ws.B, ws.C, ws.D, ws.lu, ws.G, ws.S, ws.piv_s, flags)
 """
 
 
