@@ -160,10 +160,11 @@ ERR_ABS_LOC = (1e-6, 1e-1, 1e-4, 1.0, 1.0)
 
 STALE = 1 << 60
 
-NEAR = 2.0
+NEAR = 16.0
 """An open race contact that closes within NEAR steps at its present rate of approach is
 near closing (:func:`_jacobian`): the step's prediction is then checked before its second
-stage, -."""
+stage, -. Checking is cheap (those elements alone); Harris 1966 at C0 and 2750 rpm, 200 steps:
+with 2, 41 of its 102 re-takes were found ahead, with 16, 86 (32: 88)."""
 HOT_STEPS = 100
 """Steps after a re-take (of a refused attempt, or one ahead) in which closing contacts are
 looked for ahead (:data:`W_HOT`; 0 after a reset). Where closing contacts never spoil a step
