@@ -35,10 +35,12 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Float64
 
 from .messages import input_qos
+from .stop import spin_until, stop_on_signals
 from .twin_node import TwinNode
 from ..engine.gearbox import (Gearbox, GearboxError, Inputs, load_gearbox, TwinSpec,
                               with_parameters)
@@ -138,10 +140,16 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run bearing_twin gearbox_twin``; SIGINT and SIGTERM exit 0."""
+    """
+    Entry point of ``ros2 run bearing_twin gearbox_twin``; SIGINT and SIGTERM exit 0.
+
+    As twin_node's: the signals are taken between callbacks, so no twin's chunk is cut
+    between its recorded event and its recorded outputs (:mod:`bearing_twin.ros.stop`).
+    """
     argv = list(sys.argv if args is None else args)
     options = _parser().parse_args(remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = stop_on_signals()
     host = None
     twins: list[TwinNode] = []
     executor = None
@@ -162,7 +170,7 @@ def main(args: list[str] | None = None) -> int:
             f'{len(twins)} twins in one executor from {path}: ' + ', '.join(
                 f'{n.get_namespace()} ({n.runner.params.name.split(" (")[0]})'
                 for n in twins))
-        executor.spin()
+        spin_until(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (GearboxError, ParameterError, ParameterException, ValueError) as exc:

@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import collections
 import json
-import signal
 import sys
-import threading
 import time
 from typing import Any, Callable
 
@@ -39,6 +37,7 @@ from std_srvs.srv import Trigger
 from .memory import trim_heap, TRIM_PERIOD_S
 from .messages import (descriptor, fill_message, input_qos, LATCHED_QOS, message_class,
                        NUMERIC_LOOKING, QOS)
+from .stop import spin_until, stop_on_signals
 from ..engine import settings as S
 from ..engine.diagnostics import recording_status
 from ..engine.runner import runner_from_parameters, StepResult
@@ -509,29 +508,17 @@ def main(args: list[str] | None = None) -> int:
     Entry point of ``ros2 run bearing_twin twin_node``; SIGINT and SIGTERM exit 0.
 
     The signals only set a flag that the spin loop checks between callbacks, so a chunk is
-    never cut in the middle: rclpy's own handler raised KeyboardInterrupt wherever the
-    callback was, e.g. inside the runner after the chunk event was recorded but before its
-    outputs were (a recording one chunk short, which the replay reported as a MISMATCH).
-    A second signal interrupts at once.
+    never cut in the middle (:mod:`bearing_twin.ros.stop`).
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def on_signal(*_: Any) -> None:
-        if stop.is_set():  # a second signal: the node hangs in a callback, stop now
-            raise KeyboardInterrupt
-        stop.set()
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, on_signal)
+    stop = stop_on_signals()
     node = None
     code = 0
     try:
         node = TwinNode()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+        spin_until(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterError, ParameterException, ValueError) as exc:
