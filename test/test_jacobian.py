@@ -236,11 +236,22 @@ def test_an_open_contact_approaching_counts_as_near_closing_when_it_closes_in_ti
     assert _near(s, omega_i, W, p, 0.0) == base
 
 
-def _retaken(ws, s, omega_s, sp, omega_p, W, p, flags):
-    """Re-take the flagged elements' blocks of ws (taken at s) at sp, as a refused step does."""
-    m = s.shape[0]
-    IM._contact_blocks(s, omega_s, W, sp, omega_p, W, p, flags, ws.jac, ws.D, np.empty(m),
+def _retaken(ws, sp, omega_p, W, p, flags):
+    """Re-take the flagged elements' blocks of ws at sp, as a refused step does."""
+    IM._contact_blocks(sp, omega_p, W, p, flags, ws.jac, ws.D, np.empty(sp.shape[0]),
                        np.empty(3 * flags.shape[0]), ws.vec[7], K._law(p))
+
+
+def _nine_rollers(times):
+    """Harris 1966 with 9 rollers (chunks of 4, 4 and 1) at 2000 rpm and 200 kN: its states."""
+    params = dataclasses.replace(preset('harris1966'), N_b=9)
+    omega, W = 2000.0 * RPM, 2e5
+    twin = Twin(params, TwinConfig(dt=1e-6), omega_i=omega, W=W)
+    states = []
+    for t in times:
+        twin.advance(t, Profile.constant(omega), Profile.constant(W), record=False)
+        states.append(twin.state.copy())
+    return states, omega, W, twin._p
 
 
 @pytest.mark.parametrize('bearing', ['harris9', '6304'])
@@ -273,13 +284,13 @@ def test_retaken_blocks_are_those_at_the_prediction(bearing):
     flags = np.zeros(n_b, dtype=bool)
     flags[[0, 5, n_b - 1]] = True
     ws = IM.jacobian_blocks(s, omega_s, W, p)
-    _retaken(ws, s, omega_s, sp, omega_p, W, p, flags)
+    _retaken(ws, sp, omega_p, W, p, flags)
     for name in ('A', 'B', 'C', 'E'):
         got, want_s, want_p = getattr(ws, name), getattr(at_s, name), getattr(at_p, name)
         np.testing.assert_array_equal(got[..., flags], want_p[..., flags])
         np.testing.assert_array_equal(got[..., ~flags], want_s[..., ~flags])
     np.testing.assert_array_equal(ws.vec[7], at_s.vec[7])  # d f / d omega_i: left as at s
-    _retaken(ws, s, omega_s, sp, omega_p, W, p, ~flags)
+    _retaken(ws, sp, omega_p, W, p, ~flags)
     _assert_same_D(ws.D, at_p.D)
     for name in ('A', 'B', 'C', 'E'):
         np.testing.assert_array_equal(getattr(ws, name), getattr(at_p, name))
@@ -301,26 +312,18 @@ def test_an_element_retaken_twice_keeps_d_exact():
     the share kept from the first, not the one at the step's start (D would hold the closed
     contact's stiffness twice).
     """
-    params = dataclasses.replace(preset('harris1966'), N_b=9)
-    omega, W = 2000.0 * RPM, 2e5
-    twin = Twin(params, TwinConfig(dt=1e-6), omega_i=omega, W=W)
-    states = []
-    for t in (1e-3, 1.1e-3, 1.25e-3):
-        twin.advance(t, Profile.constant(omega), Profile.constant(W), record=False)
-        states.append(twin.state.copy())
-    s, sp1, sp2 = states
-    p = twin._p
+    (s, sp1, sp2), omega, W, p = _nine_rollers((1e-3, 1.1e-3, 1.25e-3))
     flags = np.zeros(9, dtype=bool)
     flags[[2, 8]] = True
     twice = IM.jacobian_blocks(s, omega, W, p)
-    _retaken(twice, s, omega, sp1, omega, W, p, flags.copy())
-    _retaken(twice, s, omega, sp2, omega, W, p, flags.copy())
+    _retaken(twice, sp1, omega, W, p, flags.copy())
+    _retaken(twice, sp2, omega, W, p, flags.copy())
     once = IM.jacobian_blocks(s, omega, W, p)
-    _retaken(once, s, omega, sp2, omega, W, p, flags.copy())
+    _retaken(once, sp2, omega, W, p, flags.copy())
     np.testing.assert_array_equal(twice.jac, once.jac)
     _assert_same_D(twice.D, once.D)
     at_1 = IM.jacobian_blocks(s, omega, W, p)
-    _retaken(at_1, s, omega, sp1, omega, W, p, flags.copy())
+    _retaken(at_1, sp1, omega, W, p, flags.copy())
     assert not np.allclose(at_1.D, once.D, rtol=1e-6, atol=0.0)  # sp1 and sp2 differ
 
 
@@ -360,14 +363,7 @@ def test_refactoring_the_retaken_elements_equals_a_whole_factorisation():
     Against ``_factor`` of the re-taken Jacobian from scratch: the factors of every element
     and of S agree; the factors of before the re-take do not (the test sees a change).
     """
-    params = dataclasses.replace(preset('harris1966'), N_b=9)
-    omega, W = 2000.0 * RPM, 2e5
-    twin = Twin(params, TwinConfig(dt=1e-6), omega_i=omega, W=W)
-    twin.advance(1e-3, Profile.constant(omega), Profile.constant(W), record=False)
-    s = twin.state.copy()
-    twin.advance(1.2e-3, Profile.constant(omega), Profile.constant(W), record=False)
-    sp = twin.state.copy()
-    p = twin._p
+    (s, sp), omega, W, p = _nine_rollers((1e-3, 1.2e-3))
     gh = IM.GAMMA * 1e-4
     flags = np.zeros(9, dtype=bool)
     flags[[1, 8]] = True
@@ -379,10 +375,10 @@ def test_refactoring_the_retaken_elements_equals_a_whole_factorisation():
     ws = IM.jacobian_blocks(s, omega, W, p)
     factor(ws)
     before = (ws.lu.copy(), ws.G.copy(), ws.S.copy())
-    _retaken(ws, s, omega, sp, omega, W, p, flags)
+    _retaken(ws, sp, omega, W, p, flags)
     IM._refactor(p, gh, ws.A, ws.B, ws.C, ws.D, ws.lu, ws.G, ws.S, ws.piv_s, flags)
     whole = IM.jacobian_blocks(s, omega, W, p)
-    _retaken(whole, s, omega, sp, omega, W, p, flags)
+    _retaken(whole, sp, omega, W, p, flags)
     factor(whole)
     for got, want, old in zip((ws.lu, ws.G, ws.S), (whole.lu, whole.G, whole.S), before):
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.max(np.abs(want)))

@@ -173,7 +173,7 @@ looked for ahead (:data:`W_HOT`; 0 after a reset). Where closing contacts never 
 # What one call of :func:`_jacobian` does.
 JAC_ALL = 0
 """Take the whole Jacobian (and f0, hub0, Jw) at the state."""
-JAC_PUT_IN = 2
+JAC_PUT_IN = 1
 """Write the flagged elements' blocks A_j, B_j, C_j, E_j and shares of D at the state and put
 those shares in D (the re-take of :func:`_contact_blocks`, once their shares are out)."""
 
@@ -694,12 +694,14 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
             # C: hx = N_i cos_t - F_i sin_t, hy = N_i sin_t + F_i cos_t, hc = sg (N_c - r F_cp)
             buf[(J_C + 0) * JL + k] = ct * Ni_r - st * Fi_r
             buf[(J_C + 1) * JL + k] = ct * Ni_rd - st * Fi_rd
-            buf[(J_C + 2) * JL + k] = ct * Ni_th - st * Fi_th - hy
+            d_hx_pc = ct * Ni_th - st * Fi_th - hy  # (theta = psi_c + eps: also D's psi_c)
+            d_hy_pc = st * Ni_th + ct * Fi_th + hx
+            buf[(J_C + 2) * JL + k] = d_hx_pc
             buf[(J_C + 3) * JL + k] = ct * Ni_p - st * Fi_p
             buf[(J_C + 4) * JL + k] = -st * Fi_w
             buf[(J_C + 5) * JL + k] = st * Ni_r + ct * Fi_r
             buf[(J_C + 6) * JL + k] = st * Ni_rd + ct * Fi_rd
-            buf[(J_C + 7) * JL + k] = st * Ni_th + ct * Fi_th + hx
+            buf[(J_C + 7) * JL + k] = d_hy_pc
             buf[(J_C + 8) * JL + k] = st * Ni_p + ct * Fi_p
             buf[(J_C + 9) * JL + k] = ct * Fi_w
             buf[(J_C + 11) * JL + k] = -sg * r_ratio * Fc_rd
@@ -711,12 +713,10 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
             d_hx_y = ct * Ni_y - st * Fi_y
             d_hx_xd = ct * Ni_xd - st * Fi_xd
             d_hx_yd = ct * Ni_yd - st * Fi_yd
-            d_hx_pc = ct * Ni_th - st * Fi_th - hy
             d_hy_x = st * Ni_x + ct * Fi_x
             d_hy_y = st * Ni_y + ct * Fi_y
             d_hy_xd = st * Ni_xd + ct * Fi_xd
             d_hy_yd = st * Ni_yd + ct * Fi_yd
-            d_hy_pc = st * Ni_th + ct * Fi_th + hx
             d_hc_wc = sg * (Nc_wc - r_ratio * Fc_wc)
             buf[J_S * JL + k] = d_hx_x
             buf[(J_S + 1) * JL + k] = d_hx_y
@@ -1286,7 +1286,7 @@ def _take_out(p, flags, jac, D):
 
 
 @nb.njit(inline='always', **_JIT)
-def _contact_blocks(s, omega_s, W_s, sp, omega_p, W_p, p, flags, jac, D, f0, hub0, Jw, law):
+def _contact_blocks(sp, omega_p, W_p, p, flags, jac, D, f0, hub0, Jw, law):
     """
     Re-take the blocks A_j, B_j, C_j, E_j of the flagged elements at state sp; correct D.
 
@@ -1300,7 +1300,7 @@ def _contact_blocks(s, omega_s, W_s, sp, omega_p, W_p, p, flags, jac, D, f0, hub
     the one at sp in, so D stays exact after any number of re-takes. J stays a valid matrix
     of a W-method (any J keeps order 2). One pass of :func:`_jacobian` over the chunks that
     hold a flagged element (one compiled copy of the element's law for both uses). f0, hub0
-    and Jw are left as they are; s and omega_s, W_s are not used.
+    and Jw are left as they are.
     """
     _take_out(p, flags, jac, D)
     _jacobian(sp, omega_p, W_p, p, f0, hub0, jac, D, Jw, law, flags, JAC_PUT_IN, 0.0)
@@ -1453,8 +1453,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 iws[W_CHECKS] += 1
             ahead = checked and _stiffening(s, tmp, p, flags, law, True) > 0
             if ahead:
-                _contact_blocks(s, omega_0, W_0, tmp, omega_1, W_1, p, flags, jac, D, f0,
-                                hub0, Jw, law)
+                _contact_blocks(tmp, omega_1, W_1, p, flags, jac, D, f0, hub0, Jw, law)
                 _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
                 for j in range(n_b):
                     done[j] = flags[j]
@@ -1478,8 +1477,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             if (not (err <= 1.0) and not retaken and sub > MIN_TICKS
                     and _stiffening(s, tmp, p, flags, law, False) > 0
                     and (not ahead or _others(flags, done, n_b) > 0)):
-                _contact_blocks(s, omega_0, W_0, tmp, omega_1, W_1, p, flags, jac, D, f0, hub0,
-                                Jw, law)
+                _contact_blocks(tmp, omega_1, W_1, p, flags, jac, D, f0, hub0, Jw, law)
                 _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
                 iws[W_STEPS] = sub
                 iws[W_RETAKES] += 1
