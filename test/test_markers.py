@@ -56,7 +56,7 @@ def _ns(stamp):
 class Rig:
     """A twin node on a sim clock, a rig node feeding it and recording what it publishes."""
 
-    def __init__(self, context, ns, **params):
+    def __init__(self, context, ns, watch=True, **params):
         overrides = [Parameter(k, value=v) for k, v in params.items()]
         overrides.append(Parameter('use_sim_time', value=True))
         self.twin = TwinNode(namespace=ns, context=context, parameter_overrides=overrides)
@@ -69,7 +69,8 @@ class Rig:
         self.markers = []
         self.slips = []
         self.markers_topic = ns + '/twin_node/markers'
-        self.io.create_subscription(MarkerArray, self.markers_topic, self.markers.append, 100)
+        if watch:
+            self.watch()
         self.io.create_subscription(Float64MultiArray, 'element_slip',
                                     lambda m: self.slips.append(list(m.data)), 100)
         self.orbits = []  # (stamp ns, psi_dot of every element, rad/s)
@@ -80,6 +81,10 @@ class Rig:
         self.ex.add_node(self.twin)
         self.ex.add_node(self.io)
         self.spin_until(lambda: self.clock_pub.get_subscription_count() > 0)
+
+    def watch(self):
+        """Subscribe to ~/markers (the node draws pictures only while one is subscribed)."""
+        self.io.create_subscription(MarkerArray, self.markers_topic, self.markers.append, 100)
 
     def _keep(self, result):
         t_ns = _ns(_stamp(result.t))
@@ -118,9 +123,9 @@ class Rig:
 def rig(context, request):
     made = []
 
-    def make(**params):
+    def make(watch=True, **params):
         ns = f'/m{os.getpid()}_{request.node.name[5:22]}_{len(made)}'
-        made.append(Rig(context, ns, **params))
+        made.append(Rig(context, ns, watch, **params))
         return made[-1]
 
     yield make
@@ -250,6 +255,24 @@ def test_rate_zero_publishes_no_markers(rig):
     for _ in range(20):
         r.ex.spin_once(timeout_sec=0.01)
     assert r.markers == [] and r.twin.markers is None
+
+
+def test_no_picture_is_drawn_while_nothing_watches(rig):
+    r = rig(watch=False, markers_rate=20.0)
+    run_up(r, 0.3, 1000.0, 5.0)
+    live = r.twin.markers
+    # the publisher exists (a viewer can find it), but no array was built or sent
+    assert r.io.count_publishers(r.markers_topic) == 1
+    assert live.published == 0 and live.builder is None and live.skipped >= 5
+    r.watch()
+    r.spin_until(lambda: live.pub.get_subscription_count() == 1)
+    for k in range(1, 6):
+        r.chunk(T0 + 0.3 + 0.01 * k)
+    r.spin_until(lambda: len(r.markers) >= 1)
+    assert live.published >= 1 and live.skipped >= 5
+    # the newest chunk's picture, stamped with its model time
+    newest = _ns(r.markers[-1].markers[0].header.stamp)
+    assert newest in r.states and newest > _ns(_stamp(T0 + 0.3))
 
 
 def test_an_empty_frame_is_refused_at_start_up(context):

@@ -158,6 +158,8 @@ class LivePicture:
                        history=HistoryPolicy.KEEP_LAST))
         self.builder: MarkerBuilder | None = None
         self.published = 0
+        self.skipped = 0
+        """Pictures not drawn because nothing subscribed to ``~/markers``."""
         self._kept: tuple[Any, np.ndarray] | None = None
         self._drawn_t: float | None = None
 
@@ -173,8 +175,17 @@ class LivePicture:
         return picture_of_result(self.node.runner.params, state, result, self.load_scale)
 
     def publish(self) -> None:
-        """Publish the picture of the newest result, if it was not drawn yet."""
+        """
+        Publish the picture of the newest result, if it was not drawn yet and is watched.
+
+        Nothing is drawn while no subscription matches ``~/markers`` (a viewer that joins
+        gets the newest picture at the next tick): a 36-element array costs about 1.3 ms to
+        publish from Python, a tenth of a 10 ms chunk of the roller bearing's twin.
+        """
         if self._kept is None or self._kept[0].t == self._drawn_t:
+            return
+        if self.pub.get_subscription_count() == 0:
+            self.skipped += 1
             return
         try:
             pic = self.picture()
