@@ -3,8 +3,9 @@ Fuzz the input path with hypothesis: every sample is used or rejected, never rai
 
 Issue 10, inputs: any field value of any input message is used or rejected with a counted
 reason. The adapters are fed real rclpy messages (any float, any stamp the message type holds,
-empty, long and mismatched arrays), read both ways (rclpy decoding and the bag layer's
-bytes), and the runner is fed any sequence of sample events, stamped or not.
+empty, long and mismatched arrays), read three ways (rclpy decoding, and the CDR reader of
+interface/wire.py as the live node and the bag layer use it), and the runner is fed any
+sequence of sample events, stamped or not.
 """
 
 import math
@@ -12,7 +13,7 @@ import math
 from bearing_twin.bag import codec
 from bearing_twin.engine.alarms import OK, WARN
 from bearing_twin.engine.runner import runner_from_parameters, STAMP_BEHIND_S
-from bearing_twin.interface import inputs as ip
+from bearing_twin.interface import inputs as ip, wire
 from bearing_twin.interface.stamps import header_ns, ns_of_stamp, NS_PER_S, seconds_of_ns
 from bearing_twin.model import preset
 from hypothesis import given, HealthCheck, settings, strategies as st
@@ -38,21 +39,29 @@ FUZZ = settings(max_examples=300, deadline=None,
 
 
 def _check(adapter, msg):
-    """Read msg both ways: the same sample or the same reason, bounded, never an exception."""
+    """
+    Read msg three ways: the same sample or the same reason, bounded, never an exception.
+
+    rclpy's full decoding (the reference), the live node's reading of the bytes (the fields
+    straight from the CDR, rclpy for what that cannot read) and the bag layer's.
+    """
     data = serialization.serialize_message(msg)
-    live = adapter.from_message(serialization.deserialize_message(data, type(msg)), ARRIVAL_NS)
+    decoded = adapter.from_message(serialization.deserialize_message(data, type(msg)),
+                                   ARRIVAL_NS)
+    live = adapter.sample(wire.input_parts(
+        adapter, data, lambda d: serialization.deserialize_message(d, type(msg))), ARRIVAL_NS)
     offline = adapter.sample(codec.input_parts(adapter, data), ARRIVAL_NS)
-    for got in (live, offline):
+    # the fast reader itself reads every message rclpy writes (no fall-back needed)
+    fast = adapter.sample(wire.READERS[adapter.msgtype](data), ARRIVAL_NS)
+    for got in (live, offline, fast):
         if isinstance(got, str):
             assert len(got) <= ip.REASON_MAX and '\n' not in got
+            assert got == decoded
         else:
             t_ns, value = got
             assert isinstance(t_ns, int) and isinstance(value, float)
-    if isinstance(live, str):
-        assert live == offline
-    else:
-        assert live[0] == offline[0]
-        assert live[1] == offline[1] or (math.isnan(live[1]) and math.isnan(offline[1]))
+            assert t_ns == decoded[0]
+            assert value == decoded[1] or (math.isnan(value) and math.isnan(decoded[1]))
     return live
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from . import cdr
 from .errors import DecodeError, EncodeError
 from .typestore import decode, typestore
-from ..interface import topics as tp
+from ..interface import topics as tp, wire
 from ..interface.inputs import InputAdapter
 from ..interface.stamps import ns_of_seconds, stamp_of_ns
 
@@ -221,87 +221,23 @@ def encode_generic(msgtype: str, value: Any) -> bytes:
 
 
 def decode_float64(data: bytes) -> float:
-    """Value of a std_msgs/msg/Float64 from its CDR bytes (fast path)."""
-    if len(data) < 12:
-        raise DecodeError(f'corrupt std_msgs/msg/Float64: {len(data)} bytes, expected 12')
-    return struct.unpack_from('<d' if data[1] == 1 else '>d', data, 4)[0]
-
-
-_U32 = {'<': struct.Struct('<I').unpack_from, '>': struct.Struct('>I').unpack_from}
-_STAMP = {'<': struct.Struct('<iII').unpack_from, '>': struct.Struct('>iII').unpack_from}
-
-
-def _header(data: bytes, end: str) -> tuple[int, int]:
-    """Stamp (ns) and the offset after the header's frame_id, of CDR bytes."""
-    sec, nsec, n = _STAMP[end](data, 4)
-    return sec * 1_000_000_000 + nsec, 12 + n  # stamp_to_ns, inline: offsets in the body
-
-
-def parse_joint_state(data: bytes) -> tuple[int, list[str], list[float]]:
-    """
-    Stamp (ns), joint names and velocities of sensor_msgs/msg/JointState CDR bytes.
-
-    A fast path that skips the generic deserialiser and tolerates the trailing padding
-    rclpy adds to some messages; raises ValueError (or struct.error) on malformed data.
-    """
-    end = '<' if data[1] == 1 else '>'
-    u32 = _U32[end]
-    size = len(data) - 4
-    stamp, pos = _header(data, end)
-    # pos: offset in the CDR body, which starts after the 4-byte encapsulation header
-    pos += -pos % 4
-    (n_names,) = u32(data, 4 + pos)
-    pos += 4
-    if n_names > size:
-        raise ValueError('bad name count')
-    names = []
-    for _ in range(n_names):
-        pos += -pos % 4
-        (n,) = u32(data, 4 + pos)
-        pos += 4
-        if pos + n > size or n == 0:
-            raise ValueError('bad string')
-        names.append(data[4 + pos:3 + pos + n].decode())
-        pos += n
-    for _ in range(2):  # position (skipped), then velocity
-        pos += -pos % 4
-        (n,) = u32(data, 4 + pos)
-        pos += 4
-        if n:
-            pos += -pos % 8
-        if pos + 8 * n > size:
-            raise ValueError('bad sequence')
-        first = pos
-        pos += 8 * n
-    return stamp, names, list(struct.unpack_from(f'{end}{n}d', data, 4 + first))
-
-
-def parse_wrench(data: bytes) -> tuple[int, tuple[float, float, float]]:
-    """Stamp (ns) and force (x, y, z) in N of geometry_msgs/msg/WrenchStamped CDR bytes."""
-    end = '<' if data[1] == 1 else '>'
-    stamp, pos = _header(data, end)
-    pos += -pos % 8
-    if pos + 48 > len(data) - 4:
-        raise ValueError('truncated wrench')
-    return stamp, struct.unpack_from(end + '3d', data, 4 + pos)
-
-
-_FAST_PARTS = {tp.FLOAT64: decode_float64, tp.JOINT_STATE: lambda data: parse_joint_state(data),
-               tp.WRENCH: lambda data: parse_wrench(data)}
+    """Value of a std_msgs/msg/Float64 from its CDR bytes (fast path); DecodeError if corrupt."""
+    try:
+        return wire.float64_value(data)
+    except wire.UNREADABLE as exc:
+        raise DecodeError(str(exc)) from None
 
 
 def input_parts(adapter: InputAdapter, data: bytes, topic: str = '') -> Any:
     """
     Return the parts of an input message for its adapter (:mod:`bearing_twin.interface.inputs`).
 
-    A fast path reads them from the CDR bytes; a message it cannot read (e.g. big endian
-    with odd padding) is decoded in full and handed to ``adapter.parts``; DecodeError if the
-    bytes are really corrupt.
+    Read straight from the CDR bytes (:mod:`bearing_twin.interface.wire`, as the live node
+    reads them); a message that reader cannot read (e.g. big endian with odd padding) is
+    decoded in full and handed to ``adapter.parts``; DecodeError if the bytes are really
+    corrupt.
     """
-    try:
-        return _FAST_PARTS[adapter.msgtype](data)
-    except (ValueError, struct.error, IndexError, UnicodeDecodeError, KeyError):
-        return adapter.parts(decode(data, adapter.msgtype, topic))
+    return wire.input_parts(adapter, data, lambda d: decode(d, adapter.msgtype, topic))
 
 
 def numbers(topic: tp.Topic, data: bytes, name: str = '') -> np.ndarray:

@@ -41,7 +41,7 @@ from .stop import spin_until, stop_on_signals
 from ..engine import settings as S
 from ..engine.diagnostics import recording_status
 from ..engine.runner import runner_from_parameters, StepResult
-from ..interface import topics as T
+from ..interface import topics as T, wire
 from ..interface.inputs import adapters_for, cage_adapter_for, InputAdapter
 from ..interface.stamps import ns_of_seconds, seconds_of_ns
 from ..model import ParameterError
@@ -311,7 +311,10 @@ class TwinNode(Node):
             self._record(sub.topic_name, adapter.msgtype, at_ns, data)
         at = seconds_of_ns(at_ns)
         try:
-            sample = adapter.from_message(deserialize_message(data, msg_class), at_ns)
+            # the fields straight from the bytes, as a rig bag's are read (interface/wire.py)
+            sample = adapter.sample(
+                wire.input_parts(adapter, data, lambda d: deserialize_message(d, msg_class)),
+                at_ns)
         except Exception as exc:  # noqa: B902 - any bytes, any values: counted, never raised
             sample = f'undecodable message ({_one_line(exc)})'
             event = {'kind': adapter.kind, 't': at, 'rejected': 'undecodable',
