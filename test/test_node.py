@@ -441,6 +441,31 @@ def test_inputs_taken_and_recorded_while_the_clock_stands_still(rig, tmp_path):
     assert len(speeds) == 20
 
 
+def test_take_timer_runs_only_on_the_sim_clock(rig):
+    # On the system clock the chunks take the inputs, and the steady-clock take timer is
+    # cancelled (one wake-up fewer of the executor per 0.1 s and twin); use_sim_time set at
+    # run time starts it, so the inputs are still taken while /clock stands still.
+    from rclpy.parameter import Parameter as P
+    r = rig(sim=False)
+    timer = r.twin._take_timer
+    assert timer.is_canceled()
+    for k in range(5):
+        r.speed_pub.publish(Float64(data=100.0 + k))
+        end = time.monotonic() + 0.02
+        while time.monotonic() < end:
+            r.ex.spin_once(timeout_sec=0.005)
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end and r.twin.runner.speed.accepted < 5:
+        r.ex.spin_once(timeout_sec=0.01)
+    assert r.twin.chunk_count > 0 and r.twin.runner.speed.accepted == 5  # taken by chunks
+    assert r.twin.set_parameters([P('use_sim_time', value=True)])[0].successful
+    assert not timer.is_canceled()
+    assert r.twin.set_parameters([P('use_sim_time', value=False)])[0].successful
+    assert timer.is_canceled()
+    s = rig()  # use_sim_time from the start
+    assert not s.twin._take_timer.is_canceled()
+
+
 def test_recording_replays_to_the_live_outputs(rig, tmp_path):
     replay_mod = pytest.importorskip('bearing_twin.bag.replay')
     reader = pytest.importorskip('bearing_twin.bag.reader')

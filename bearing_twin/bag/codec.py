@@ -312,6 +312,24 @@ class OutputEncoder:
                 return generic
         return out
 
+    def outputs(self, result: Any) -> dict[str, bytes]:
+        """
+        CDR bytes of the model output topics due with one result, by topic name.
+
+        Checked as :meth:`messages` is; empty once a check has failed (the caller then
+        builds those messages its own way). For the live node, which publishes them raw.
+        """
+        if not self.direct:
+            return {}
+        self.count += 1
+        rows = [row for row in tp.PUBLISHED if row.name in _DIRECT and row.is_due(result)]
+        out = {row.name: self._direct(row, result) for row in rows}
+        if self.count == 1 or self.count % self.CHECK_EVERY == 0:
+            if any(encode(row.msgtype, row.fill(result)) != out[row.name] for row in rows):
+                self.direct = False
+                return {}
+        return out
+
     def _direct(self, row: tp.Topic, result: Any) -> bytes:
         kind, field = _DIRECT[row.name]
         out = result.outputs

@@ -24,6 +24,7 @@ ns               id    type              what
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from geometry_msgs.msg import Point
@@ -137,16 +138,20 @@ class MarkerBuilder:
 
 class LivePicture:
     """
-    The node's ``~/markers`` publisher: keeps the newest result and its state, draws it.
+    The node's ``~/markers`` publisher: draws a chunk's result at most ``markers_rate`` a second.
 
-    :meth:`keep` is a result listener of the node (called right after each result is
-    published, while the model state is the one the result was taken from); :meth:`publish`
-    is the node's markers timer (``markers_rate``, node clock). A result is drawn once.
+    :meth:`keep` is a result listener of the node, called right after each result is
+    published, while the model state is the one the result was taken from. A result whose
+    time (node clock) is the first past a multiple of 1 / ``markers_rate`` is drawn, if
+    something subscribes to ``~/markers``; else the next result is, and so on. No timer of
+    its own: in one executor with other twins (gearbox_twin) each timer is one more wake-up
+    of rclpy's executor, which costs more than the drawing it would trigger.
     """
 
     def __init__(self, node: Any, values: dict) -> None:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         self.node = node
+        self.period = 1.0 / float(values['markers_rate'])
         self.frame_id = str(values['markers_frame']).strip()
         if not self.frame_id:
             raise ParameterError('markers_frame must name a frame (it is empty), or set '
@@ -161,11 +166,15 @@ class LivePicture:
         self.skipped = 0
         """Pictures not drawn because nothing subscribed to ``~/markers``."""
         self._kept: tuple[Any, np.ndarray] | None = None
-        self._drawn_t: float | None = None
+        self._next_t = -math.inf
 
     def keep(self, result: Any) -> None:
-        """Keep a result and a copy of the model state it comes from."""
+        """Keep a result and a copy of the model state it comes from; draw it if due."""
+        if result.t < self._next_t:
+            return
         self._kept = (result, self.node.runner.twin.state.copy())
+        if self.publish():
+            self._next_t = (math.floor(result.t / self.period) + 1.0) * self.period
 
     def picture(self) -> Picture | None:
         """Return the picture of the kept result (None before the first)."""
@@ -174,19 +183,19 @@ class LivePicture:
         result, state = self._kept
         return picture_of_result(self.node.runner.params, state, result, self.load_scale)
 
-    def publish(self) -> None:
+    def publish(self) -> bool:
         """
-        Publish the picture of the newest result, if it was not drawn yet and is watched.
+        Publish the picture of the kept result if something watches; return whether it did.
 
         Nothing is drawn while no subscription matches ``~/markers`` (a viewer that joins
-        gets the newest picture at the next tick): a 36-element array costs about 1.3 ms to
+        gets the picture of the next chunk): a 36-element array costs about 1.3 ms to
         publish from Python, a tenth of a 10 ms chunk of the roller bearing's twin.
         """
-        if self._kept is None or self._kept[0].t == self._drawn_t:
-            return
+        if self._kept is None:
+            return False
         if self.pub.get_subscription_count() == 0:
             self.skipped += 1
-            return
+            return False
         try:
             pic = self.picture()
             if self.builder is None:
@@ -196,6 +205,6 @@ class LivePicture:
             if self.node.context.ok():
                 self.node.get_logger().error(f'~/markers not published: {exc}',
                                              throttle_duration_sec=5.0)
-            return
-        self._drawn_t = pic.t
+            return False
         self.published += 1
+        return True

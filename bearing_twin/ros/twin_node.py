@@ -38,6 +38,7 @@ from .memory import trim_heap, TRIM_PERIOD_S
 from .messages import (descriptor, fill_message, input_qos, LATCHED_QOS, message_class,
                        NUMERIC_LOOKING, QOS)
 from .stop import spin_until, stop_on_signals
+from ..bag.codec import OutputEncoder
 from ..engine import settings as S
 from ..engine.diagnostics import recording_status
 from ..engine.runner import runner_from_parameters, StepResult
@@ -138,6 +139,7 @@ class TwinNode(Node):
 
         self._topic_pubs = {}
         self._messages: dict[str, Any] = {}
+        self._encoder = OutputEncoder()
         for topic in T.PUBLISHED:
             self._topic_pubs[topic.name] = self.create_publisher(
                 message_class(topic.msgtype), topic.name, QOS[topic.qos],
@@ -162,16 +164,18 @@ class TwinNode(Node):
         if values['markers_rate'] > 0.0:
             from .markers import LivePicture
             self.markers = LivePicture(self, values)
-            self.result_listeners.append(self.markers.keep)
-            self.create_timer(1.0 / values['markers_rate'], self.markers.publish)
+            self.result_listeners.append(self.markers.keep)  # (drawn at markers_rate)
 
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.timer = self.create_timer(values['chunk_period'], self._on_timer)
         # Takes the inputs also while the node's clock stands still (use_sim_time and no
-        # /clock): a sample is recorded when it arrives, not lost from a full queue.
+        # /clock): a sample is recorded when it arrives, not lost from a full queue. On the
+        # system clock the chunks take them; the timer is then cancelled, sparing rclpy's
+        # executor its wake-ups (use_sim_time set at run time starts it again).
         self._take_timer = self.create_timer(TAKE_PERIOD_S, self._on_take_timer,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._take_on_sim_time(self.get_clock().ros_time_is_active)
         # freed memory back to the system now and then: RSS stays at what the node uses
         self._trim_timer = self.create_timer(TRIM_PERIOD_S, self._on_trim_timer,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -425,7 +429,17 @@ class TwinNode(Node):
             self.get_logger().error(reason)
             return SetParametersResult(successful=False, reason=reason)
 
+    def _take_on_sim_time(self, sim: bool) -> None:
+        """Run the take timer on the sim clock (``use_sim_time``), cancel it on the system one."""
+        if sim:
+            self._take_timer.reset()
+        else:
+            self._take_timer.cancel()
+
     def _set_parameters(self, params: list) -> SetParametersResult:
+        for p in params:
+            if p.name == 'use_sim_time' and isinstance(p.value, bool):
+                self._take_on_sim_time(p.value)
         values = {p.name: p.value for p in params if p.name in S.PARAMETER_SPECS}
         if not values:
             return SetParametersResult(successful=True)
@@ -463,6 +477,20 @@ class TwinNode(Node):
             self._record(pub.topic_name, topic.msgtype, t_ns, data)
         return sent
 
+    def _send_raw(self, topic: T.Topic, data: bytes, t_ns: int) -> bool:
+        """Publish (and record) the CDR bytes of a message, as :meth:`_send` does a message."""
+        pub = self._topic_pubs[topic.name]
+        sent = True
+        try:
+            pub.publish(data)
+        except Exception:  # noqa: B902
+            if self.context.ok():
+                raise
+            sent = False  # shut down during this chunk: recorded all the same (_send)
+        if self.recorder is not None:
+            self._record(pub.topic_name, topic.msgtype, t_ns, data)
+        return sent
+
     def _with_recording_status(self, topic: T.Topic, fields: dict, result: StepResult) -> dict:
         """/diagnostics gets an ERROR status once a write error has stopped the recording."""
         if not self.recording_error or topic is not T.DIAGNOSTICS:
@@ -473,8 +501,19 @@ class TwinNode(Node):
     def publish(self, result: StepResult) -> None:
         """Publish (and record) every topic due with one result (the topic table says which)."""
         t_ns = ns_of_seconds(result.t)
-        sent = [self._send(topic, self._with_recording_status(topic, fields, result), t_ns)
-                for topic, fields in T.result_messages(result)]
+        # the model outputs as CDR bytes straight from the result, published raw (a quarter
+        # of the cost of filling and publishing rclpy messages); the rest as messages
+        raw = self._encoder.outputs(result)
+        sent = []
+        for topic in T.PUBLISHED:
+            if not topic.is_due(result):
+                continue
+            data = raw.get(topic.name)
+            if data is not None:
+                sent.append(self._send_raw(topic, data, t_ns))
+            else:
+                fields = self._with_recording_status(topic, topic.fill(result), result)
+                sent.append(self._send(topic, fields, t_ns))
         if not all(sent):
             return  # shut down during this chunk: recorded, not published
         # one severity per log call site: rclpy refuses a call site used at two (issue 10)
