@@ -41,7 +41,7 @@ from std_msgs.msg import Float64
 
 from .messages import input_qos
 from .stop import spin_until, stop_on_signals
-from .twin_node import TwinNode
+from .twin_node import NO_PUBLISHER_EVENTS, TwinNode
 from ..engine.gearbox import (Gearbox, GearboxError, Inputs, load_gearbox, TwinSpec,
                               with_parameters)
 from ..interface import topics as T
@@ -69,7 +69,8 @@ class GearboxHost(Node):
     def start_loads(self, loads: list[tuple[str, float]], rate: float) -> None:
         """Publish each (topic, N) of ``loads`` at ``rate`` Hz (sensor-data QoS)."""
         for topic, value in loads:
-            pub = self.create_publisher(Float64, topic, input_qos(10))
+            pub = self.create_publisher(Float64, topic, input_qos(10),
+                                        event_callbacks=NO_PUBLISHER_EVENTS)
             self._loads.append((pub, Float64(data=value)))
         if self._loads:
             self._publish_loads()

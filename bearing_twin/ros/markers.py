@@ -149,6 +149,7 @@ class LivePicture:
     """
 
     def __init__(self, node: Any, values: dict) -> None:
+        from rclpy.event_handler import PublisherEventCallbacks
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         self.node = node
         self.period = 1.0 / float(values['markers_rate'])
@@ -160,7 +161,10 @@ class LivePicture:
         self.pub = node.create_publisher(
             MarkerArray, '~/markers',
             QoSProfile(depth=MARKER_QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
-                       history=HistoryPolicy.KEEP_LAST))
+                       history=HistoryPolicy.KEEP_LAST),
+            # no QoS event handlers: each would be one more entity in every wait of the
+            # executor (as for the node's other publishers)
+            event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
         self.builder: MarkerBuilder | None = None
         self.published = 0
         self.skipped = 0
