@@ -122,6 +122,29 @@ def test_the_bench_feeds_the_example_from_one_joint_state_and_two_load_topics():
     assert sorted(feed['loads'].values()) == [(200.0, 'topic')] * 4 + [(10000.0, 'constant')] * 2
 
 
+@pytest.mark.ros
+def test_the_bench_reads_the_cpu_of_the_main_thread_apart():
+    # a thread that spins while the main one sleeps: the process's CPU holds it, the main
+    # thread's does not (bench-node flags a saturated main thread from this figure)
+    import threading
+    from bearing_twin.ros.bench_node import _cpu_seconds
+    pid = os.getpid()
+    done = threading.Event()
+
+    def spin():
+        while not done.is_set():
+            sum(range(1000))
+    p0, m0 = _cpu_seconds(pid), _cpu_seconds(pid, pid)
+    worker = threading.Thread(target=spin)
+    worker.start()
+    time.sleep(0.5)
+    done.set()
+    worker.join()
+    p1, m1 = _cpu_seconds(pid), _cpu_seconds(pid, pid)
+    assert p1 - p0 >= 0.2 and m1 - m0 <= 0.1
+    assert _cpu_seconds(pid, 2 ** 22 + 7) is None  # no such thread
+
+
 @pytest.mark.parametrize('data,match', [
     ([], 'mapping with a list "twins"'),
     ({'bearings': []}, "unknown key 'bearings'"),

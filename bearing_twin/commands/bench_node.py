@@ -23,6 +23,12 @@ process) and measures, over ``--duration`` s after every twin's warm-up,
 - for every twin, from its own health diagnostics: the model time it dropped (the clock time
   its chunks could not integrate, s), model time over wall time, the median chunk span,
   compute time per chunk and lag (ms). A twin keeps real time when it drops no model time;
+- the CPU of the process's main thread, which runs the executor with every callback and every
+  model: at about one core it is saturated, the twins' chunks stretch, and the process CPU
+  no longer shows what they need;
+- the fixed-step reference case (``bearing-twin bench``) timed 3 times before and 3 after the
+  window in this process, and the process CPU scaled to the machine the speed goals are
+  stated for (where that case runs at 12.7 x);
 - the CPU per second of model time (CPU over the mean model/wall ratio), in cores: what
   keeping every twin in real time takes, a figure that holds on a busy machine too, where
   the process gets less than the core it needs and its twins fall behind together.
@@ -37,6 +43,7 @@ import math
 import os
 import statistics
 
+from .bench import _Reference
 from ..model import RPM
 from ..ros.domain import private_domain_id
 
@@ -46,6 +53,10 @@ HELP = 'measure the live node: CPU per second of real time and shaft-speed step 
 GOAL_CORES = 0.5
 GOAL_CHUNKS = 2.0
 GOAL_GEARBOX_CORES = 1.0
+SATURATED = 0.97
+"""A main thread this busy (cores) cannot keep every twin's chunks on time."""
+REFERENCE_REPEATS = 3
+"""Runs of the fixed-step reference case (bench.py) timed before and after the window."""
 DEFAULT_SHAFT_RPM = 1500.0
 
 
@@ -107,6 +118,19 @@ def run(args: argparse.Namespace) -> int:
         verdict = 'meets' if cores <= GOAL_CORES else 'MISSES'
         print(f'CPU: {cores:.3f} core ({cores * 1e3:.0f} ms of CPU per s of real time, over '
               f'{wall1 - wall0:.1f} s; {verdict} the goal of <= {GOAL_CORES} core)')
+        if m.main_cores is not None:
+            full = m.main_cores >= SATURATED
+            print(f'of which the main thread (the executor: every callback and model): '
+                  f'{m.main_cores:.3f} core'
+                  + (' -- SATURATED: the twins need more than it got, and their chunks '
+                     'stretch; the CPU above is a floor' if full else ''))
+        # the speed goals are stated for a machine where the reference case runs at
+        # known_x: the process's CPU there, taking its work to scale with that case's speed
+        at_goal = cores * ref_x / reference.known_x
+        print(f'reference case ("{reference.case.label}", {REFERENCE_REPEATS} runs before and '
+              f'{REFERENCE_REPEATS} after the window): {ref_x:.2f} x here (median), '
+              f'{reference.known_x:g} x on the machine the goals are stated for: CPU of the '
+              f'gearbox process there {at_goal:.3f} core')
     else:
         print('CPU: not measured (no /proc on this system)')
     if latencies:
@@ -192,10 +216,14 @@ def run_gearbox(args: argparse.Namespace) -> int:
         gearbox = load_gearbox(args.gearbox, INPUTS)
         if args.integrator:
             gearbox = with_parameters(gearbox, {'integrator': args.integrator})
+        reference = _Reference()
+        ref = [reference.realtime() for _ in range(REFERENCE_REPEATS)]
         m = measure_gearbox(args.gearbox, speed_of_joint, args.load, args.duration, args.rate,
                             domain, args.integrator)
+        ref += [reference.realtime() for _ in range(REFERENCE_REPEATS)]
     except GearboxError as exc:
         raise CommandError(str(exc)) from None
+    ref_x = statistics.median(ref)
     code = 0
     load_avg = os.getloadavg()[0] if hasattr(os, 'getloadavg') else math.nan
     print(f'machine: {os.cpu_count()} cores, load average {load_avg:.2f} at the end (other '
@@ -206,6 +234,19 @@ def run_gearbox(args: argparse.Namespace) -> int:
         print(f'CPU of the gearbox process: {cores:.3f} core ({cores * 1e3:.0f} ms of CPU per s '
               f'of real time, over {m.wall1 - m.wall0:.1f} s; {verdict} the goal of <= '
               f'{GOAL_GEARBOX_CORES:g} core)')
+        if m.main_cores is not None:
+            full = m.main_cores >= SATURATED
+            print(f'of which the main thread (the executor: every callback and model): '
+                  f'{m.main_cores:.3f} core'
+                  + (' -- SATURATED: the twins need more than it got, and their chunks '
+                     'stretch; the CPU above is a floor' if full else ''))
+        # the speed goals are stated for a machine where the reference case runs at
+        # known_x: the process's CPU there, taking its work to scale with that case's speed
+        at_goal = cores * ref_x / reference.known_x
+        print(f'reference case ("{reference.case.label}", {REFERENCE_REPEATS} runs before and '
+              f'{REFERENCE_REPEATS} after the window): {ref_x:.2f} x here (median), '
+              f'{reference.known_x:g} x on the machine the goals are stated for: CPU of the '
+              f'gearbox process there {at_goal:.3f} core')
     else:
         print('CPU: not measured (no /proc on this system)')
     print(f'{"twin":<36} {"bearing":<11} {"integrator":<10} {"shaft":>7} {"load":>9} '

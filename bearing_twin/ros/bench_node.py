@@ -55,10 +55,16 @@ def stop_process(proc: subprocess.Popen, sig: int, timeout: float) -> None:
         proc.wait()
 
 
-def _cpu_seconds(pid: int) -> float | None:
-    """User + system CPU time of a process, s (None where /proc is not available)."""
+def _cpu_seconds(pid: int, thread: int | None = None) -> float | None:
+    """
+    User + system CPU time of a process, s (None where /proc is not available).
+
+    With ``thread`` (a thread id of the process; the process id is its main thread's), that
+    thread's alone.
+    """
+    path = f'/proc/{pid}/stat' if thread is None else f'/proc/{pid}/task/{thread}/stat'
     try:
-        with open(f'/proc/{pid}/stat') as f:
+        with open(path) as f:
             fields = f.read().rsplit(')', 1)[1].split()
     except OSError:
         return None
@@ -161,6 +167,8 @@ class GearboxMeasurement:
         speeds: per twin, the shaft speed fed to it, rad/s.
         loads: per twin, the radial load fed to it, N, and where from ('topic', 'constant').
         returncode: exit code of the gearbox process on SIGINT.
+        main_cores: CPU of the process's main thread (the executor's: every callback, every
+            model) per second of real time, cores (None: no /proc).
 
     """
 
@@ -172,6 +180,7 @@ class GearboxMeasurement:
     speeds: dict
     loads: dict
     returncode: int
+    main_cores: float | None = None
 
 
 def _absolute(namespace: str, name: str) -> str:
@@ -306,12 +315,16 @@ def measure_gearbox(path: str, speed_of_joint, load: float, duration: float, rat
         for h in health.values():
             h.clear()
         cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
+        main0 = _cpu_seconds(proc.pid, proc.pid)
         spin_for(duration)
         cpu1, wall1 = _cpu_seconds(proc.pid), time.monotonic()
+        main1 = _cpu_seconds(proc.pid, proc.pid)
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
         stop_process(proc, signal.SIGINT, 20.0)
+    main = (None if main0 is None or main1 is None
+            else (main1 - main0) / (wall1 - wall0))
     return GearboxMeasurement(cpu0, cpu1, wall0, wall1, health, feed['speeds'],
-                              feed['loads'], proc.returncode)
+                              feed['loads'], proc.returncode, main)
