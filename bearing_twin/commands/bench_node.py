@@ -118,19 +118,6 @@ def run(args: argparse.Namespace) -> int:
         verdict = 'meets' if cores <= GOAL_CORES else 'MISSES'
         print(f'CPU: {cores:.3f} core ({cores * 1e3:.0f} ms of CPU per s of real time, over '
               f'{wall1 - wall0:.1f} s; {verdict} the goal of <= {GOAL_CORES} core)')
-        if m.main_cores is not None:
-            full = m.main_cores >= SATURATED
-            print(f'of which the main thread (the executor: every callback and model): '
-                  f'{m.main_cores:.3f} core'
-                  + (' -- SATURATED: the twins need more than it got, and their chunks '
-                     'stretch; the CPU above is a floor' if full else ''))
-        # the speed goals are stated for a machine where the reference case runs at
-        # known_x: the process's CPU there, taking its work to scale with that case's speed
-        at_goal = cores * ref_x / reference.known_x
-        print(f'reference case ("{reference.case.label}", {REFERENCE_REPEATS} runs before and '
-              f'{REFERENCE_REPEATS} after the window): {ref_x:.2f} x here (median), '
-              f'{reference.known_x:g} x on the machine the goals are stated for: CPU of the '
-              f'gearbox process there {at_goal:.3f} core')
     else:
         print('CPU: not measured (no /proc on this system)')
     if latencies:
