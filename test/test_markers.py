@@ -275,6 +275,22 @@ def test_no_picture_is_drawn_while_nothing_watches(rig):
     assert newest in r.states and newest > _ns(_stamp(T0 + 0.3))
 
 
+def test_markers_go_on_after_the_clock_jumps_back(rig):
+    # a sim clock restarted earlier (a bag played again): the twin resets, and the pictures
+    # go on at once, stamped with the new times, not after the clock passes the old ones
+    r = rig(markers_rate=20.0)
+    run_up(r, 0.2, 1000.0, 5.0)
+    r.spin_until(lambda: len(r.markers) >= 3)
+    n = len(r.markers)
+    last = _ns(r.markers[-1].markers[0].header.stamp)
+    back = T0 + 0.05
+    for k in range(8):  # two slots of 50 ms
+        r.chunk(back + 0.01 * k)
+    r.spin_until(lambda: len(r.markers) >= n + 2)
+    newest = _ns(r.markers[-1].markers[0].header.stamp)
+    assert newest < last and newest >= _ns(_stamp(back))
+
+
 def test_an_empty_frame_is_refused_at_start_up(context):
     from bearing_twin.model import ParameterError
     with pytest.raises(ParameterError, match='markers_frame must name a frame'):

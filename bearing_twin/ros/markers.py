@@ -141,9 +141,9 @@ class LivePicture:
     The node's ``~/markers`` publisher: draws a chunk's result at most ``markers_rate`` a second.
 
     :meth:`keep` is a result listener of the node, called right after each result is
-    published, while the model state is the one the result was taken from. A result whose
-    time (node clock) is the first past a multiple of 1 / ``markers_rate`` is drawn, if
-    something subscribes to ``~/markers``; else the next result is, and so on. No timer of
+    published, while the model state is the one the result was taken from. The first result
+    in each slot of 1 / ``markers_rate`` s of the node clock is drawn, if something
+    subscribes to ``~/markers``; else the next result is, and so on. No timer of
     its own: in one executor with other twins (gearbox_twin) each timer is one more wake-up
     of rclpy's executor, which costs more than the drawing it would trigger.
     """
@@ -170,15 +170,21 @@ class LivePicture:
         self.skipped = 0
         """Pictures not drawn because nothing subscribed to ``~/markers``."""
         self._kept: tuple[Any, np.ndarray] | None = None
-        self._next_t = -math.inf
+        self._drawn_slot: float | None = None
 
     def keep(self, result: Any) -> None:
-        """Keep a result and a copy of the model state it comes from; draw it if due."""
-        if result.t < self._next_t:
+        """
+        Keep a result and a copy of the model state it comes from; draw it if due.
+
+        Due: the first result in its slot of 1 / markers_rate s of the node clock (a clock
+        that jumps back, a reset's restart, is in another slot: drawn at once).
+        """
+        slot = math.floor(result.t / self.period)
+        if slot == self._drawn_slot:
             return
         self._kept = (result, self.node.runner.twin.state.copy())
         if self.publish():
-            self._next_t = (math.floor(result.t / self.period) + 1.0) * self.period
+            self._drawn_slot = slot
 
     def picture(self) -> Picture | None:
         """Return the picture of the kept result (None before the first)."""
