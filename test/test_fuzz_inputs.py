@@ -65,6 +65,19 @@ def _check(adapter, msg):
     return live
 
 
+def test_other_encapsulations_are_left_to_the_full_decode():
+    # XCDR2 or parameter-list bytes are not read as plain CDR: the reader refuses them and
+    # the caller's deserialiser decides (here one that returns a message of its own)
+    data = serialization.serialize_message(Float64(data=2.5))
+    assert wire.float64_value(data) == 2.5
+    adapter = ip.Float64Input(ip.SPEED, ip.sources(ip.SPEED)[0].topic)
+    for head in (b'\x00\x07', b'\x00\x03', b'\x01\x01'):
+        other = head + data[2:]
+        with pytest.raises(wire.WireError, match='not plain CDR'):
+            wire.float64_value(other)
+        assert wire.input_parts(adapter, other, lambda d: Float64(data=7.0)) == 7.0
+
+
 @FUZZ
 @given(value=floats)
 def test_float64_any_value(value):

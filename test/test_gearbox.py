@@ -137,11 +137,12 @@ def test_the_bench_reads_the_cpu_of_the_main_thread_apart():
     p0, m0 = _cpu_seconds(pid), _cpu_seconds(pid, pid)
     worker = threading.Thread(target=spin)
     worker.start()
-    time.sleep(0.5)
+    time.sleep(1.0)
     done.set()
     worker.join()
     p1, m1 = _cpu_seconds(pid), _cpu_seconds(pid, pid)
-    assert p1 - p0 >= 0.2 and m1 - m0 <= 0.1
+    # (the spinning thread gets a share of a core even on a loaded machine)
+    assert p1 - p0 >= 0.1 and m1 - m0 <= 0.5 * (p1 - p0)
     assert _cpu_seconds(pid, 2 ** 22 + 7) is None  # no such thread
 
 

@@ -165,7 +165,7 @@ def test_markers_follow_the_orbit_angles_and_the_published_slip(rig):
     run_up(r, 0.6, 3000.0, 0.2)  # light load: the elements skid
     r.spin_until(lambda: len(r.markers) >= 10)
     sim_s = 0.6
-    # 20 Hz on the sim clock over 0.6 s: 12 arrays (each timer tick draws the newest chunk)
+    # 20 Hz on the sim clock over 0.6 s: 12 arrays (the first chunk in each 50 ms slot)
     assert 10 <= len(r.markers) <= 14
     full = r.twin.runner.settings.alarm.error_pct
     slips_by_t = {}

@@ -27,7 +27,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64
+from std_msgs.msg import Bool, Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
 pytestmark = pytest.mark.ros
@@ -460,10 +460,17 @@ def test_take_timer_runs_only_on_the_sim_clock(rig):
     assert r.twin.chunk_count > 0 and r.twin.runner.speed.accepted == 5  # taken by chunks
     assert r.twin.set_parameters([P('use_sim_time', value=True)])[0].successful
     assert not timer.is_canceled()
+    # a change refused as a whole leaves it as it was (the clock stays the sim one)
+    refused = r.twin.set_parameters_atomically([P('use_sim_time', value=False),
+                                                P('alarm.hold_s', value=-1.0)])
+    assert not refused.successful and r.twin.get_clock().ros_time_is_active
+    assert not timer.is_canceled()
     assert r.twin.set_parameters([P('use_sim_time', value=False)])[0].successful
     assert timer.is_canceled()
     s = rig()  # use_sim_time from the start
     assert not s.twin._take_timer.is_canceled()
+    slow = rig(sim=False, chunk_period=0.5)  # chunks longer than the take period: kept
+    assert not slow.twin._take_timer.is_canceled()
 
 
 def test_recording_replays_to_the_live_outputs(rig, tmp_path):
@@ -472,6 +479,14 @@ def test_recording_replays_to_the_live_outputs(rig, tmp_path):
     record = tmp_path / 'rec'
     r = rig(speed_source='joint_state', joint_name='shaft', record_dir=str(record),
             diagnostics_period=0.05)
+    name = r.twin.get_fully_qualified_name()
+    ns = name.rsplit('/', 1)[0]
+    wire = {}  # the bytes subscribers get, per output topic
+    for topic, cls in (('element_spin', JointState), ('element_slip', Float64MultiArray),
+                       ('cage_slip', Float64)):
+        r.io.create_subscription(cls, f'{ns}/{topic}',
+                                 lambda data, topic=topic: wire.setdefault(topic, []).append(data),
+                                 100, raw=True)
     r.set_clock(T_START)
     r.load(1.0)
     r.joint(T_START, 0.0)
@@ -482,14 +497,21 @@ def test_recording_replays_to_the_live_outputs(rig, tmp_path):
         r.joint(t - 0.004, 200.0 * min(1.0, k / 20))
         r.chunk(t)
     published = r.twin.published
+    r.spin_until(lambda: all(len(wire.get(t, [])) == published for t in
+                             ('element_spin', 'element_slip', 'cage_slip')))
+    # the model outputs went out as bytes made from the results, checked against rosbags'
+    # serialiser, and never fell back
+    assert r.twin._encoder.direct and r.twin._encoder.count == published
     r.twin.close()
+    recorded = {}
     with reader.open_bag(record) as rec:
         topics = set(rec.topics)
         counts = dict.fromkeys(topics, 0)
-        for topic, _msgtype, _t_ns, _data in rec.messages():
+        for topic, _msgtype, _t_ns, data in rec.messages():
             counts[topic] += 1
-    name = r.twin.get_fully_qualified_name()
-    ns = name.rsplit('/', 1)[0]
+            recorded.setdefault(topic, []).append(bytes(data))
+    for topic, datas in wire.items():
+        assert [bytes(d) for d in datas] == recorded[f'{ns}/{topic}'], topic
     assert counts[f'{ns}/cage_speed'] == published
     assert counts[f'{ns}/element_spin'] == published
     assert counts[f'{ns}/joint_states'] == 30

@@ -316,8 +316,10 @@ class OutputEncoder:
         """
         CDR bytes of the model output topics due with one result, by topic name.
 
-        Checked as :meth:`messages` is; empty once a check has failed (the caller then
-        builds those messages its own way). For the live node, which publishes them raw.
+        Checked on the first result and every :data:`CHECK_EVERY` th against rosbags'
+        serialiser of the topic rows' fields (:func:`encode_generic`, which shares no code
+        with this path); empty once a check has failed (the caller then builds those
+        messages its own way). For the live node, which publishes them raw.
         """
         if not self.direct:
             return {}
@@ -325,7 +327,8 @@ class OutputEncoder:
         rows = [row for row in tp.PUBLISHED if row.name in _DIRECT and row.is_due(result)]
         out = {row.name: self._direct(row, result) for row in rows}
         if self.count == 1 or self.count % self.CHECK_EVERY == 0:
-            if any(encode(row.msgtype, row.fill(result)) != out[row.name] for row in rows):
+            if any(encode_generic(row.msgtype, row.fill(result)) != out[row.name]
+                   for row in rows):
                 self.direct = False
                 return {}
         return out

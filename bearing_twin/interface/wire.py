@@ -33,6 +33,9 @@ class WireError(ValueError):
 
 
 def _endian(data: bytes) -> str:
+    """'<' or '>' of plain CDR (XCDR1) bytes; WireError for any other encapsulation."""
+    if data[0] != 0 or data[1] not in (0, 1):
+        raise WireError(f'not plain CDR: encapsulation {bytes(data[:2]).hex()}')
     return '<' if data[1] == 1 else '>'
 
 

@@ -60,7 +60,12 @@ NO_PUBLISHER_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 NO_SUBSCRIPTION_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 TAKE_PERIOD_S = 0.1
-"""Longest time (steady clock, s) an input message waits in its queue to be taken."""
+"""
+Longest time (steady clock, s) an input message waits in its queue to be taken.
+
+On the system clock with chunks of at most this period the chunks take them, and the timer
+is cancelled (:meth:`TwinNode._take_on_sim_time`).
+"""
 
 PLAUSIBLE_NS = 1_000_000_000
 """A middleware stamp up to this long (ns) before the previous take is taken as the arrival."""
@@ -140,6 +145,7 @@ class TwinNode(Node):
         self._topic_pubs = {}
         self._messages: dict[str, Any] = {}
         self._encoder = OutputEncoder()
+        self._raw_lost = False
         for topic in T.PUBLISHED:
             self._topic_pubs[topic.name] = self.create_publisher(
                 message_class(topic.msgtype), topic.name, QOS[topic.qos],
@@ -176,6 +182,7 @@ class TwinNode(Node):
         self._take_timer = self.create_timer(TAKE_PERIOD_S, self._on_take_timer,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._take_on_sim_time(self.get_clock().ros_time_is_active)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         # freed memory back to the system now and then: RSS stays at what the node uses
         self._trim_timer = self.create_timer(TRIM_PERIOD_S, self._on_trim_timer,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -430,16 +437,27 @@ class TwinNode(Node):
             return SetParametersResult(successful=False, reason=reason)
 
     def _take_on_sim_time(self, sim: bool) -> None:
-        """Run the take timer on the sim clock (``use_sim_time``), cancel it on the system one."""
-        if sim:
+        """
+        Run the take timer on the sim clock (``use_sim_time``), cancel it on the system one.
+
+        Kept on the system clock too where a chunk is longer than the timer's period, so
+        that no input waits longer than :data:`TAKE_PERIOD_S` in its queue.
+        """
+        if sim or self.runner.settings.chunk_period > TAKE_PERIOD_S:
             self._take_timer.reset()
         else:
             self._take_timer.cancel()
 
+    def _on_parameters_set(self, params: list) -> None:
+        """After a change that took effect (none that was refused): follow use_sim_time."""
+        try:
+            for p in params:
+                if p.name == 'use_sim_time' and isinstance(p.value, bool):
+                    self._take_on_sim_time(p.value)
+        except Exception as exc:  # noqa: B902 - no exception leaves a callback
+            self.get_logger().error(f'take timer not set: {_one_line(exc)}')
+
     def _set_parameters(self, params: list) -> SetParametersResult:
-        for p in params:
-            if p.name == 'use_sim_time' and isinstance(p.value, bool):
-                self._take_on_sim_time(p.value)
         values = {p.name: p.value for p in params if p.name in S.PARAMETER_SPECS}
         if not values:
             return SetParametersResult(successful=True)
@@ -504,6 +522,10 @@ class TwinNode(Node):
         # the model outputs as CDR bytes straight from the result, published raw (a quarter
         # of the cost of filling and publishing rclpy messages); the rest as messages
         raw = self._encoder.outputs(result)
+        if not self._encoder.direct and not self._raw_lost:
+            self._raw_lost = True
+            self.get_logger().warning('model outputs differ from the generic encoder: '
+                                      'published as rclpy messages from now on')
         sent = []
         for topic in T.PUBLISHED:
             if not topic.is_due(result):
