@@ -145,7 +145,11 @@ stage, with no refused attempt (counted in W_RETAKES too)"""
 W_HOT = 8
 """accepted steps left in which an element near closing gets its prediction checked (set to
 :data:`HOT_STEPS` by each re-take; 0 after a reset)"""
-N_IWS = 9
+W_REFUSED = 9
+"""accepted steps left in which every element's prediction is checked before the second
+stage, not only those near closing (set to :data:`REFUSED_STEPS` by a re-take after a
+refused attempt; 0 after a reset)"""
+N_IWS = 10
 
 MAX_LEVEL = 8
 """A step is split into at most 2^MAX_LEVEL shorter steps."""
@@ -166,6 +170,7 @@ near closing (:func:`_jacobian`): the step's prediction is then checked before i
 stage, -. Checking is cheap (those elements alone); Harris 1966 at C0 and 2750 rpm, 200 steps:
 with 2, 41 of its 102 re-takes were found ahead, with 16, 86 (32: 88)."""
 HOT_STEPS = 100
+REFUSED_STEPS = 2
 """Steps after a re-take (of a refused attempt, or one ahead) in which closing contacts are
 looked for ahead (:data:`W_HOT`; 0 after a reset). Where closing contacts never spoil a step
 (light loads) no prediction is checked, and no block re-taken that the step did not need."""
@@ -217,6 +222,7 @@ class Workspace:
         self.iws[W_AGE] = STALE
         self.iws[W_STEPS] = 0
         self.iws[W_HOT] = 0
+        self.iws[W_REFUSED] = 0
 
     @property
     def jacobians(self) -> int:
@@ -1448,10 +1454,12 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             # An element near closing: does the prediction y + h k1 close (or stiffen) a race
             # contact? Then those elements' blocks are re-taken now, as a refused step's
             # would be (below), without the refused attempt.
-            checked = near > 0.0 and iws[W_HOT] > 0 and not retaken and sub > MIN_TICKS
+            every = iws[W_REFUSED] > 0
+            checked = ((near > 0.0 or every) and iws[W_HOT] > 0 and not retaken
+                       and sub > MIN_TICKS)
             if checked:
                 iws[W_CHECKS] += 1
-            ahead = checked and _stiffening(s, tmp, p, flags, law, True) > 0
+            ahead = checked and _stiffening(s, tmp, p, flags, law, not every) > 0
             if ahead:
                 _contact_blocks(tmp, omega_1, W_1, p, flags, jac, D, f0, hub0, Jw, law)
                 _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
@@ -1482,6 +1490,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 iws[W_STEPS] = sub
                 iws[W_RETAKES] += 1
                 iws[W_HOT] = HOT_STEPS
+                iws[W_REFUSED] = REFUSED_STEPS
                 retaken = True
                 continue
             retaken = False
@@ -1500,6 +1509,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 s[K.IPSIC] += K.TWO_PI
             iws[W_AGE] += 1
             iws[W_HOT] -= 1 if iws[W_HOT] > 0 else 0
+            iws[W_REFUSED] -= 1 if iws[W_REFUSED] > 0 else 0
             kk += sub
             rem -= sub
             n_steps += 1
