@@ -204,8 +204,10 @@ def test_an_open_contact_approaching_counts_as_near_closing_when_it_closes_in_ti
     """
     Roller 1's inner contact, lifted off by ``_state``, approaches at 0.1 m/s.
 
-    It counts as near closing exactly when its gap closes within h_near at that rate (the
-    gap and its rate computed here from the geometry); moving away from it, never.
+    It counts as near closing exactly when its gap closes within h_near at that rate and the
+    roller's radial acceleration (the gap, its rate and the acceleration computed here from
+    the geometry and kernel.rhs): delta + rate t - rdd t^2 / 2 = 0; moving away from it at
+    0.1 m/s, only once that acceleration has turned it round and closed the gap.
     """
     s, omega_i, W, p = _state('roller-1kN')
     n_b = int(p[K.P_NB])
@@ -214,26 +216,44 @@ def test_an_open_contact_approaching_counts_as_near_closing_when_it_closes_in_ti
     theta = s[o_eps + 1] + s[K.IPSIC] + 2 * math.pi / n_b
     ct, st = math.cos(theta), math.sin(theta)
 
-    def gap_and_rate():
+    def gap_rate_acceleration():
         delta = s[K.IX] * ct + s[K.IY] * st - s[o_r + 1]
         rate = (s[K.IXD] * ct + s[K.IYD] * st + (-s[K.IX] * st + s[K.IY] * ct)
                 * s[o_psid + 1] - s[o_rd + 1])
-        return delta, rate
+        return delta, rate, _rhs(s, omega_i, W, p)[o_rd + 1]
+
+    def closing_time(delta, rate, rdd):
+        # smallest t > 0 with delta + rate t - rdd t^2 / 2 = 0 (inf: never)
+        a, b, c = -0.5 * rdd, rate, delta
+        if a == 0.0:
+            return -c / b if b > 0.0 else math.inf
+        disc = b * b - 4.0 * a * c
+        if disc < 0.0:
+            return math.inf
+        roots = sorted(((-b - math.sqrt(disc)) / (2 * a), (-b + math.sqrt(disc)) / (2 * a)))
+        return next((t for t in roots if t > 0.0), math.inf)
 
     s[o_rd + 1] = 0.0
-    _, rate_0 = gap_and_rate()
+    _, rate_0, _ = gap_rate_acceleration()
     s[o_rd + 1] = rate_0 - 0.1  # approaching the inner race at 0.1 m/s
-    delta, rate = gap_and_rate()
+    delta, rate, rdd = gap_rate_acceleration()
     assert delta < 0.0 and rate == pytest.approx(0.1)
-    t_close = -delta / rate
+    t_close = closing_time(delta, rate, rdd)
+    assert t_close < math.inf
     base = _near(s, omega_i, W, p, 0.0)
     assert _near(s, omega_i, W, p, 0.99 * t_close) == base
     assert _near(s, omega_i, W, p, 1.01 * t_close) == base + 1
-    # Away from the inner race at 0.1 m/s: roller 1 no longer counts (its outer contact is
-    # loaded), the others as before.
+    # Away from the inner race at 0.1 m/s: roller 1 does not count within t_close (its outer
+    # contact is loaded); it does once its acceleration closes the gap, if it does.
     s[o_rd + 1] = rate_0 + 0.1
+    delta, rate, rdd = gap_rate_acceleration()
+    assert rate == pytest.approx(-0.1)
     assert _near(s, omega_i, W, p, 1.01 * t_close) == base
     assert _near(s, omega_i, W, p, 0.0) == base
+    t_away = closing_time(delta, rate, rdd)
+    if t_away < math.inf:
+        assert _near(s, omega_i, W, p, 0.99 * t_away) == base
+        assert _near(s, omega_i, W, p, 1.01 * t_away) == base + 1
 
 
 def _retaken(ws, sp, omega_p, W, p, flags):

@@ -145,11 +145,7 @@ stage, with no refused attempt (counted in W_RETAKES too)"""
 W_HOT = 8
 """accepted steps left in which an element near closing gets its prediction checked (set to
 :data:`HOT_STEPS` by each re-take; 0 after a reset)"""
-W_REFUSED = 9
-"""accepted steps left in which every element's prediction is checked before the second
-stage, not only those near closing (set to :data:`REFUSED_STEPS` by a re-take after a
-refused attempt; 0 after a reset)"""
-N_IWS = 10
+N_IWS = 9
 
 MAX_LEVEL = 8
 """A step is split into at most 2^MAX_LEVEL shorter steps."""
@@ -170,7 +166,6 @@ near closing (:func:`_jacobian`): the step's prediction is then checked before i
 stage, -. Checking is cheap (those elements alone); Harris 1966 at C0 and 2750 rpm, 200 steps:
 with 2, 41 of its 102 re-takes were found ahead, with 16, 86 (32: 88)."""
 HOT_STEPS = 100
-REFUSED_STEPS = 2
 """Steps after a re-take (of a refused attempt, or one ahead) in which closing contacts are
 looked for ahead (:data:`W_HOT`; 0 after a reset). Where closing contacts never spoil a step
 (light loads) no prediction is checked, and no block re-taken that the step did not need."""
@@ -222,7 +217,6 @@ class Workspace:
         self.iws[W_AGE] = STALE
         self.iws[W_STEPS] = 0
         self.iws[W_HOT] = 0
-        self.iws[W_REFUSED] = 0
 
     @property
     def jacobians(self) -> int:
@@ -437,8 +431,9 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
     Workspace.jac (rows J_S), so that D always equals its constant part plus the shares kept.
 
     Returns (elements beyond the series of the rotation, elements near closing): an element
-    is near closing if a race contact of its is open (no force) at s and approaches so fast
-    that it closes within ``h_near`` s at its present rate (0: none counted); :data:`JAC_ALL`
+    is near closing if a race contact of its is open (no force) at s and closes within
+    ``h_near`` s at its present rate and radial acceleration (the gap's second-order
+    extrapolation; 0: none counted); :data:`JAC_ALL`
     flags them in ``flags``. The integrator then checks the step's prediction for those
     elements' contacts before its second stage (:func:`_stiffening` of them alone).
 
@@ -599,8 +594,11 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
             Ni_yd = cn_i * st
             # Outer race contact.
             kn_o, cn_o = hertz_derivatives(r, rd, e.q_o, c.K_o, c.cd_o, n)
-            near = (((e.N_i <= 0.0) & (ddot_i > 0.0) & (delta_i + h_near * ddot_i > 0.0))
-                    | ((e.N_o <= 0.0) & (rd > 0.0) & (r + h_near * rd > 0.0)))
+            # (at its present rate and radial acceleration rdd: a roller pressed into a race
+            # by the forces on it closes the contact before its rate would say)
+            rdd_h = 0.5 * h_near * h_near * t[1]
+            near = (((e.N_i <= 0.0) & (delta_i + h_near * ddot_i - rdd_h > 0.0))
+                    | ((e.N_o <= 0.0) & (r + h_near * rd + rdd_h > 0.0)))
             n_near += 1.0 if (live & near) else 0.0
             buf[J_N * JL + k] = 1.0 if near else 0.0
             # Pocket contact (front: sg = 1, N_c1; rear: sg = -1, N_c2).
@@ -1454,12 +1452,10 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             # An element near closing: does the prediction y + h k1 close (or stiffen) a race
             # contact? Then those elements' blocks are re-taken now, as a refused step's
             # would be (below), without the refused attempt.
-            every = iws[W_REFUSED] > 0
-            checked = ((near > 0.0 or every) and iws[W_HOT] > 0 and not retaken
-                       and sub > MIN_TICKS)
+            checked = near > 0.0 and iws[W_HOT] > 0 and not retaken and sub > MIN_TICKS
             if checked:
                 iws[W_CHECKS] += 1
-            ahead = checked and _stiffening(s, tmp, p, flags, law, not every) > 0
+            ahead = checked and _stiffening(s, tmp, p, flags, law, True) > 0
             if ahead:
                 _contact_blocks(tmp, omega_1, W_1, p, flags, jac, D, f0, hub0, Jw, law)
                 _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
@@ -1490,7 +1486,6 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 iws[W_STEPS] = sub
                 iws[W_RETAKES] += 1
                 iws[W_HOT] = HOT_STEPS
-                iws[W_REFUSED] = REFUSED_STEPS
                 retaken = True
                 continue
             retaken = False
@@ -1509,7 +1504,6 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 s[K.IPSIC] += K.TWO_PI
             iws[W_AGE] += 1
             iws[W_HOT] -= 1 if iws[W_HOT] > 0 else 0
-            iws[W_REFUSED] -= 1 if iws[W_REFUSED] > 0 else 0
             kk += sub
             rem -= sub
             n_steps += 1
