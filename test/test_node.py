@@ -462,7 +462,7 @@ def test_take_timer_runs_only_on_the_sim_clock(rig):
     assert not timer.is_canceled()
     # a change refused as a whole leaves it as it was (the clock stays the sim one)
     refused = r.twin.set_parameters_atomically([P('use_sim_time', value=False),
-                                                P('alarm.hold_s', value=-1.0)])
+                                                P('alarm.warn_pct', value=50.0)])
     assert not refused.successful and r.twin.get_clock().ros_time_is_active
     assert not timer.is_canceled()
     assert r.twin.set_parameters([P('use_sim_time', value=False)])[0].successful
