@@ -285,9 +285,10 @@ class OutputEncoder:
     CDR bytes of the model output topics of results, without their field dicts.
 
     The bytes equal :func:`encode` of the topic row's fields (``topic.fill(result)``); this
-    is checked on the first result and every :data:`CHECK_EVERY` th, and on a mismatch the
-    encoder hands every later result to the generic path. For the offline replay, which
-    encodes thousands of results.
+    is checked against rosbags' serialiser on the first result and every
+    :data:`CHECK_EVERY` th (:meth:`outputs`), and on a mismatch the encoder hands every
+    later result to the generic path. For the offline replay, which encodes thousands of
+    results, and the live node, which publishes the bytes.
     """
 
     CHECK_EVERY = 1000
@@ -299,18 +300,9 @@ class OutputEncoder:
 
     def messages(self, result: Any) -> list[tuple[tp.Topic, bytes]]:
         """(topic row, CDR bytes) of everything the node publishes for one result."""
-        rows = [topic for topic in tp.PUBLISHED if topic.is_due(result)]
-        self.count += 1
-        if not self.direct:
-            return [(row, encode(row.msgtype, row.fill(result))) for row in rows]
-        out = [(row, self._direct(row, result) if row.name in _DIRECT
-                else encode(row.msgtype, row.fill(result))) for row in rows]
-        if self.count == 1 or self.count % self.CHECK_EVERY == 0:
-            generic = [(row, encode(row.msgtype, row.fill(result))) for row in rows]
-            if generic != out:
-                self.direct = False
-                return generic
-        return out
+        direct = self.outputs(result)
+        return [(row, direct.get(row.name) or encode(row.msgtype, row.fill(result)))
+                for row in tp.PUBLISHED if row.is_due(result)]
 
     def outputs(self, result: Any) -> dict[str, bytes]:
         """

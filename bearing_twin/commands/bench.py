@@ -282,7 +282,7 @@ same all along the run-up: measured interleaved, 0.1 s ran at 1.006 times the sp
 whole 1 s (medians of 5), for which REFERENCE_X is stated."""
 
 
-class _Reference:
+class Reference:
     """The fixed-step reference case, timed between the envelope points (speed goals' unit)."""
 
     def __init__(self) -> None:
@@ -303,7 +303,7 @@ class _Reference:
 def run_envelope_implicit(args: argparse.Namespace) -> int:
     """Print the envelope grid of each preset, implicit against converged RK4."""
     from ..validation import envelope as E
-    reference = _Reference()
+    reference = Reference()
     print(f'bearing-twin bench --envelope --integrator implicit: each point {args.span:g} s, '
           'the implicit integrator (ROS2, 1e-4 s) against converged RK4 (a quarter of the '
           f'automatic step); real-time factors: medians of {args.repeats} runs; a difference '

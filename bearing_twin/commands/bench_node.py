@@ -43,7 +43,7 @@ import math
 import os
 import statistics
 
-from .bench import _Reference
+from .bench import Reference
 from ..model import RPM
 from ..ros.domain import private_domain_id
 
@@ -203,7 +203,7 @@ def run_gearbox(args: argparse.Namespace) -> int:
         gearbox = load_gearbox(args.gearbox, INPUTS)
         if args.integrator:
             gearbox = with_parameters(gearbox, {'integrator': args.integrator})
-        reference = _Reference()
+        reference = Reference()
         ref = [reference.realtime() for _ in range(REFERENCE_REPEATS)]
         m = measure_gearbox(args.gearbox, speed_of_joint, args.load, args.duration, args.rate,
                             domain, args.integrator)

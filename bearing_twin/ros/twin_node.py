@@ -38,7 +38,7 @@ from .memory import trim_heap, TRIM_PERIOD_S
 from .messages import (descriptor, fill_message, input_qos, LATCHED_QOS, message_class,
                        NUMERIC_LOOKING, QOS)
 from .stop import spin_until, stop_on_signals
-from ..bag.codec import OutputEncoder
+from ..bag.codec import encode, OutputEncoder
 from ..engine import settings as S
 from ..engine.diagnostics import recording_status
 from ..engine.runner import runner_from_parameters, StepResult
@@ -477,18 +477,9 @@ class TwinNode(Node):
         msg = fill_message(topic.msgtype, fields, self._messages.get(topic.name))
         self._messages[topic.name] = msg
         pub = self._topic_pubs[topic.name]
-        sent = True
-        try:
-            pub.publish(msg)
-        except Exception:  # noqa: B902
-            if self.context.ok():
-                raise
-            # SIGINT/SIGTERM shut the context down during this chunk: not published, but
-            # recorded all the same, so that the recording holds the whole chunk
-            sent = False
+        sent = self._publish(pub, msg)
         if self.recorder is not None:
             if topic.msgtype in PADDED_TYPES:
-                from ..bag.codec import encode
                 data = encode(topic.msgtype, fields)
             else:
                 data = serialize_message(msg)
@@ -498,16 +489,25 @@ class TwinNode(Node):
     def _send_raw(self, topic: T.Topic, data: bytes, t_ns: int) -> bool:
         """Publish (and record) the CDR bytes of a message, as :meth:`_send` does a message."""
         pub = self._topic_pubs[topic.name]
-        sent = True
-        try:
-            pub.publish(data)
-        except Exception:  # noqa: B902
-            if self.context.ok():
-                raise
-            sent = False  # shut down during this chunk: recorded all the same (_send)
+        sent = self._publish(pub, data)
         if self.recorder is not None:
             self._record(pub.topic_name, topic.msgtype, t_ns, data)
         return sent
+
+    def _publish(self, pub: Any, payload: Any) -> bool:
+        """
+        Publish a message or its CDR bytes; False if the context shut down meanwhile.
+
+        SIGINT/SIGTERM shut the context down during this chunk: not published, but the
+        caller records it all the same, so that the recording holds the whole chunk.
+        """
+        try:
+            pub.publish(payload)
+        except Exception:  # noqa: B902
+            if self.context.ok():
+                raise
+            return False
+        return True
 
     def _with_recording_status(self, topic: T.Topic, fields: dict, result: StepResult) -> dict:
         """/diagnostics gets an ERROR status once a write error has stopped the recording."""
