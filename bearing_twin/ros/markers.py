@@ -170,7 +170,7 @@ class LivePicture:
         self.skipped = 0
         """Pictures not drawn because nothing subscribed to ``~/markers``."""
         self._kept: tuple[Any, np.ndarray] | None = None
-        self._drawn_slot: float | None = None
+        self._drawn_slot: int | None = None
 
     def keep(self, result: Any) -> None:
         """
@@ -181,6 +181,12 @@ class LivePicture:
         """
         slot = math.floor(result.t / self.period)
         if slot == self._drawn_slot:
+            return
+        # Nothing is drawn while no subscription matches ~/markers (a viewer that joins gets
+        # the picture of the next chunk): a 36-element array costs about 1.3 ms to publish
+        # from Python, a tenth of a 10 ms chunk of the roller bearing's twin.
+        if self.pub.get_subscription_count() == 0:
+            self.skipped += 1
             return
         self._kept = (result, self.node.runner.twin.state.copy())
         if self.publish():
@@ -194,18 +200,7 @@ class LivePicture:
         return picture_of_result(self.node.runner.params, state, result, self.load_scale)
 
     def publish(self) -> bool:
-        """
-        Publish the picture of the kept result if something watches; return whether it did.
-
-        Nothing is drawn while no subscription matches ``~/markers`` (a viewer that joins
-        gets the picture of the next chunk): a 36-element array costs about 1.3 ms to
-        publish from Python, a tenth of a 10 ms chunk of the roller bearing's twin.
-        """
-        if self._kept is None:
-            return False
-        if self.pub.get_subscription_count() == 0:
-            self.skipped += 1
-            return False
+        """Publish the picture of the kept result; return whether it was published."""
         try:
             pic = self.picture()
             if self.builder is None:
