@@ -160,6 +160,111 @@ def test_roller_bearing_at_c0_refuses_few_steps_and_matches_rk4():
     assert twin.workspace.iws[IM.W_AHEAD] > 0
 
 
+def _outer_contact(twin, omega_i, W):
+    """Per element: outer race contact force N_o, inner N_i (N), and r (m), at the twin's state."""
+    s = twin.state.copy()
+    n_b = int(twin._p[K.P_NB])
+    forces = np.zeros((9, n_b))
+    K.rhs(s, omega_i, W, twin._p, np.empty_like(s), forces, True, s[K.IPSIC],
+          math.cos(s[K.IPSIC]), math.sin(s[K.IPSIC]))
+    return forces[1], forces[0], s[K.HEAD + K.B_R * n_b:K.HEAD + (K.B_R + 1) * n_b]
+
+
+def test_rollers_flying_onto_their_outer_race_land_on_it():
+    """
+    Harris 1966, run-up from rest at C0: at 12 ms the unloaded rollers ride on the race.
+
+    Pressed on their outer race by their centrifugal force. As the cage speeds up, they fly out
+    onto the outer race (RK4 at 5e-7 s: bouncing at 8 ms, all at 6 nm of deflection at 12 ms).
+    A re-take put their contact's stiffness in J with f0 at the open start, a spring anchored
+    in mid-air: before anchoring (_anchor) they hovered 150-540 nm off the race at 12 ms,
+    closing by 5 nm a step, and every step re-took 14 of them. The independent expectation:
+    each roller's outer contact force balances its centrifugal force m_r psi_dot^2 R_m, give or
+    take its weight (the pockets add little).
+    """
+    params = preset('harris1966')
+    env = params.limits
+    speed, load = Profile.ramp(0.0, env.accel_max * 0.02, 0.02), Profile.constant(env.C0)
+    twin = Twin(params, IMPLICIT, omega_i=0.0, W=env.C0)
+    twin.advance(0.012, speed, load, record=False)
+    N_o, N_i, r = _outer_contact(twin, float(speed.at(0.012)), env.C0)
+    n_b = params.N_b
+    psid = twin.state[K.HEAD + K.B_PSID * n_b:K.HEAD + (K.B_PSID + 1) * n_b]
+    free = N_i == 0.0  # the unloaded zone
+    assert free.sum() >= 10
+    F_c = params.m_r * psid[free] ** 2 * params.R_m
+    G = params.G_r
+    assert np.all(r[free] > 0.0), r[free]
+    assert np.all(N_o[free] >= 0.95 * (F_c - G)), (N_o[free], F_c)
+    assert np.all(N_o[free] <= 1.05 * (F_c + G)), (N_o[free], F_c)
+
+
+def test_a_roller_bouncing_onto_its_race_lands_where_rk4_puts_it():
+    """
+    A roller lifted off its outer race lands in one step where RK4 puts it.
+
+    Lifted 400 nm, moving away at 14 mm/s, in Harris 1966 at C0 and 5500 rpm: its
+    centrifugal force (6.5 km/s^2) brings it back within 11 us. The first prediction, with no
+    contact in J, puts it 108 um into the race. Anchored there (the Hertz law's tangent meets
+    zero at a tenth of that) it would land 8 um deep; the Newton iteration of _relinearise
+    brings the point of linearisation to 6.2 um, then 0.32 um. Independent expectation: RK4 at
+    1e-8 s over the same 1e-4 s, 0.30 um; the plain re-take (no anchoring) leaves it 0.25 um
+    off the race (0.55 um of error).
+    """
+    params = preset('harris1966')
+    env = params.limits
+    w, W = env.speed_limit, env.C0
+    speed, load = Profile.constant(w), Profile.constant(W)
+    base = Twin(params, TwinConfig(dt=1e-6), omega_i=w, W=W)
+    base.advance(1e-3, speed, load, record=False)
+    N_o, N_i, r = _outer_contact(base, w, W)
+    n_b = params.N_b
+    j = int(np.flatnonzero(N_i == 0.0)[len(np.flatnonzero(N_i == 0.0)) // 2])  # mid unloaded
+    s = base.state.copy()
+    s[K.HEAD + K.B_R * n_b + j] = -4e-7
+    s[K.HEAD + K.B_RD * n_b + j] = -0.014
+    imp = Twin(params, IMPLICIT, omega_i=w, W=W)
+    imp.state[:] = s
+    imp.workspace.iws[IM.W_HOT] = IM.HOT_STEPS  # looking ahead, as after a re-take
+    imp.advance(1e-4, speed, load, record=False)
+    ref = Twin(params, TwinConfig(dt=1e-8), omega_i=w, W=W)
+    ref.state[:] = s
+    ref.advance(1e-4, speed, load, record=False)
+    q = K.HEAD + K.B_R * n_b + j
+    assert imp.workspace.iws[IM.W_RETAKES] >= 1
+    assert imp.workspace.iws[IM.W_PASSES] >= 2  # the case exercises the iteration
+    assert ref.state[q] > 0.0  # it landed
+    assert abs(imp.state[q] - ref.state[q]) < 0.15e-6, (imp.state[q], ref.state[q])
+
+
+def test_a_spin_is_held_to_the_scale_of_the_fastest():
+    """
+    The error estimate holds a spin to 5 % of the larger of its own and a share of the top.
+
+    The share is SPIN_FLOOR of the fastest element's spin, plus 1 rad/s. A roller spun up from
+    20 rad/s as it enters the load zone, with an estimate of 5 rad/s, beside rollers at 440
+    rad/s: 5 / (1 + 0.05 * 0.4 * 440) = 0.51, accepted; alone at 20 rad/s, 5 / (1 + 0.05 * 20)
+    = 2.5, refused.
+    """
+    n_b = 36
+    h = 1e-4
+    m = K.state_size(n_b)
+    n_dyn = K.HEAD + K.B_EI * n_b
+    o_w = K.HEAD + K.B_WR * n_b
+    s = np.zeros(m)
+    k1 = np.zeros(m)
+    s[o_w:o_w + n_b] = 20.0
+    k1[o_w + 3] = 5.0 / h  # h (k1 + k2) / 2 = 5 rad/s with k2 = k1
+    err, at = IM._error(s, k1, k1.copy(), h, n_b, n_dyn)
+    assert at == o_w + 3
+    assert err == pytest.approx(5.0 / (1.0 + 0.05 * 20.0))
+    s[o_w + 10] = 440.0
+    err, at = IM._error(s, k1, k1.copy(), h, n_b, n_dyn)
+    assert at == o_w + 3
+    assert err == pytest.approx(5.0 / (1.0 + 0.05 * IM.SPIN_FLOOR * 440.0))
+    assert err < 1.0
+
+
 def test_a_reset_twin_runs_as_a_fresh_one():
     """
     A twin reset after a run at C0 (re-takes, looking ahead) gives a fresh twin's run to the bit.

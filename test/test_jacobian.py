@@ -257,9 +257,16 @@ def test_an_open_contact_approaching_counts_as_near_closing_when_it_closes_in_ti
 
 
 def _retaken(ws, sp, omega_p, W, p, flags):
-    """Re-take the flagged elements' blocks of ws at sp, as a refused step does."""
-    IM._contact_blocks(sp, omega_p, W, p, flags, ws.jac, ws.D, np.empty(sp.shape[0]),
-                       np.empty(3 * flags.shape[0]), ws.vec[7], K._law(p))
+    """
+    Re-take the flagged elements' blocks of ws at sp, as a refused step does.
+
+    Returns the rates and hub terms the re-take wrote at sp (NaN where it wrote nothing).
+    """
+    fp = np.full(sp.shape[0], np.nan)
+    hub_p = np.full(3 * flags.shape[0], np.nan)
+    IM._contact_blocks(sp, omega_p, W, p, flags, ws.jac, ws.D, fp, hub_p, ws.vec[7],
+                       K._law(p))
+    return fp, hub_p
 
 
 def _nine_rollers(times):
@@ -304,7 +311,19 @@ def test_retaken_blocks_are_those_at_the_prediction(bearing):
     flags = np.zeros(n_b, dtype=bool)
     flags[[0, 5, n_b - 1]] = True
     ws = IM.jacobian_blocks(s, omega_s, W, p)
-    _retaken(ws, sp, omega_p, W, p, flags)
+    fp, hub_p = _retaken(ws, sp, omega_p, W, p, flags)
+    # the flagged elements' rates at sp (for the anchoring of the first stage): those of the
+    # kernel's right-hand side there, every element row; nothing written for the others
+    f_sp = np.empty_like(sp)
+    K.rhs(sp, omega_p, W, p, f_sp, np.zeros((9, n_b)), False, sp[K.IPSIC],
+          math.cos(sp[K.IPSIC]), math.sin(sp[K.IPSIC]))
+    for b in range(K.B_EC + 1):
+        rows = K.HEAD + b * n_b + np.arange(n_b)
+        np.testing.assert_allclose(fp[rows][flags], f_sp[rows][flags], rtol=1e-9,
+                                   atol=1e-9 * np.max(np.abs(f_sp[rows])))
+        assert np.all(np.isnan(fp[rows][~flags]))
+    assert np.all(np.isfinite(hub_p.reshape(3, n_b)[:, flags]))
+    assert np.all(np.isnan(hub_p.reshape(3, n_b)[:, ~flags]))
     for name in ('A', 'B', 'C', 'E'):
         got, want_s, want_p = getattr(ws, name), getattr(at_s, name), getattr(at_p, name)
         np.testing.assert_array_equal(got[..., flags], want_p[..., flags])

@@ -48,6 +48,25 @@ complement are factored again (:func:`_refactor`). Where such re-takes occur
 before the second stage, and their blocks re-taken then, with no refused attempt. A step
 still beyond tolerance is taken again as 2, 4, ... shorter steps, each with a new Jacobian.
 
+**Anchoring.** A re-take alone gives J a contact's stiffness while f0 still has the open
+start's zero force: the step's linear model is a spring anchored in mid-air, and a roller
+flying onto its race stopped a few nanometres on at every step (the Harris run-up from rest
+at C0: 14 rollers of the unloaded zone hovering 150-540 nm off their outer race, every step
+a re-take). So the re-taken elements' rows of f0 are linearised about the point where their
+contact is closed, f(sp) + J(sp) (s - sp) (:func:`_anchor`), with the contact at rest there
+(:func:`_at_rest`: the Hertz damping's term in the tangent is huge at first touch), and
+that point is moved to the new prediction, for those elements alone with the hub held
+(:func:`_element_k`), until it stays within a factor 2 (:func:`_unsettled`): a Newton
+iteration on the contact (:func:`_relinearise`). A contact that does not settle (a roller
+that bounces off inside the step) gets the plain re-take. For a smooth f the anchored f0
+differs from f(s) by O(h^2), so the step keeps its order.
+
+**Error estimate.** ROS2 less the first-order y + h k1, on the dynamic states, against an
+absolute plus a relative tolerance; an element's spin omega_r is held to the larger of its
+own and :data:`SPIN_FLOOR` of the fastest element's (the slip ratio of Eq. 27 is against
+the rolling speed), so that a roller spun up from rest as it enters the load zone is not
+held to 5 % of its own small speed.
+
 **Linear solve, O(N_b).** W k = f is solved by a Schur complement on the hub states. The
 rows of r and eps are kinematic (r' = rd, eps' = psi_dot - omega_c), so k_r and k_eps are
 put into the other three rows: per element a 3 x 3 block M_j on (rd, psi_dot, omega_r),
@@ -79,6 +98,13 @@ GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 N_LOC = 5
 """Dynamic states of one element in J: r, rd, eps, psi_dot, omega_r."""
 LOC_BLOCKS = (K.B_R, K.B_RD, K.B_EPS, K.B_PSID, K.B_WR)
+B_SPIN = 4
+"""Index of omega_r in LOC_BLOCKS."""
+SPIN_FLOOR = 0.4
+"""The relative tolerance on an element's spin omega_r applies to at least this fraction of the
+fastest element's spin (:func:`_error`), -. Harris 1966, run-up from rest at C0, 200 steps:
+48 refused with none (0.327 of the 2 points of element slip off RK4), 25 with 0.4 (0.593), 14
+with 1 (1.224: beyond the criterion)."""
 N_HUB = K.HEAD
 """Hub states: x, y, xd, yd, psi_c, omega_c."""
 N_LU = 15
@@ -145,7 +171,10 @@ stage, with no refused attempt (counted in W_RETAKES too)"""
 W_HOT = 8
 """accepted steps left in which an element near closing gets its prediction checked (set to
 :data:`HOT_STEPS` by each re-take; 0 after a reset)"""
-N_IWS = 9
+W_PASSES = 9
+"""passes of :func:`_relinearise` over re-taken elements (one per re-take, more where the
+prediction moved far from the point of linearisation)"""
+N_IWS = 10
 
 MAX_LEVEL = 8
 """A step is split into at most 2^MAX_LEVEL shorter steps."""
@@ -427,7 +456,8 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
     ``mode`` :data:`JAC_ALL` takes all of it (and writes ``flags``, below);
     :data:`JAC_PUT_IN` runs only the chunks that hold an element flagged in ``flags`` (bool,
     N_b) and acts on those elements alone: their blocks and shares of D written, and those
-    shares added to D (f0, hub0 and Jw untouched). Each element's share of D is kept in
+    shares added to D, their rates and hub terms at s written to f0's element rows and hub0
+    (f0's hub rows and Jw untouched). Each element's share of D is kept in
     Workspace.jac (rows J_S), so that D always equals its constant part plus the shares kept.
 
     Returns (elements beyond the series of the rotation, elements near closing): an element
@@ -781,8 +811,21 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
         if mode == JAC_PUT_IN:
             for k in range(n_live):
                 if flags[base + k]:
+                    j = base + k
                     for row in range(J_W):
-                        jac[np.uint64(row) * u + base + k] = buf[row * JL + k]
+                        jac[np.uint64(row) * u + j] = buf[row * JL + k]
+                    # the element's rates and hub terms at s (for :func:`_anchor`)
+                    f0[o_r + j] = buf[J_F * JL + k]
+                    f0[o_rd + j] = buf[(J_F + 1) * JL + k]
+                    f0[o_eps + j] = buf[(J_F + 2) * JL + k]
+                    f0[o_psid + j] = buf[(J_F + 3) * JL + k]
+                    f0[o_wr + j] = buf[(J_F + 4) * JL + k]
+                    f0[o_ei + j] = buf[(J_F + 5) * JL + k]
+                    f0[o_eo + j] = buf[(J_F + 6) * JL + k]
+                    f0[o_ec + j] = buf[(J_F + 7) * JL + k]
+                    hub0[j] = buf[J_H * JL + k]
+                    hub0[u + j] = buf[(J_H + 1) * JL + k]
+                    hub0[u + u + j] = buf[(J_H + 2) * JL + k]
             continue
         if n_live == JL:
             for row in range(J_W):
@@ -1168,20 +1211,27 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
                                                      k1, k2, k3, k4, k5)
 
 
+ANCHOR_ITERS = 4
+"""Passes of :func:`_relinearise` at most (a re-take and its Newton iteration on the contacts)."""
+SETTLED = 2.0
+"""A re-taken contact whose predicted deflection is within this factor of that at its point of
+linearisation (or within :data:`SETTLED_ABS` of it) is settled (:func:`_unsettled`), -."""
+SETTLED_ABS = 5e-7
+"""m: half the error estimate's tolerance on r (:data:`ERR_ABS_LOC`)."""
 STIFFENING = 2.0
 """A race contact whose tangent stiffness at the step's prediction is beyond this many times
 that at its start (0 when open or clipped) gets its element's blocks re-taken, -."""
 
 
 @nb.njit(inline='always', **_JIT)
-def _race_q2(st, j, n_b, cos_c, sin_c, p, c, law, exact):
+def _race_gaps(st, j, n_b, cos_c, sin_c, p, exact):
     """
-    Return q^2 of the inner and the outer race contact of element j at state st (0: open).
+    Return (delta_i, delta_i_dot, delta_o, delta_o_dot) of element j at state st (m, m/s).
 
-    The tangent stiffness of a contact is n K q^2 (:func:`~.laws.hertz_q`); cos_c, sin_c
-    are those of st's cage angle, and theta_j is rotated from it by eps_j as in the kernel
-    (a series below :data:`~.kernel.ETA_SERIES`; beyond it sin and cos if ``exact``, else
-    the series, to be redone: the third value says so).
+    The deflections of its inner and outer race contacts (negative: open) and their rates;
+    cos_c, sin_c are those of st's cage angle, theta_j rotated from it by eps_j as in the
+    kernel (a series below :data:`~.kernel.ETA_SERIES`; beyond it sin and cos if ``exact``,
+    else the series; the fifth value says whether eps_j is beyond it).
     """
     r = st[K.HEAD + K.B_R * n_b + j]
     rd = st[K.HEAD + K.B_RD * n_b + j]
@@ -1204,6 +1254,20 @@ def _race_q2(st, j, n_b, cos_c, sin_c, p, c, law, exact):
     y = st[K.IY]
     delta_i = x * cos_t + y * sin_t - r
     delta_i_dot = st[K.IXD] * cos_t + st[K.IYD] * sin_t + (-x * sin_t + y * cos_t) * psid - rd
+    return delta_i, delta_i_dot, r, rd, far
+
+
+@nb.njit(inline='always', **_JIT)
+def _race_q2(st, j, n_b, cos_c, sin_c, p, c, law, exact):
+    """
+    Return q^2 of the inner and the outer race contact of element j at state st (0: open).
+
+    The tangent stiffness of a contact is n K q^2 (:func:`~.laws.hertz_q`); cos_c, sin_c
+    are those of st's cage angle, and theta_j is rotated from it by eps_j as in the kernel
+    (a series below :data:`~.kernel.ETA_SERIES`; beyond it sin and cos if ``exact``, else
+    the series, to be redone: the third value says so).
+    """
+    delta_i, delta_i_dot, r, rd, far = _race_gaps(st, j, n_b, cos_c, sin_c, p, exact)
     q_i = K.hertz_q(delta_i, delta_i_dot, c.K_i, c.cd_i, c.n, law, c.da)[1]
     q_o = K.hertz_q(r, rd, c.K_o, c.cd_o, c.n, law, c.da)[1]
     return q_i * q_i, q_o * q_o, far
@@ -1290,7 +1354,7 @@ def _take_out(p, flags, jac, D):
 
 
 @nb.njit(inline='always', **_JIT)
-def _contact_blocks(sp, omega_p, W_p, p, flags, jac, D, f0, hub0, Jw, law):
+def _contact_blocks(sp, omega_p, W_p, p, flags, jac, D, fp, hub_p, Jw, law):
     """
     Re-take the blocks A_j, B_j, C_j, E_j of the flagged elements at state sp; correct D.
 
@@ -1303,11 +1367,240 @@ def _contact_blocks(sp, omega_p, W_p, p, flags, jac, D, f0, hub0, Jw, law):
     the share kept in J (where J was taken, or where the element was re-taken last) out,
     the one at sp in, so D stays exact after any number of re-takes. J stays a valid matrix
     of a W-method (any J keeps order 2). One pass of :func:`_jacobian` over the chunks that
-    hold a flagged element (one compiled copy of the element's law for both uses). f0, hub0
-    and Jw are left as they are.
+    hold a flagged element (one compiled copy of the element's law for both uses). The
+    flagged elements' rates at sp go to fp's element rows, their hub terms to hub_p (for
+    :func:`_anchor`); Jw is left as it is.
     """
     _take_out(p, flags, jac, D)
-    _jacobian(sp, omega_p, W_p, p, f0, hub0, jac, D, Jw, law, flags, JAC_PUT_IN, 0.0)
+    _jacobian(sp, omega_p, W_p, p, fp, hub_p, jac, D, Jw, law, flags, JAC_PUT_IN, 0.0)
+
+
+@nb.njit(inline='always', **_JIT)
+def _anchor(s, sp, p, flags, jac, fp, hub_p, f0, hub0, ft, base_x, base_y, base_c):
+    """
+    Put in f0 the flagged elements' rates linearised about sp, where their contact is closed.
+
+    After a re-take (:func:`_contact_blocks`) J holds a flagged element's contact stiffness,
+    but f0 (its rates at the step's start s, where the contact is open) has no contact
+    force: the step's linear model is then a spring anchored at the open position, and a
+    roller flying onto its race stops a few nanometres on, in mid-air, at every step (the
+    unloaded zone of the Harris run-up from rest at C0: 14 rollers 100-240 nm off the outer
+    race, closing by 5 nm a step). Here the flagged elements' rows of f0 (rates, sliding
+    powers) and their shares of f0's hub rows become f(sp) + J (s - sp), with J's blocks at
+    sp: the contact's force law linearised where it acts. For a smooth f this differs from
+    f(s) by O(|sp - s|^2) = O(h^2), so the step keeps its order 2; the re-take's J is taken
+    with the inputs at the step's start, so no input term enters. ``fp`` and ``hub_p`` hold
+    f and the hub terms at sp, ``hub0`` those at s (a Jacobian of this step), ``ft`` the
+    step's gamma h f_t (kept in f0). f0's hub rows become ``base_x``, ``base_y``, ``base_c``
+    (their values before the first pass) plus the flagged elements' changes, so that the
+    passes of :func:`_relinearise` do not add up.
+    """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
+    n_b = int(p[K.P_NB])
+    A, B, C, E = _blocks(jac, n_b)
+    dh = (s[0] - sp[0], s[1] - sp[1], s[2] - sp[2], s[3] - sp[3], s[4] - sp[4], s[5] - sp[5])
+    cols = (K.IX, K.IY, K.IXD, K.IYD, K.IPSIC)
+    gx = 0.0
+    gy = 0.0
+    gc = 0.0
+    o = K.HEAD
+    for j in range(n_b):
+        if not flags[j]:
+            continue
+        dl = (s[o + j] - sp[o + j], s[o + n_b + j] - sp[o + n_b + j],
+              s[o + 2 * n_b + j] - sp[o + 2 * n_b + j], s[o + 3 * n_b + j] - sp[o + 3 * n_b + j],
+              s[o + 4 * n_b + j] - sp[o + 4 * n_b + j])
+        for row in range(N_LOC):
+            q = K.HEAD + LOC_BLOCKS[row] * n_b + j
+            lin = fp[q]
+            for a in range(N_LOC):
+                lin += A[row, a, j] * dl[a]
+            for b in range(N_HUB):
+                lin += B[row, b, j] * dh[b]
+            f0[q] = lin + ft[q]
+        for row in range(3):
+            q = K.HEAD + (K.B_EI + row) * n_b + j
+            lin = fp[q]
+            for a in range(N_LOC):
+                lin += E[row, a, j] * dl[a]
+            for b in range(N_HUB):
+                lin += E[row, N_LOC + b, j] * dh[b]
+            f0[q] = lin + ft[q]
+        hx = hub_p[j] - hub0[j]
+        hy = hub_p[n_b + j] - hub0[n_b + j]
+        hc = hub_p[2 * n_b + j] - hub0[2 * n_b + j]
+        for a in range(N_LOC):
+            hx += C[0, a, j] * dl[a]
+            hy += C[1, a, j] * dl[a]
+            hc += C[2, a, j] * dl[a]
+        for q in range(5):
+            hx += jac[(J_S + q) * n_b + j] * dh[cols[q]]
+            hy += jac[(J_S + 5 + q) * n_b + j] * dh[cols[q]]
+        hc += jac[(J_S + 10) * n_b + j] * dh[K.IWC]
+        gx += hx
+        gy += hy
+        gc += hc
+    f0[K.IXD] = base_x - gx / p[K.P_MI]
+    f0[K.IYD] = base_y - gy / p[K.P_MI]
+    f0[K.IWC] = base_c + gc * p[K.P_RM] / p[K.P_JC]
+
+
+@nb.njit(inline='always', **_JIT)
+def _unsettled(lin, sp, p, flags):
+    """
+    Count the flagged elements whose linearisation point ``lin`` is far from the prediction sp.
+
+    A race contact closed at sp whose deflection differs from that at lin by more than
+    :data:`SETTLED` times, either way (or that is open at lin), is unsettled: the tangent of
+    the Hertz law at lin meets zero force at (1 - 1/n) of lin's deflection, and the step's
+    linear model puts the race surface there (:func:`_relinearise`).
+    """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
+    n_b = int(p[K.P_NB])
+    cos_l = math.cos(lin[K.IPSIC])
+    sin_l = math.sin(lin[K.IPSIC])
+    cos_p = math.cos(sp[K.IPSIC])
+    sin_p = math.sin(sp[K.IPSIC])
+    n = 0
+    for j in range(n_b):
+        if flags[j]:
+            l_i, _, l_o, _, _ = _race_gaps(lin, j, n_b, cos_l, sin_l, p, True)
+            p_i, _, p_o, _, _ = _race_gaps(sp, j, n_b, cos_p, sin_p, p, True)
+            far_i = p_i > 0.0 and abs(p_i - l_i) > (SETTLED - 1.0) * min(p_i, l_i) + SETTLED_ABS
+            far_o = p_o > 0.0 and abs(p_o - l_o) > (SETTLED - 1.0) * min(p_o, l_o) + SETTLED_ABS
+            n += 1 if (far_i or far_o) else 0
+    return n
+
+
+@nb.njit(inline='always', **_JIT)
+def _at_rest(sp, p, flags, n_b):
+    """
+    Set the flagged elements' radial speed in sp so that their closed race contact is at rest.
+
+    The outer contact's rate is rd_j, the inner's the inner race's velocity along theta_j
+    less rd_j: rd_j is set to 0 where the outer contact is closed, else to that velocity.
+    The Hertz law's damping, c_fac delta^((n-1)/2) delta_dot, then adds nothing to the
+    tangent stiffness: at the deflections of first touch with a speed of impact, the term
+    (n-1)/2 c_fac delta_dot delta^((n-3)/2) is orders of magnitude beyond n K delta^(n-1),
+    and a linearisation there puts the race anywhere (:func:`_anchor`).
+    """
+    cos_c = math.cos(sp[K.IPSIC])
+    sin_c = math.sin(sp[K.IPSIC])
+    o_rd = K.HEAD + K.B_RD * n_b
+    for j in range(n_b):
+        if flags[j]:
+            _, dd_i, d_o, rd, _ = _race_gaps(sp, j, n_b, cos_c, sin_c, p, True)
+            sp[o_rd + j] = 0.0 if d_o > 0.0 else dd_i + rd
+
+
+@nb.njit(inline='always', **_JIT)
+def _element_k(p, gh, f, k, lu, G, kh, j):
+    """
+    Write element j's part of W k = f with the hub's part k_H (``kh``) held: a local solve.
+
+    The per-element steps of :func:`_solve` (the reduced 3 x 3 solve, its share G_j k_H, the
+    kinematic rows r and eps) for one element; the energies are left as they are.
+    """
+    n_b = int(p[K.P_NB])
+    o_r = K.HEAD + K.B_R * n_b
+    o_rd = K.HEAD + K.B_RD * n_b
+    o_eps = K.HEAD + K.B_EPS * n_b
+    o_psid = K.HEAD + K.B_PSID * n_b
+    o_wr = K.HEAD + K.B_WR * n_b
+    f_r = f[o_r + j]
+    f_e = f[o_eps + j]
+    y0 = f[o_rd + j] + lu[9, j] * f_r + lu[12, j] * f_e
+    y1 = f[o_psid + j] + lu[10, j] * f_r + lu[13, j] * f_e
+    y2 = f[o_wr + j] + lu[11, j] * f_r + lu[14, j] * f_e
+    y1 -= lu[0, j] * y0
+    y2 -= lu[1, j] * y0 + lu[2, j] * y1
+    x2 = y2 * lu[8, j]
+    x1 = (y1 - lu[5, j] * x2) * lu[7, j]
+    x0 = (y0 - lu[3, j] * x1 - lu[4, j] * x2) * lu[6, j]
+    a0 = x0
+    a1 = x1
+    a2 = x2
+    for b in range(N_HUB):
+        a0 += G[b, j] * kh[b]
+        a1 += G[6 + b, j] * kh[b]
+        a2 += G[12 + b, j] * kh[b]
+    k[o_rd + j] = a0
+    k[o_psid + j] = a1
+    k[o_wr + j] = a2
+    k[o_r + j] = f_r + gh * a0
+    k[o_eps + j] = f_e + gh * (a1 - kh[K.IWC])
+
+
+@nb.njit(inline='always', **_JIT)
+def _relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags, jac, D, fp, hub_p, Jw, law,
+                 f0, hub0, ft, fresh, lu, piv, G, S, piv_s, kh, y, f_keep, first):
+    """
+    Re-take the flagged elements' blocks at the prediction tmp and solve the first stage again.
+
+    :func:`_contact_blocks` at tmp, then, where hub0 is this step's (``fresh``), a Newton
+    iteration on those contacts: each pass puts them at rest at the prediction
+    (:func:`_at_rest`), re-takes their blocks there, anchors their rates
+    (:func:`_anchor`) and solves for those elements alone, with the hub's part of k1 held
+    (:func:`_element_k`), until the new prediction is near the point of linearisation
+    (:func:`_unsettled`), :data:`ANCHOR_ITERS` passes at most. A roller whose first
+    prediction went 108 um into its outer race (Harris at C0 and 5500 rpm, bouncing onto
+    it), where the Hertz law's tangent meets zero at a tenth of that, is at 6.2 um, then
+    0.32 um, against 0.30 um by RK4 at 1e-8 s (0.55 um of error left without anchoring).
+    A contact that does not settle (a roller that bounces off inside the step, where the
+    linearised contact would pull it) gets the plain re-take at the first prediction. Then
+    the factors (:func:`_refactor`) and the whole first stage, k1 and tmp = s + h k1.
+    Returns the passes.
+    """
+    m = s.shape[0]
+    n_b = int(p[K.P_NB])
+    A, B, C, E = _blocks(jac, n_b)
+    if not fresh:
+        _contact_blocks(tmp, omega_0, W_0, p, flags, jac, D, fp, hub_p, Jw, law)
+        _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
+        _solve(p, gh, f0, k1, lu, piv, C, G, S, piv_s, E, kh, y)
+        for q in range(m):
+            tmp[q] = s[q] + h * k1[q]
+        return 1
+    base_x = f0[K.IXD]
+    base_y = f0[K.IYD]
+    base_c = f0[K.IWC]
+    g2 = gh * gh
+    for q in range(m):
+        f_keep[q] = f0[q]
+        first[q] = tmp[q]
+    for a in range(N_HUB):
+        kh[a] = k1[a]  # the hub's part of the first solve, held in the local passes
+    n = 0
+    settled = False
+    while n < ANCHOR_ITERS:
+        for q in range(m):
+            lin[q] = tmp[q]
+        _at_rest(lin, p, flags, n_b)
+        _contact_blocks(lin, omega_0, W_0, p, flags, jac, D, fp, hub_p, Jw, law)
+        _anchor(s, lin, p, flags, jac, fp, hub_p, f0, hub0, ft, base_x, base_y, base_c)
+        for j in range(n_b):
+            if flags[j]:
+                _factor_element(gh, g2, A, B, lu, G, j)
+                _element_k(p, gh, f0, k1, lu, G, kh, j)
+                for b in range(N_LOC):
+                    q = K.HEAD + LOC_BLOCKS[b] * n_b + j
+                    tmp[q] = s[q] + h * k1[q]
+        n += 1
+        if _unsettled(lin, tmp, p, flags) == 0:
+            settled = True
+            break
+    if not settled:
+        # the plain re-take at the first prediction
+        for q in range(m):
+            f0[q] = f_keep[q]
+            tmp[q] = first[q]
+        _contact_blocks(tmp, omega_0, W_0, p, flags, jac, D, fp, hub_p, Jw, law)
+        n += 1
+    _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
+    _solve(p, gh, f0, k1, lu, piv, C, G, S, piv_s, E, kh, y)
+    for q in range(m):
+        tmp[q] = s[q] + h * k1[q]
+    return n
 
 
 @nb.njit(**_JIT)
@@ -1316,7 +1609,8 @@ def _error(s, k1, k2, h, n_b, n_dyn):
     Largest error estimate of a step over its tolerance (> 1: refuse the step), -.
 
     ROS2's solution less the first-order y + h k1: h (k1 + k2) / 2, on the dynamic states,
-    each against ERR_ABS (or ERR_ABS_LOC) + ERR_REL |y|. NaN for a non-finite step.
+    each against ERR_ABS (or ERR_ABS_LOC) + ERR_REL |y|; for omega_r, |y| is at least
+    :data:`SPIN_FLOOR` of the fastest element's. NaN for a non-finite step.
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     worst = 0.0
@@ -1325,12 +1619,20 @@ def _error(s, k1, k2, h, n_b, n_dyn):
         e = abs(0.5 * h * (k1[q] + k2[q])) / (ERR_ABS[q] + ERR_REL * abs(s[q]))
         at = q if not (e <= worst) else at
         worst = e if not (e <= worst) else worst
+    # every element's spin against a fraction of the fastest one's too (the slip ratio is
+    # against the rolling speed, Eq. 27): a roller spun up from rest as it enters the load
+    # zone is not held to 5 % of its own small speed
+    o_w = K.HEAD + LOC_BLOCKS[B_SPIN] * n_b
+    spin = 0.0
+    for j in range(n_b):
+        spin = max(spin, abs(s[o_w + j]))
     for b in range(N_LOC):
         o_b = K.HEAD + LOC_BLOCKS[b] * n_b
         tol = ERR_ABS_LOC[b]
+        floor = SPIN_FLOOR * spin if b == B_SPIN else 0.0
         for j in range(n_b):
             q = o_b + j
-            e = abs(0.5 * h * (k1[q] + k2[q])) / (tol + ERR_REL * abs(s[q]))
+            e = abs(0.5 * h * (k1[q] + k2[q])) / (tol + ERR_REL * max(abs(s[q]), floor))
             at = q if not (e <= worst) else at
             worst = e if not (e <= worst) else worst
     return worst, at
@@ -1382,7 +1684,12 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
     k2 = vec[4]
     Jw = vec[7]
     ft = vec[8]
+    fp = vec[5]
+    lin = vec[6]
+    f_keep = np.empty(m)
+    first = np.empty(m)
     hub0 = hub[0]
+    hub_p = hub[1]
     kh = np.empty(N_HUB)
     y = np.empty(N_LOC)
     flags = np.zeros(n_b, dtype=np.bool_)
@@ -1419,6 +1726,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             W_0, i_W = K._input_from(t0, knots_tl, knots_W, i_W)
             gh = GAMMA * h
             near = 0.0
+            fresh = False
             if not retaken:  # (a step taken again keeps its f0 + gamma h f_t)
                 if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
                     # the Jacobian's pass is the first stage's f (no _stage of its own,
@@ -1430,6 +1738,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                     iws[W_AGE] = 0
                     iws[W_STEPS] = 0
                     iws[W_JACS] += 1
+                    fresh = True
                 else:
                     _stage(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             if iws[W_STEPS] != sub:
@@ -1457,17 +1766,15 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 iws[W_CHECKS] += 1
             ahead = checked and _stiffening(s, tmp, p, flags, law, True) > 0
             if ahead:
-                _contact_blocks(tmp, omega_1, W_1, p, flags, jac, D, f0, hub0, Jw, law)
-                _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
+                iws[W_PASSES] += _relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags,
+                                              jac, D, fp, hub_p, Jw, law, f0, hub0, ft, fresh,
+                                              lu, piv, G, S, piv_s, kh, y, f_keep, first)
                 for j in range(n_b):
                     done[j] = flags[j]
                 iws[W_STEPS] = sub
                 iws[W_RETAKES] += 1
                 iws[W_AHEAD] += 1
                 iws[W_HOT] = HOT_STEPS
-                _solve(p, gh, f0, k1, lu, piv, C, G, S, piv_s, E, kh, y)
-                for q in range(m):
-                    tmp[q] = s[q] + h * k1[q]
             _stage(tmp, omega_1, W_1, p, f1, forces, rates, law, wide)
             for q in range(m):
                 f1[q] -= 2.0 * k1[q] + ft[q]
@@ -1481,8 +1788,9 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             if (not (err <= 1.0) and not retaken and sub > MIN_TICKS
                     and _stiffening(s, tmp, p, flags, law, False) > 0
                     and (not ahead or _others(flags, done, n_b) > 0)):
-                _contact_blocks(tmp, omega_1, W_1, p, flags, jac, D, f0, hub0, Jw, law)
-                _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
+                iws[W_PASSES] += _relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags,
+                                              jac, D, fp, hub_p, Jw, law, f0, hub0, ft, fresh,
+                                              lu, piv, G, S, piv_s, kh, y, f_keep, first)
                 iws[W_STEPS] = sub
                 iws[W_RETAKES] += 1
                 iws[W_HOT] = HOT_STEPS
