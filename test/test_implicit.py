@@ -206,10 +206,11 @@ def test_a_roller_bouncing_onto_its_race_lands_where_rk4_puts_it():
     Lifted 400 nm, moving away at 14 mm/s, in Harris 1966 at C0 and 5500 rpm: its
     centrifugal force (6.5 km/s^2) brings it back within 11 us. The first prediction, with no
     contact in J, puts it 108 um into the race. Anchored there (the Hertz law's tangent meets
-    zero at a tenth of that) it would land 8 um deep; the Newton iteration of _relinearise
-    brings the point of linearisation to 6.2 um, then 0.32 um. Independent expectation: RK4 at
-    1e-8 s over the same 1e-4 s, 0.30 um; the plain re-take (no anchoring) leaves it 0.25 um
-    off the race (0.55 um of error).
+    zero at a tenth of that) it would land 8 um deep; from there the Newton iteration of
+    _relinearise goes to 6.2 um, then 0.32 um (three passes). Started at the deflection under
+    the force that stops it within the step (0.96 um, _at_rest), two passes: 0.354 um.
+    Independent expectation: RK4 at 1e-8 s over the same 1e-4 s, 0.303 um; the plain re-take
+    (no anchoring) leaves it 0.25 um off the race (0.55 um of error).
     """
     params = preset('harris1966')
     env = params.limits
@@ -231,8 +232,10 @@ def test_a_roller_bouncing_onto_its_race_lands_where_rk4_puts_it():
     ref.state[:] = s
     ref.advance(1e-4, speed, load, record=False)
     q = K.HEAD + K.B_R * n_b + j
-    assert imp.workspace.iws[IM.W_RETAKES] >= 1
-    assert imp.workspace.iws[IM.W_PASSES] >= 2  # the case exercises the iteration
+    assert imp.workspace.iws[IM.W_RETAKES] == 1
+    # the case exercises the iteration, which starts near where the roller lands (three
+    # passes from the free-flight prediction itself)
+    assert imp.workspace.iws[IM.W_PASSES] == 2
     assert ref.state[q] > 0.0  # it landed
     assert abs(imp.state[q] - ref.state[q]) < 0.15e-6, (imp.state[q], ref.state[q])
 

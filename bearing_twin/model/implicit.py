@@ -102,9 +102,10 @@ B_SPIN = 4
 """Index of omega_r in LOC_BLOCKS."""
 SPIN_FLOOR = 0.4
 """The relative tolerance on an element's spin omega_r applies to at least this fraction of the
-fastest element's spin (:func:`_error`), -. Harris 1966, run-up from rest at C0, 200 steps:
-48 refused with none (0.327 of the 2 points of element slip off RK4), 25 with 0.4 (0.593), 14
-with 1 (1.224: beyond the criterion)."""
+fastest element's spin (:func:`_error`), -. Harris 1966, run-up from rest at C0, 200 steps,
+anchoring without the landing start of :func:`_at_rest`: 48 refused with none (0.327 of the 2
+points of element slip off RK4), 25 with 0.4 (0.593), 14 with 1 (1.224: beyond the
+criterion); with it, 22 with 0.4 (0.337)."""
 N_HUB = K.HEAD
 """Hub states: x, y, xd, yd, psi_c, omega_c."""
 N_LU = 15
@@ -1473,7 +1474,7 @@ def _unsettled(lin, sp, p, flags):
 
 
 @nb.njit(inline='always', **_JIT)
-def _at_rest(sp, p, flags, n_b):
+def _at_rest(sp, s, h, landing, p, flags, n_b):
     """
     Set the flagged elements' radial speed in sp so that their closed race contact is at rest.
 
@@ -1483,14 +1484,28 @@ def _at_rest(sp, p, flags, n_b):
     tangent stiffness: at the deflections of first touch with a speed of impact, the term
     (n-1)/2 c_fac delta_dot delta^((n-3)/2) is orders of magnitude beyond n K delta^(n-1),
     and a linearisation there puts the race anywhere (:func:`_anchor`).
+
+    ``landing`` (the first prediction, with no contact in J): an element whose outer contact
+    was open at s and is closed at sp, its inner one open, has flown onto its outer race in
+    free flight, and sp can be far inside it (108 um for a roller lifted 400 nm at C0 and
+    5500 rpm, which settles at 0.30 um). Its deflection at sp is then cut to that of the
+    Hertz law under the force that would stop it within the step, m_r 2 delta / h^2 (0.96 um
+    there), so that the Newton iteration starts near where it lands.
     """
     cos_c = math.cos(sp[K.IPSIC])
     sin_c = math.sin(sp[K.IPSIC])
+    o_r = K.HEAD + K.B_R * n_b
     o_rd = K.HEAD + K.B_RD * n_b
+    c = K.params_of(p)
     for j in range(n_b):
         if flags[j]:
-            _, dd_i, d_o, rd, _ = _race_gaps(sp, j, n_b, cos_c, sin_c, p, True)
+            d_i, dd_i, d_o, rd, _ = _race_gaps(sp, j, n_b, cos_c, sin_c, p, True)
             sp[o_rd + j] = 0.0 if d_o > 0.0 else dd_i + rd
+            if landing and d_i <= 0.0 and d_o > 0.0 and s[o_r + j] <= 0.0:
+                # flying onto the outer race: at most the deflection under the force that
+                # stops it within the step, m_r 2 delta / h^2
+                f_stop = c.m_r * 2.0 * d_o / (h * h)
+                sp[o_r + j] = min(d_o, math.exp(math.log(f_stop / c.K_o) / c.n))
 
 
 @nb.njit(inline='always', **_JIT)
@@ -1575,7 +1590,7 @@ def _relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags, jac, D, fp, hub
     while n < ANCHOR_ITERS:
         for q in range(m):
             lin[q] = tmp[q]
-        _at_rest(lin, p, flags, n_b)
+        _at_rest(lin, s, h, n == 0, p, flags, n_b)
         _contact_blocks(lin, omega_0, W_0, p, flags, jac, D, fp, hub_p, Jw, law)
         _anchor(s, lin, p, flags, jac, fp, hub_p, f0, hub0, ft, base_x, base_y, base_c)
         for j in range(n_b):
