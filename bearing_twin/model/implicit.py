@@ -449,6 +449,20 @@ def _jacobian_fd(s, omega_i, W, p, f0, hub0, tmp, fp, hubp, A, B, C, D, E, Jw, l
         Jw[q] = (fp[q] - f0[q]) * inv
 
 
+@nb.njit(inline='always', **_JIT)
+def _rates_out(buf, k, j, u, o_r, f0, hub0):
+    """
+    Copy lane k of the Jacobian pass's stack buffer into element j's rates and hub terms.
+
+    The eight rates (rows J_F: r, rd, eps, psi_dot, omega_r, E_i, E_o, E_c) go to f0's
+    element blocks from ``o_r`` on, ``u`` apart; the three hub terms (rows J_H) to hub0.
+    """
+    for q in range(8):
+        f0[o_r + np.uint64(q) * u + j] = buf[(J_F + q) * JL + k]
+    for q in range(3):
+        hub0[np.uint64(q) * u + j] = buf[(J_H + q) * JL + k]
+
+
 @nb.njit(**_JIT)
 def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
     """
@@ -816,17 +830,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
                     for row in range(J_W):
                         jac[np.uint64(row) * u + j] = buf[row * JL + k]
                     # the element's rates and hub terms at s (for :func:`_anchor`)
-                    f0[o_r + j] = buf[J_F * JL + k]
-                    f0[o_rd + j] = buf[(J_F + 1) * JL + k]
-                    f0[o_eps + j] = buf[(J_F + 2) * JL + k]
-                    f0[o_psid + j] = buf[(J_F + 3) * JL + k]
-                    f0[o_wr + j] = buf[(J_F + 4) * JL + k]
-                    f0[o_ei + j] = buf[(J_F + 5) * JL + k]
-                    f0[o_eo + j] = buf[(J_F + 6) * JL + k]
-                    f0[o_ec + j] = buf[(J_F + 7) * JL + k]
-                    hub0[j] = buf[J_H * JL + k]
-                    hub0[u + j] = buf[(J_H + 1) * JL + k]
-                    hub0[u + u + j] = buf[(J_H + 2) * JL + k]
+                    _rates_out(buf, k, j, u, o_r, f0, hub0)
             continue
         if n_live == JL:
             for row in range(J_W):
@@ -838,17 +842,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
                     jac[np.uint64(row) * u + base + k] = buf[row * JL + k]
         for k in range(n_live):
             j = base + k
-            f0[o_r + j] = buf[J_F * JL + k]
-            f0[o_rd + j] = buf[(J_F + 1) * JL + k]
-            f0[o_eps + j] = buf[(J_F + 2) * JL + k]
-            f0[o_psid + j] = buf[(J_F + 3) * JL + k]
-            f0[o_wr + j] = buf[(J_F + 4) * JL + k]
-            f0[o_ei + j] = buf[(J_F + 5) * JL + k]
-            f0[o_eo + j] = buf[(J_F + 6) * JL + k]
-            f0[o_ec + j] = buf[(J_F + 7) * JL + k]
-            hub0[j] = buf[J_H * JL + k]
-            hub0[u + j] = buf[(J_H + 1) * JL + k]
-            hub0[u + u + j] = buf[(J_H + 2) * JL + k]
+            _rates_out(buf, k, j, u, o_r, f0, hub0)
             flags[j] = buf[J_N * JL + k] != 0.0
             Jw[o_r + j] = 0.0
             Jw[o_rd + j] = 0.0
