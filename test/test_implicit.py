@@ -268,6 +268,80 @@ def test_a_spin_is_held_to_the_scale_of_the_fastest():
     assert err < 1.0
 
 
+def _spin_up_step(t_start):
+    """
+    One implicit step of 1e-4 s of Harris 1966's run-up from rest at C0, from t_start (s).
+
+    Returns (the twin's counters before and after, its state after, RK4's at 1e-8 s from the
+    same state, the element whose spin changes most).
+    """
+    params, speed, load, w0, W0, _ = _run_up_from_rest_at_c0('harris1966')
+    imp = Twin(params, IMPLICIT, omega_i=w0, W=W0)
+    imp.advance(t_start, speed, load, record=False)
+    s = imp.state.copy()
+    before = imp.workspace.iws.copy()
+    imp.advance(t_start + 1e-4, speed, load, record=False)
+    ref = Twin(params, TwinConfig(dt=1e-8), omega_i=w0, W=W0)
+    ref.state[:] = s
+    ref.advance(1e-4, speed.shifted(t_start), load.shifted(t_start), record=False)
+    n_b = params.N_b
+    o_w = K.HEAD + K.B_WR * n_b
+    j = int(np.argmax(np.abs(ref.state[o_w:o_w + n_b] - s[o_w:o_w + n_b])))
+    return before, imp.workspace.iws.copy(), imp.state.copy(), ref.state.copy(), j, s
+
+
+@pytest.mark.parametrize('t_start,spin,whole,bound', [(12.4e-3, 10.0, 0.035, 0.1),
+                                                      (12.7e-3, 50.0, 2.34, 1.0)])
+def test_a_roller_spun_up_by_traction_is_checked_by_step_doubling(t_start, spin, whole, bound):
+    """
+    A spin-up the first-order error estimate refuses is checked on the roller alone.
+
+    Harris 1966, run-up from rest at C0: a roller entering the load zone spins up by
+    traction, at 12.4 ms from 7 to 22 rad/s in the step of 1e-4 s, at 12.7 ms from 89 to
+    148. ROS2 less its first-order solution is 1.4 and 3.1 times the tolerance on that spin
+    (9 rad/s), though the whole step's error against RK4 at 1e-8 s is 0.035 and 2.34 rad/s
+    (``whole``): the estimate refused both steps and split them. Now the roller alone is
+    stepped again in two half steps, the hub on the step's line (_doubled): 0.012 and 1.6
+    rad/s from the whole step, within tolerance, and the step is taken whole with the
+    roller's half steps: 0.05 and 0.72 rad/s off RK4, as the split steps' halves (``bound``
+    between those and the whole step's error). Independent expectation: RK4 at 1e-8 s over
+    the same 1e-4 s from the same state.
+    """
+    before, after, s_imp, s_ref, j, s = _spin_up_step(t_start)
+    n_b = 36
+    assert after[IM.W_DOUBLED] - before[IM.W_DOUBLED] == 1  # the estimate refused
+    assert after[IM.W_KEPT] - before[IM.W_KEPT] == 1  # the check kept it
+    assert after[IM.W_SPLITS] == before[IM.W_SPLITS]  # not split
+    q = K.HEAD + K.B_WR * n_b + j
+    assert s_ref[q] - s[q] > spin  # a spin-up
+    assert bound < whole or whole < 0.1  # (the bound tells the half steps from the whole)
+    assert abs(s_imp[q] - s_ref[q]) < bound, (s_imp[q], s_ref[q])
+    for b in (K.B_R, K.B_PSID):  # its position and orbital speed as RK4's (its radial
+        r = K.HEAD + b * n_b + j  # speed is a contact vibration, which the step damps)
+        assert abs(s_imp[r] - s_ref[r]) <= 0.01 * abs(s_ref[r] - s[r]), b
+    e = K.HEAD + K.B_EO * n_b + j  # its sliding energy at the outer race
+    assert abs(s_imp[e] - s_ref[e]) < 0.01 * (s_ref[e] - s[e])
+    assert abs(s_imp[K.IWC] - s_ref[K.IWC]) < 1e-4 * s_ref[K.IWC]
+
+
+def test_a_spin_up_the_check_cannot_keep_is_split():
+    """
+    At the end of the spin-up (12.9 ms: 229 -> 337 rad/s), the whole step is 53 rad/s off RK4.
+
+    The roller's two half steps differ from it by 49 rad/s, beyond tolerance (12 rad/s):
+    the check refuses, and the step is split, as before the check (its first half is
+    refused by the estimate in turn, and kept by the check), into steps whose result is
+    within 4 rad/s of RK4 at 1e-8 s.
+    """
+    before, after, s_imp, s_ref, j, s = _spin_up_step(12.9e-3)
+    d = after - before
+    assert d[IM.W_DOUBLED] - d[IM.W_KEPT] >= 1  # a check refused (the whole step's)
+    assert d[IM.W_SPLITS] >= 1  # and the step was split
+    q = K.HEAD + K.B_WR * 36 + j
+    assert s_ref[q] - s[q] > 100.0
+    assert abs(s_imp[q] - s_ref[q]) < 4.0, (s_imp[q], s_ref[q], s[q])
+
+
 def test_a_reset_twin_runs_as_a_fresh_one():
     """
     A twin reset after a run at C0 (re-takes, looking ahead) gives a fresh twin's run to the bit.
@@ -314,32 +388,46 @@ def test_light_load_looks_ahead_for_nothing():
     assert iws[IM.W_RETAKES] == 0 and iws[IM.W_CHECKS] == 0 and iws[IM.W_SPLITS] == 0
 
 
-def test_chunking_invariance_and_refused_steps():
+def _run_up_from_rest_at_c0(bearing):
+    """Return the envelope's run-up from rest under C0 (its largest acceleration)."""
+    params = preset(bearing)
+    point = [p for p in E.grid(bearing, full=True)
+             if p.kind == 'runup' and p.W == params.limits.C0][0]
+    speed, load, w0, W0 = E.inputs(point, params)
+    return params, speed, load, w0, W0, point.span
+
+
+@pytest.mark.parametrize('bearing', ['6304', 'harris1966'])
+def test_chunking_invariance_and_refused_steps(bearing):
     """
     One call and 41 uneven calls give the same state to the bit, refused steps included.
 
-    The 6304 run up from rest under C0 at the envelope's largest acceleration: balls enter
-    the load zone, so the span holds steps taken again with re-taken blocks and refused
-    steps taken as shorter ones.
+    The run-up from rest under C0 at the envelope's largest acceleration: elements enter
+    the load zone, so the span holds steps taken again with re-taken blocks and steps
+    checked by step doubling of a few elements; on Harris 1966 also checks that refuse,
+    and refused steps taken as shorter ones.
     """
-    env = preset('6304').limits
-    speed = Profile.ramp(0.0, env.accel_max * 0.02, 0.02)
-    load = Profile.constant(env.C0)
-    one = Twin(preset('6304'), IMPLICIT, omega_i=0.0, W=env.C0)
-    out_one = one.advance(0.02, speed, load)
-    many = Twin(preset('6304'), IMPLICIT, omega_i=0.0, W=env.C0)
+    params, speed, load, w0, W0, span = _run_up_from_rest_at_c0(bearing)
+    one = Twin(params, IMPLICIT, omega_i=w0, W=W0)
+    out_one = one.advance(span, speed, load)
+    many = Twin(params, IMPLICIT, omega_i=w0, W=W0)
     parts = []
-    for t in np.cumsum(np.r_[np.full(40, 0.02 / 47), 0.02 - 40 * 0.02 / 47]):
+    for t in np.cumsum(np.r_[np.full(40, span / 47), span - 40 * span / 47]):
         parts.append(many.advance(float(t), speed, load))
     assert many.k == one.k
     assert np.array_equal(many.state, one.state)
-    assert one.workspace.iws[IM.W_SPLITS] > 0  # the case exercises refused steps
-    assert one.workspace.iws[IM.W_RETAKES] > 0  # and re-taken blocks
-    assert one.workspace.iws[IM.W_AHEAD] > 0  # also those seen ahead
+    iws = one.workspace.iws
+    assert iws[IM.W_RETAKES] > 0  # the case exercises re-taken blocks
+    assert iws[IM.W_AHEAD] > 0  # also those seen ahead
+    assert iws[IM.W_KEPT] > 0  # and steps kept whole by the check of a few elements
+    if bearing == 'harris1966':
+        assert iws[IM.W_DOUBLED] > iws[IM.W_KEPT]  # checks that refuse
+        assert iws[IM.W_SPLITS] > 0  # and refused steps taken as shorter ones
     np.testing.assert_array_equal(many.workspace.iws, one.workspace.iws)
     joined = type(out_one).concat(parts)
     np.testing.assert_array_equal(joined.omega_c, out_one.omega_c)
     np.testing.assert_array_equal(joined.E_i, out_one.E_i)
+    np.testing.assert_array_equal(joined.S_r, out_one.S_r)
 
 
 def test_static_equilibrium_start_stays_at_rest():

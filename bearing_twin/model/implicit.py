@@ -67,6 +67,14 @@ own and :data:`SPIN_FLOOR` of the fastest element's (the slip ratio of Eq. 27 is
 the rolling speed), so that a roller spun up from rest as it enters the load zone is not
 held to 5 % of its own small speed.
 
+**Step doubling of a few elements.** The estimate overstates the error of a smooth but curved
+transient (a roller spun up by traction as it enters the load zone: an estimate 1.4 times
+the tolerance for a step 0.035 rad/s off RK4). A step beyond tolerance on the states of at
+most :data:`N_CHECK` elements alone (the hub within) has those elements stepped again in two
+half steps of their own, the hub moving on the whole step's line (:func:`_doubled`); where
+the half steps are within tolerance of the whole step, the step is taken whole with those
+elements' half steps, else it is split.
+
 **Linear solve, O(N_b).** W k = f is solved by a Schur complement on the hub states. The
 rows of r and eps are kinematic (r' = rd, eps' = psi_dot - omega_c), so k_r and k_eps are
 put into the other three rows: per element a 3 x 3 block M_j on (rd, psi_dot, omega_r),
@@ -175,7 +183,11 @@ W_HOT = 8
 W_PASSES = 9
 """passes of :func:`_relinearise` over re-taken elements (one per re-take, more where the
 prediction moved far from the point of linearisation)"""
-N_IWS = 10
+W_DOUBLED = 10
+"""refused steps checked by step doubling of the elements beyond tolerance (:func:`_doubled`)"""
+W_KEPT = 11
+"""of those, steps the check took whole"""
+N_IWS = 12
 
 MAX_LEVEL = 8
 """A step is split into at most 2^MAX_LEVEL shorter steps."""
@@ -1612,14 +1624,38 @@ def _relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags, jac, D, fp, hub
     return n
 
 
+@nb.njit(inline='always', **_JIT)
+def _spin_scale(s, n_b):
+    """Return the fastest element's spin |omega_r| (rad/s), the scale of :func:`_loc_tol`."""
+    o_w = K.HEAD + LOC_BLOCKS[B_SPIN] * n_b
+    spin = 0.0
+    for j in range(n_b):
+        spin = max(spin, abs(s[o_w + j]))
+    return spin
+
+
+@nb.njit(inline='always', **_JIT)
+def _loc_tol(b, s_q, spin):
+    """
+    Tolerance of an element state (LOC_BLOCKS[b], value ``s_q``) in the error estimates.
+
+    ERR_ABS_LOC[b] + ERR_REL |s_q|; for omega_r (b = :data:`B_SPIN`), |s_q| is at least
+    :data:`SPIN_FLOOR` of the fastest element's spin ``spin`` (the slip ratio of Eq. 27 is
+    against the rolling speed): a roller spun up from rest as it enters the load zone is not
+    held to 5 % of its own small speed.
+    """
+    floor = SPIN_FLOOR * spin if b == B_SPIN else 0.0
+    return ERR_ABS_LOC[b] + ERR_REL * max(abs(s_q), floor)
+
+
 @nb.njit(**_JIT)
 def _error(s, k1, k2, h, n_b, n_dyn):
     """
     Largest error estimate of a step over its tolerance (> 1: refuse the step), -.
 
     ROS2's solution less the first-order y + h k1: h (k1 + k2) / 2, on the dynamic states,
-    each against ERR_ABS (or ERR_ABS_LOC) + ERR_REL |y|; for omega_r, |y| is at least
-    :data:`SPIN_FLOOR` of the fastest element's. NaN for a non-finite step.
+    each against ERR_ABS + ERR_REL |y| (the elements' states against :func:`_loc_tol`).
+    NaN for a non-finite step.
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     worst = 0.0
@@ -1628,23 +1664,179 @@ def _error(s, k1, k2, h, n_b, n_dyn):
         e = abs(0.5 * h * (k1[q] + k2[q])) / (ERR_ABS[q] + ERR_REL * abs(s[q]))
         at = q if not (e <= worst) else at
         worst = e if not (e <= worst) else worst
-    # every element's spin against a fraction of the fastest one's too (the slip ratio is
-    # against the rolling speed, Eq. 27): a roller spun up from rest as it enters the load
-    # zone is not held to 5 % of its own small speed
-    o_w = K.HEAD + LOC_BLOCKS[B_SPIN] * n_b
-    spin = 0.0
-    for j in range(n_b):
-        spin = max(spin, abs(s[o_w + j]))
+    spin = _spin_scale(s, n_b)
     for b in range(N_LOC):
         o_b = K.HEAD + LOC_BLOCKS[b] * n_b
-        tol = ERR_ABS_LOC[b]
-        floor = SPIN_FLOOR * spin if b == B_SPIN else 0.0
         for j in range(n_b):
             q = o_b + j
-            e = abs(0.5 * h * (k1[q] + k2[q])) / (tol + ERR_REL * max(abs(s[q]), floor))
+            e = abs(0.5 * h * (k1[q] + k2[q])) / _loc_tol(b, s[q], spin)
             at = q if not (e <= worst) else at
             worst = e if not (e <= worst) else worst
     return worst, at
+
+
+N_CHECK = 4
+"""A refused step whose error estimate is beyond tolerance on at most this many elements'
+states alone (the hub's within) has those elements checked by step doubling
+(:func:`_doubled`) before it is split."""
+
+
+@nb.njit(**_JIT)
+def _over(s, k1, k2, h, n_b, chk):
+    """
+    Flag in ``chk`` the elements whose states' error estimate is beyond tolerance; count them.
+
+    The estimate and tolerances of :func:`_error`. Returns -1 where a hub state is beyond
+    its tolerance (or the step is not finite), else the count of flagged elements.
+    """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
+    for q in range(K.HEAD):
+        if not (abs(0.5 * h * (k1[q] + k2[q])) <= ERR_ABS[q] + ERR_REL * abs(s[q])):
+            return -1
+    spin = _spin_scale(s, n_b)
+    n = 0
+    for j in range(n_b):
+        chk[j] = False
+        for b in range(N_LOC):
+            q = K.HEAD + LOC_BLOCKS[b] * n_b + j
+            if not (abs(0.5 * h * (k1[q] + k2[q])) <= _loc_tol(b, s[q], spin)):
+                chk[j] = True
+        n += 1 if chk[j] else 0
+    return n
+
+
+@nb.njit(**_JIT)
+def _doubled(s, k1, k2, h, t0, knots_ts, knots_w, knots_tl, knots_W, p, chk, jac, D, lu, G,
+             fp, hub_p, Jw, law, z, fz, ka, kb, za):
+    """
+    Step the flagged elements alone in two half steps; return their error over tolerance, -.
+
+    ROS2's first-order error estimate (:func:`_error`) overstates the error of a smooth but
+    curved transient: a roller spun up by traction as it enters the load zone (Harris 1966,
+    run-up from rest at C0: omega_r 7 -> 22 rad/s in a step of 1e-4 s, estimate 1.4 times
+    its tolerance of 9 rad/s, the step's error against RK4 at 1e-8 s 0.035 rad/s). Each
+    flagged element is stepped again as two ROS2 half steps of its own states (and sliding
+    energies), the hub moving on the whole step's straight line s_H + t (3/2 k1_H + 1/2
+    k2_H), whose rates enter as an input's (G_j times them: :func:`_element_k`). Each half
+    step takes the element's blocks at its start (:func:`_contact_blocks`'s pass) and its
+    own factors (:func:`_factor_element`). The half steps' result goes to ``z`` (the
+    flagged elements' rows). Their error is |y_h - y_h/2| / 3 (Richardson, order 2): the
+    ratio returned, |y_h - y_h/2| against :func:`_loc_tol`, keeps it within a third of the
+    tolerance. The flagged elements' blocks, factors and shares of D are put back as they
+    were.
+
+    ``z``, ``fz``, ``ka``, ``kb``, ``za``: scratch of the state's length. Returns the largest
+    ratio (inf where a pass is beyond the series of the rotation, NaN where not finite).
+    """
+    K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
+    n_b = int(p[K.P_NB])
+    m = s.shape[0]
+    A, B, C, E = _blocks(jac, n_b)
+    keep_jac = np.empty((J_ROWS, n_b))
+    keep_lu = np.empty((N_LU, n_b))
+    keep_g = np.empty((3 * N_HUB, n_b))
+    keep_d = D.copy()
+    e_1 = np.empty((3, N_LOC + N_HUB, n_b))  # the half step's E_j (both stages use it)
+    for j in range(n_b):
+        if chk[j]:
+            for r in range(J_ROWS):
+                keep_jac[r, j] = jac[r * n_b + j]
+            for r in range(N_LU):
+                keep_lu[r, j] = lu[r, j]
+            for r in range(3 * N_HUB):
+                keep_g[r, j] = G[r, j]
+    v = np.empty(N_HUB)
+    v_neg = np.empty(N_HUB)
+    for a in range(N_HUB):
+        v[a] = 1.5 * k1[a] + 0.5 * k2[a]
+        v_neg[a] = -v[a]
+    hs = 0.5 * h
+    gh = GAMMA * hs
+    g2 = gh * gh
+    o_e = K.HEAD + K.B_EI * n_b
+    for q in range(m):
+        z[q] = s[q]
+    far = 0.0
+    for half in range(2):
+        t_a = t0 + half * hs
+        w_a = K.input_at(t_a, knots_ts, knots_w)
+        W_a = K.input_at(t_a, knots_tl, knots_W)
+        w_b = K.input_at(t_a + hs, knots_ts, knots_w)
+        W_b = K.input_at(t_a + hs, knots_tl, knots_W)
+        w_dot = (w_b - w_a) / hs
+        for a in range(N_HUB):
+            z[a] = s[a] + half * hs * v[a]
+        _take_out(p, chk, jac, D)
+        f_a, _ = _jacobian(z, w_a, W_a, p, fp, hub_p, jac, D, Jw, law, chk, JAC_PUT_IN, 0.0)
+        far += f_a
+        for j in range(n_b):
+            if not chk[j]:
+                continue
+            _factor_element(gh, g2, A, B, lu, G, j)
+            for b in range(N_LOC):
+                q = K.HEAD + LOC_BLOCKS[b] * n_b + j
+                fz[q] = fp[q] + gh * Jw[q] * w_dot
+            _element_k(p, gh, fz, ka, lu, G, v, j)
+            kr, krd, keps, kpsid, kwr = _local_k(ka, n_b, j)
+            for r in range(3):
+                for c in range(N_LOC + N_HUB):
+                    e_1[r, c, j] = E[r, c, j]
+                q = o_e + r * n_b + j
+                ka[q] = fp[q] + gh * Jw[q] * w_dot + gh * _energy_row(
+                    E, r, j, kr, krd, keps, kpsid, kwr, v[0], v[1], v[2], v[3], v[4], v[5])
+            for b in range(K.N_BLOCKS):
+                q = K.HEAD + b * n_b + j
+                za[q] = z[q]
+                z[q] += hs * ka[q]
+        for a in range(N_HUB):
+            z[a] = s[a] + (half + 1) * hs * v[a]
+        _take_out(p, chk, jac, D)
+        f_b, _ = _jacobian(z, w_b, W_b, p, fp, hub_p, jac, D, Jw, law, chk, JAC_PUT_IN, 0.0)
+        far += f_b
+        for j in range(n_b):
+            if not chk[j]:
+                continue
+            for b in range(N_LOC):
+                q = K.HEAD + LOC_BLOCKS[b] * n_b + j
+                fz[q] = fp[q] - 2.0 * ka[q] - gh * Jw[q] * w_dot
+            _element_k(p, gh, fz, kb, lu, G, v_neg, j)
+            kr, krd, keps, kpsid, kwr = _local_k(kb, n_b, j)
+            for r in range(3):
+                q = o_e + r * n_b + j
+                kb[q] = fp[q] - 2.0 * ka[q] - gh * Jw[q] * w_dot + gh * _energy_row(
+                    e_1, r, j, kr, krd, keps, kpsid, kwr, v_neg[0], v_neg[1], v_neg[2],
+                    v_neg[3], v_neg[4], v_neg[5])
+            for b in range(K.N_BLOCKS):
+                q = K.HEAD + b * n_b + j
+                z[q] = za[q] + hs * (1.5 * ka[q] + 0.5 * kb[q])
+    spin = _spin_scale(s, n_b)
+    worst = 0.0
+    for j in range(n_b):
+        if not chk[j]:
+            continue
+        for b in range(N_LOC):
+            q = K.HEAD + LOC_BLOCKS[b] * n_b + j
+            whole = s[q] + h * (1.5 * k1[q] + 0.5 * k2[q])
+            e = abs(whole - z[q]) / _loc_tol(b, s[q], spin)
+            worst = e if not (e <= worst) else worst
+        for r in range(J_ROWS):
+            jac[r * n_b + j] = keep_jac[r, j]
+        for r in range(N_LU):
+            lu[r, j] = keep_lu[r, j]
+        for r in range(3 * N_HUB):
+            G[r, j] = keep_g[r, j]
+    for a in range(N_HUB):
+        for b in range(N_HUB):
+            D[a, b] = keep_d[a, b]
+    return worst if far == 0.0 else math.inf
+
+
+@nb.njit(inline='always', **_JIT)
+def _local_k(k, n_b, j):
+    """Return element j's five k (r, rd, eps, psi_dot, omega_r)."""
+    o = K.HEAD
+    return (k[o + K.B_R * n_b + j], k[o + K.B_RD * n_b + j], k[o + K.B_EPS * n_b + j],
+            k[o + K.B_PSID * n_b + j], k[o + K.B_WR * n_b + j])
 
 
 def implicit_run(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
@@ -1703,6 +1895,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
     y = np.empty(N_LOC)
     flags = np.zeros(n_b, dtype=np.bool_)
     done = np.zeros(n_b, dtype=np.bool_)
+    chk = np.zeros(n_b, dtype=np.bool_)
     forces = np.empty((9, 1))
     rates = K.new_rates(n_b)
     i_w = 0
@@ -1806,14 +1999,30 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 retaken = True
                 continue
             retaken = False
+            kept = False
+            # A step beyond tolerance on a few elements' states alone: their error by step
+            # doubling of those elements (the hub on the step's line) decides, before a split.
+            if (not (err <= 1.0) and sub > MIN_TICKS and level < MAX_LEVEL
+                    and 0 < _over(s, k1, k2, h, n_b, chk) <= N_CHECK):
+                iws[W_DOUBLED] += 1
+                err = _doubled(s, k1, k2, h, t0, knots_ts, knots_w, knots_tl, knots_W, p, chk,
+                               jac, D, lu, G, fp, hub_p, Jw, law, tmp, f1, lin, f_keep, first)
+                kept = err <= 1.0
+                iws[W_KEPT] += 1 if kept else 0
             if not (err <= 1.0) and sub > MIN_TICKS and level < MAX_LEVEL:
                 level += 1
                 iws[W_SPLITS] += 1
                 iws[W_WHY] = at
                 continue
-            total = 0.0
             for q in range(m):
                 s[q] += h * (1.5 * k1[q] + 0.5 * k2[q])
+            if kept:  # those elements' two half steps (:func:`_doubled`)
+                for j in range(n_b):
+                    if chk[j]:
+                        for b in range(K.N_BLOCKS):
+                            s[K.HEAD + b * n_b + j] = tmp[K.HEAD + b * n_b + j]
+            total = 0.0
+            for q in range(m):
                 total += s[q]
             if s[K.IPSIC] >= K.TWO_PI:
                 s[K.IPSIC] -= K.TWO_PI
