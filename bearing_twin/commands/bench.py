@@ -226,7 +226,7 @@ def run(args: argparse.Namespace) -> int:
           '(ROS2, fixed step 1e-4 s, an analytic Jacobian every step), '
           'medians of the same interleaved runs, kernel alone')
     print(f'{"case":<58} {"RK4 [x]":>8} {"ns/step":>8} {"implicit [x]":>12} {"ns/step":>8} '
-          f'{"refused":>7} {"re-taken":>8} {"ratio":>6}')
+          f'{"refused":>7} {"re-taken":>8} {"checked":>7} {"ratio":>6}')
     by_label = {case.label: (case, twin) for case, twin, *_ in setups}
     runs = 2 * repeats  # each twin ran every repeat twice, kernel alone and with outputs
     for case in IMPLICIT_CASES:
@@ -239,13 +239,16 @@ def run(args: argparse.Namespace) -> int:
         print(f'{case.reference.replace(", automatic step", ""):<58} {duration / w_rk4:8.2f} '
               f'{w_rk4 / n_rk4 * 1e9:8.0f} {duration / w_imp:12.2f} {w_imp / n_imp * 1e9:8.0f} '
               f'{imp_twin.workspace.iws[IM.W_SPLITS] / runs:7.0f} '
-              f'{imp_twin.workspace.iws[IM.W_RETAKES] / runs:8.0f} {w_rk4 / w_imp:6.2f}')
+              f'{imp_twin.workspace.iws[IM.W_RETAKES] / runs:8.0f} '
+              f'{imp_twin.workspace.iws[IM.W_DOUBLED] / runs:7.0f} {w_rk4 / w_imp:6.2f}')
     for bearing, ns in jacobians.items():
         print(f'  one analytic Jacobian, {preset(bearing).name}: '
               f'{ns:8.0f} ns (one element pass)')
     print('  refused: steps per run refused by the error estimate and taken as shorter steps; '
           're-taken: steps per run taken again with the blocks of J of elements whose contact '
-          'closes re-taken; ratio: implicit speed / RK4 speed')
+          'closes re-taken; checked: steps per run beyond tolerance on a few elements alone, '
+          'checked by step doubling of those elements (kept whole where it agrees); '
+          'ratio: implicit speed / RK4 speed')
     return 0
 
 
