@@ -270,7 +270,7 @@ def test_a_spin_is_held_to_the_scale_of_the_fastest():
 
 def _spin_up_step(t_start):
     """
-    One implicit step of 1e-4 s of Harris 1966's run-up from rest at C0, from t_start (s).
+    Take one implicit step of 1e-4 s of Harris 1966's run-up from rest at C0 from t_start (s).
 
     Returns (the twin's counters before and after, its state after, RK4's at 1e-8 s from the
     same state, the element whose spin changes most).
@@ -303,18 +303,18 @@ def test_a_roller_spun_up_by_traction_is_checked_by_step_doubling(t_start, spin,
     (``whole``): the estimate refused both steps and split them. Now the roller alone is
     stepped again in two half steps, the hub on the step's line (_doubled): 0.012 and 1.6
     rad/s from the whole step, within tolerance, and the step is taken whole with the
-    roller's half steps: 0.05 and 0.72 rad/s off RK4, as the split steps' halves (``bound``
-    between those and the whole step's error). Independent expectation: RK4 at 1e-8 s over
-    the same 1e-4 s from the same state.
+    roller's half steps: 0.05 and 0.72 rad/s off RK4, as the split steps' halves (at 12.7
+    ms ``bound`` lies between those and the whole step's error, so the half steps must have
+    been kept). Independent expectation: RK4 at 1e-8 s over the same 1e-4 s from the same
+    state.
     """
     before, after, s_imp, s_ref, j, s = _spin_up_step(t_start)
-    n_b = 36
+    n_b = preset('harris1966').N_b
     assert after[IM.W_DOUBLED] - before[IM.W_DOUBLED] == 1  # the estimate refused
     assert after[IM.W_KEPT] - before[IM.W_KEPT] == 1  # the check kept it
     assert after[IM.W_SPLITS] == before[IM.W_SPLITS]  # not split
     q = K.HEAD + K.B_WR * n_b + j
     assert s_ref[q] - s[q] > spin  # a spin-up
-    assert bound < whole or whole < 0.1  # (the bound tells the half steps from the whole)
     assert abs(s_imp[q] - s_ref[q]) < bound, (s_imp[q], s_ref[q])
     for b in (K.B_R, K.B_PSID):  # its position and orbital speed as RK4's (its radial
         r = K.HEAD + b * n_b + j  # speed is a contact vibration, which the step damps)
@@ -337,9 +337,102 @@ def test_a_spin_up_the_check_cannot_keep_is_split():
     d = after - before
     assert d[IM.W_DOUBLED] - d[IM.W_KEPT] >= 1  # a check refused (the whole step's)
     assert d[IM.W_SPLITS] >= 1  # and the step was split
-    q = K.HEAD + K.B_WR * 36 + j
+    q = K.HEAD + K.B_WR * preset('harris1966').N_b + j
     assert s_ref[q] - s[q] > 100.0
     assert abs(s_imp[q] - s_ref[q]) < 4.0, (s_imp[q], s_ref[q], s[q])
+
+
+def test_the_check_steps_the_element_alone_and_puts_the_workspace_back():
+    """
+    _doubled called by hand on the spin-up at 12.7 ms, after the whole step's two stages.
+
+    Its half steps of the roller alone are within 1 rad/s of RK4 at 1e-8 s (0.72), where the
+    whole step is 2.34 off; the ratio it returns is their difference from the whole step
+    over the tolerance; the blocks, factors and D of the workspace are as they were, to the
+    bit.
+    """
+    params, speed, load, w0, W0, _ = _run_up_from_rest_at_c0('harris1966')
+    n_b = params.N_b
+    t0, h = 12.7e-3, 1e-4
+    twin = Twin(params, IMPLICIT, omega_i=w0, W=W0)
+    twin.advance(t0, speed, load, record=False)
+    s = twin.state.copy()
+    p = twin._p
+    m = s.shape[0]
+    law = K._law(p)
+    # the whole step's two stages, as the main loop takes them (no re-take: none is needed)
+    ws = IM.Workspace(n_b)
+    A, B, C, E_ = IM._blocks(ws.jac, n_b)
+    flags = np.zeros(n_b, dtype=np.bool_)
+    f0, Jw, k1, k2, f1 = (np.empty(m) for _ in range(5))
+    hub0 = np.empty(3 * n_b)
+    kh, y = np.empty(6), np.empty(5)
+    w_0, w_1 = float(speed.at(t0)), float(speed.at(t0 + h))
+    W_0 = float(load.at(t0))
+    gh = IM.GAMMA * h
+    IM._jacobian(s, w_0, W_0, p, f0, hub0, ws.jac, ws.D, Jw, law, flags, IM.JAC_ALL, 0.0)
+    ft = gh * Jw * (w_1 - w_0) / h
+    f0 += ft
+    IM._factor(p, gh, A, B, C, ws.D, ws.lu, ws.piv, ws.G, ws.S, ws.piv_s, y)
+    IM._solve(p, gh, f0, k1, ws.lu, ws.piv, C, ws.G, ws.S, ws.piv_s, E_, kh, y)
+    IM._stage(s + h * k1, w_1, W_0, p, f1, np.empty((9, 1)), K.new_rates(n_b), law, False)
+    f1 -= 2.0 * k1 + ft
+    IM._solve(p, gh, f1, k2, ws.lu, ws.piv, C, ws.G, ws.S, ws.piv_s, E_, kh, y)
+    err, at = IM._error(s, k1, k2, h, n_b, K.HEAD + K.B_EI * n_b)
+    chk = np.zeros(n_b, dtype=np.bool_)
+    assert err > 1.0 and IM._over(s, k1, k2, h, n_b, flags, chk) == 1
+    j = int(np.flatnonzero(chk)[0])
+    assert at == K.HEAD + K.B_WR * n_b + j  # refused on that roller's spin
+    kept = [a.copy() for a in (ws.jac, ws.lu, ws.G, ws.D, ws.S, Jw)]
+    z = np.empty(m)
+    knots = (speed.times, speed.values, load.times, load.values)
+    ratio = IM._doubled(s, k1, k2, h, t0, *knots, p, chk, ws.jac, ws.D, ws.lu, ws.G,
+                        np.empty(m), np.empty(3 * n_b), Jw, law, z, np.empty(m), np.empty(m),
+                        np.empty(m), np.empty(m))
+    for before, now in zip(kept, (ws.jac, ws.lu, ws.G, ws.D, ws.S, Jw)):
+        np.testing.assert_array_equal(before, now)
+    ref = Twin(params, TwinConfig(dt=1e-8), omega_i=w0, W=W0)
+    ref.state[:] = s
+    ref.advance(h, speed.shifted(t0), load.shifted(t0), record=False)
+    q = K.HEAD + K.B_WR * n_b + j
+    whole = s + h * (1.5 * k1 + 0.5 * k2)
+    assert abs(whole[q] - ref.state[q]) > 2.0  # the whole step's error
+    assert abs(z[q] - ref.state[q]) < 1.0, (z[q], ref.state[q])  # the half steps'
+    spin = np.max(np.abs(s[K.HEAD + K.B_WR * n_b:K.HEAD + (K.B_WR + 1) * n_b]))
+    tol = 1.0 + 0.05 * max(abs(s[q]), IM.SPIN_FLOOR * spin)
+    assert ratio >= abs(whole[q] - z[q]) / tol * (1 - 1e-12)
+    assert ratio <= 1.0
+
+
+def test_only_a_few_elements_beyond_tolerance_are_checked():
+    """
+    _over: the elements beyond tolerance alone, not the hub, not an element re-taken.
+
+    The estimates and tolerances of _error: a spin 5 rad/s off at 20 rad/s is beyond
+    (5 / (1 + 0.05 * 20) = 2.5), a cage speed 2 rad/s off beyond (2 / (1 + 0.05 * 10)).
+    """
+    n_b = 36
+    h = 1e-4
+    m = K.state_size(n_b)
+    o_w = K.HEAD + K.B_WR * n_b
+    s = np.zeros(m)
+    s[o_w:o_w + n_b] = 20.0
+    s[K.IWC] = 10.0
+    k1 = np.zeros(m)
+    k1[o_w + 3] = 5.0 / h
+    k1[o_w + 7] = 5.0 / h
+    flags = np.zeros(n_b, dtype=np.bool_)
+    chk = np.ones(n_b, dtype=np.bool_)
+    assert IM._over(s, k1, k1, h, n_b, flags, chk) == 2
+    assert list(np.flatnonzero(chk)) == [3, 7]
+    flags[7] = True  # its blocks re-taken in this step
+    assert IM._over(s, k1, k1, h, n_b, flags, chk) == -1
+    flags[7] = False
+    k1[K.IWC] = 2.0 / h
+    assert IM._error(s, k1, k1, h, n_b, K.HEAD + K.B_EI * n_b)[0] > 1.0
+    assert IM._over(s, k1, k1, h, n_b, flags, chk) == -1
+    k1[:] = 0.0
+    assert IM._over(s, k1, k1, h, n_b, flags, chk) == 0
 
 
 def test_a_reset_twin_runs_as_a_fresh_one():

@@ -1637,7 +1637,7 @@ def _spin_scale(s, n_b):
 @nb.njit(inline='always', **_JIT)
 def _loc_tol(b, s_q, spin):
     """
-    Tolerance of an element state (LOC_BLOCKS[b], value ``s_q``) in the error estimates.
+    Return the tolerance of an element state (LOC_BLOCKS[b], value ``s_q``) in the estimates.
 
     ERR_ABS_LOC[b] + ERR_REL |s_q|; for omega_r (b = :data:`B_SPIN`), |s_q| is at least
     :data:`SPIN_FLOOR` of the fastest element's spin ``spin`` (the slip ratio of Eq. 27 is
@@ -1682,12 +1682,15 @@ states alone (the hub's within) has those elements checked by step doubling
 
 
 @nb.njit(**_JIT)
-def _over(s, k1, k2, h, n_b, chk):
+def _over(s, k1, k2, h, n_b, flags, chk):
     """
     Flag in ``chk`` the elements whose states' error estimate is beyond tolerance; count them.
 
     The estimate and tolerances of :func:`_error`. Returns -1 where a hub state is beyond
-    its tolerance (or the step is not finite), else the count of flagged elements.
+    its tolerance (or the step is not finite), or where such an element is one of ``flags``
+    (its blocks re-taken in this step, or its contact near closing: the check's half steps
+    would take its contact without the re-take's anchoring), else the count of flagged
+    elements.
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     for q in range(K.HEAD):
@@ -1701,6 +1704,8 @@ def _over(s, k1, k2, h, n_b, chk):
             q = K.HEAD + LOC_BLOCKS[b] * n_b + j
             if not (abs(0.5 * h * (k1[q] + k2[q])) <= _loc_tol(b, s[q], spin)):
                 chk[j] = True
+        if chk[j] and flags[j]:
+            return -1
         n += 1 if chk[j] else 0
     return n
 
@@ -1818,7 +1823,7 @@ def _doubled(s, k1, k2, h, t0, knots_ts, knots_w, knots_tl, knots_W, p, chk, jac
             q = K.HEAD + LOC_BLOCKS[b] * n_b + j
             whole = s[q] + h * (1.5 * k1[q] + 0.5 * k2[q])
             e = abs(whole - z[q]) / _loc_tol(b, s[q], spin)
-            worst = e if not (e <= worst) else worst
+            worst = e if (not (e <= worst) and worst == worst) else worst  # NaN stays
         for r in range(J_ROWS):
             jac[r * n_b + j] = keep_jac[r, j]
         for r in range(N_LU):
@@ -2003,7 +2008,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             # A step beyond tolerance on a few elements' states alone: their error by step
             # doubling of those elements (the hub on the step's line) decides, before a split.
             if (not (err <= 1.0) and sub > MIN_TICKS and level < MAX_LEVEL
-                    and 0 < _over(s, k1, k2, h, n_b, chk) <= N_CHECK):
+                    and 0 < _over(s, k1, k2, h, n_b, flags, chk) <= N_CHECK):
                 iws[W_DOUBLED] += 1
                 err = _doubled(s, k1, k2, h, t0, knots_ts, knots_w, knots_tl, knots_W, p, chk,
                                jac, D, lu, G, fp, hub_p, Jw, law, tmp, f1, lin, f_keep, first)
