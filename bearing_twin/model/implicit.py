@@ -1131,6 +1131,25 @@ def _energy_row(E, a, j, kr, krd, keps, kpsid, kwr, k0, k1, k2, k3, k4, k5):
             + E[a, 8, j] * k3 + E[a, 9, j] * k4 + E[a, 10, j] * k5)
 
 
+@nb.njit(inline='always', **_JIT)
+def _reduced_solve(lu, j, f_r, f_rd, f_e, f_psid, f_wr):
+    """
+    Return element j's (k_rd, k_psi_dot, k_omega_r) of M_j k = f' (factors of :func:`_factor`).
+
+    f' is the element's right-hand side on (rd, psi_dot, omega_r) with its rows r and eps
+    (``f_r``, ``f_e``) put in; the hub's part G_j k_H is not in it.
+    """
+    y0 = f_rd + lu[9, j] * f_r + lu[12, j] * f_e
+    y1 = f_psid + lu[10, j] * f_r + lu[13, j] * f_e
+    y2 = f_wr + lu[11, j] * f_r + lu[14, j] * f_e
+    y1 -= lu[0, j] * y0
+    y2 -= lu[1, j] * y0 + lu[2, j] * y1
+    x2 = y2 * lu[8, j]
+    x1 = (y1 - lu[5, j] * x2) * lu[7, j]
+    x0 = (y0 - lu[3, j] * x1 - lu[4, j] * x2) * lu[6, j]
+    return x0, x1, x2
+
+
 @nb.njit(**_JIT)
 def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
     """
@@ -1158,14 +1177,7 @@ def _solve(p, gh, f, k, lu, piv, C, G, S, piv_s, E, kh, y):
     for j in range(u):
         f_r = f[o_r + j]
         f_e = f[o_eps + j]
-        y0 = f[o_rd + j] + lu[9, j] * f_r + lu[12, j] * f_e
-        y1 = f[o_psid + j] + lu[10, j] * f_r + lu[13, j] * f_e
-        y2 = f[o_wr + j] + lu[11, j] * f_r + lu[14, j] * f_e
-        y1 -= lu[0, j] * y0
-        y2 -= lu[1, j] * y0 + lu[2, j] * y1
-        x2 = y2 * lu[8, j]
-        x1 = (y1 - lu[5, j] * x2) * lu[7, j]
-        x0 = (y0 - lu[3, j] * x1 - lu[4, j] * x2) * lu[6, j]
+        x0, x1, x2 = _reduced_solve(lu, j, f_r, f[o_rd + j], f_e, f[o_psid + j], f[o_wr + j])
         u_r = f_r + gh * x0
         u_e = f_e + gh * x1
         k[o_rd + j] = x0
@@ -1376,10 +1388,12 @@ def _contact_blocks(sp, omega_p, W_p, p, flags, jac, D, fp, hub_p, Jw, law):
     of a W-method (any J keeps order 2). One pass of :func:`_jacobian` over the chunks that
     hold a flagged element (one compiled copy of the element's law for both uses). The
     flagged elements' rates at sp go to fp's element rows, their hub terms to hub_p (for
-    :func:`_anchor`); Jw is left as it is.
+    :func:`_anchor`); Jw is left as it is. Returns the flagged elements beyond the series of
+    the rotation (their rates then not exact: :func:`_jacobian`).
     """
     _take_out(p, flags, jac, D)
-    _jacobian(sp, omega_p, W_p, p, fp, hub_p, jac, D, Jw, law, flags, JAC_PUT_IN, 0.0)
+    far, _ = _jacobian(sp, omega_p, W_p, p, fp, hub_p, jac, D, Jw, law, flags, JAC_PUT_IN, 0.0)
+    return far
 
 
 @nb.njit(inline='always', **_JIT)
@@ -1530,14 +1544,7 @@ def _element_k(p, gh, f, k, lu, G, kh, j):
     o_wr = K.HEAD + K.B_WR * n_b
     f_r = f[o_r + j]
     f_e = f[o_eps + j]
-    y0 = f[o_rd + j] + lu[9, j] * f_r + lu[12, j] * f_e
-    y1 = f[o_psid + j] + lu[10, j] * f_r + lu[13, j] * f_e
-    y2 = f[o_wr + j] + lu[11, j] * f_r + lu[14, j] * f_e
-    y1 -= lu[0, j] * y0
-    y2 -= lu[1, j] * y0 + lu[2, j] * y1
-    x2 = y2 * lu[8, j]
-    x1 = (y1 - lu[5, j] * x2) * lu[7, j]
-    x0 = (y0 - lu[3, j] * x1 - lu[4, j] * x2) * lu[6, j]
+    x0, x1, x2 = _reduced_solve(lu, j, f_r, f[o_rd + j], f_e, f[o_psid + j], f[o_wr + j])
     a0 = x0
     a1 = x1
     a2 = x2
@@ -1771,9 +1778,7 @@ def _doubled(s, k1, k2, h, t0, knots_ts, knots_w, knots_tl, knots_W, p, chk, jac
         w_dot = (w_b - w_a) / hs
         for a in range(N_HUB):
             z[a] = s[a] + half * hs * v[a]
-        _take_out(p, chk, jac, D)
-        f_a, _ = _jacobian(z, w_a, W_a, p, fp, hub_p, jac, D, Jw, law, chk, JAC_PUT_IN, 0.0)
-        far += f_a
+        far += _contact_blocks(z, w_a, W_a, p, chk, jac, D, fp, hub_p, Jw, law)
         for j in range(n_b):
             if not chk[j]:
                 continue
@@ -1795,9 +1800,7 @@ def _doubled(s, k1, k2, h, t0, knots_ts, knots_w, knots_tl, knots_W, p, chk, jac
                 z[q] += hs * ka[q]
         for a in range(N_HUB):
             z[a] = s[a] + (half + 1) * hs * v[a]
-        _take_out(p, chk, jac, D)
-        f_b, _ = _jacobian(z, w_b, W_b, p, fp, hub_p, jac, D, Jw, law, chk, JAC_PUT_IN, 0.0)
-        far += f_b
+        far += _contact_blocks(z, w_b, W_b, p, chk, jac, D, fp, hub_p, Jw, law)
         for j in range(n_b):
             if not chk[j]:
                 continue
