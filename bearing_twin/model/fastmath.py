@@ -255,3 +255,27 @@ def leading_values(typingctx, arr, n):
         values = [builder.load(cgutils.gep_inbounds(builder, data, k)) for k in range(size)]
         return context.make_tuple(builder, tup, values)
     return tup(arr, n), codegen
+
+
+@intrinsic(prefer_literal=True)
+def move_lanes(typingctx, dst, i, src, j, n):
+    """
+    Copy ``n`` (a literal int) float64 from src's flat index j to dst's flat index i.
+
+    One vector load and one vector store (a copy loop of a few doubles between numba arrays
+    compiles to scalar moves, at 2.3 ns per 4 doubles here against 0.8 ns). Unchecked: the
+    caller guarantees both ranges, and both arrays C-contiguous.
+    """
+    if (not isinstance(n, types.IntegerLiteral) or dst.dtype != types.float64
+            or src.dtype != types.float64):
+        return None
+    vty = llvm_ir.VectorType(llvm_ir.DoubleType(), n.literal_value)
+
+    def codegen(context, builder, signature, args):
+        d = context.make_array(signature.args[0])(context, builder, args[0]).data
+        s = context.make_array(signature.args[2])(context, builder, args[2]).data
+        from_ = builder.bitcast(cgutils.gep_inbounds(builder, s, args[3]), vty.as_pointer())
+        to = builder.bitcast(cgutils.gep_inbounds(builder, d, args[1]), vty.as_pointer())
+        builder.store(builder.load(from_, align=8), to, align=8)
+        return context.get_dummy_value()
+    return types.void(dst, i, src, j, n), codegen

@@ -228,6 +228,38 @@ at 1e-15 m). The structured finite differences had it from their perturbation of
 1 ms (0.9 % with it, as before)."""
 
 
+_CONST_ROWS = (
+    # A_j: rows r and eps (r' = rd, eps' = psi_dot - omega_c; the -omega_c is in B_j)
+    (J_A + 0, 0.0), (J_A + 1, 1.0), (J_A + 2, 0.0), (J_A + 3, 0.0), (J_A + 4, 0.0),
+    (J_A + 10, 0.0), (J_A + 11, 0.0), (J_A + 12, 0.0), (J_A + 13, 1.0), (J_A + 14, 0.0),
+    # B_j: rows r and eps
+    (J_B + 0, 0.0), (J_B + 1, 0.0), (J_B + 2, 0.0), (J_B + 3, 0.0), (J_B + 4, 0.0),
+    (J_B + 5, 0.0), (J_B + 12, 0.0), (J_B + 13, 0.0), (J_B + 14, 0.0), (J_B + 15, 0.0),
+    (J_B + 16, 0.0), (J_B + 17, -1.0),
+    # C_j: the pocket torque hc does not depend on r
+    (J_C + 10, 0.0),
+    # E_j: P_i not on the hub's omega_c; P_o not on eps nor the hub; P_c not on r nor x..psi_c
+    (J_E + 10, 0.0), (J_E + 13, 0.0), (J_E + 16, 0.0), (J_E + 17, 0.0), (J_E + 18, 0.0),
+    (J_E + 19, 0.0), (J_E + 20, 0.0), (J_E + 21, 0.0), (J_E + 22, 0.0), (J_E + 27, 0.0),
+    (J_E + 28, 0.0), (J_E + 29, 0.0), (J_E + 30, 0.0), (J_E + 31, 0.0))
+"""
+Rows of Workspace.jac that hold the same value for every element and state (row, value).
+
+:func:`_put_constants` writes them once, when the workspace is made; :func:`_jacobian` writes
+the other rows (:data:`_VAR_ROWS`) alone. Writing the constants on every pass cost 0.6 us
+of the 36-roller bearing's 5.3 us Jacobian.
+"""
+_VAR_ROWS = np.array(sorted(set(range(J_ROWS)) - {r for r, _ in _CONST_ROWS}), dtype=np.uint64)
+"""Rows of Workspace.jac that :func:`_jacobian` writes (all but :data:`_CONST_ROWS`)."""
+_N_VAR = _VAR_ROWS.shape[0]
+
+
+def _put_constants(jac, n_b):
+    """Write the constant rows of the Jacobian's buffer (the kinematic rows and zeros)."""
+    for row, value in _CONST_ROWS:
+        jac[row * n_b:(row + 1) * n_b] = value
+
+
 class Workspace:
     """Jacobian, factors and scratch of the implicit integrator for one twin (N_b elements)."""
 
@@ -235,6 +267,7 @@ class Workspace:
         m = K.state_size(n_b)
         # the element blocks, views of one buffer with the element last (unit strides)
         self.jac = np.zeros(J_ROWS * n_b)
+        _put_constants(self.jac, n_b)
         jac = self.jac  # (the same views as _blocks, in numpy)
         self.A = jac[J_A * n_b:J_B * n_b].reshape(N_LOC, N_LOC, n_b)
         self.B = jac[J_B * n_b:J_C * n_b].reshape(N_LOC, N_HUB, n_b)
@@ -499,11 +532,14 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
     (:func:`~.laws.traction_derivative`), the pocket friction's smooth sign
     (:func:`~.laws.pocket_friction_derivatives`), the centrifugal force, gravity and the
     rotation of theta_j (d theta_j / d eps_j = d theta_j / d psi_c = 1). Writes A, B, C, D,
-    E and Jw (d f / d omega_i, all rows) as :func:`_jacobian_fd` does.
+    E and Jw (d f / d omega_i, all rows) as :func:`_jacobian_fd` does, but for the rows that
+    are the same for every element and state (:data:`_CONST_ROWS`, written with the workspace).
 
     The elements run :data:`JL` at a time, each chunk as one SIMD iteration whose stores all
     go to a buffer on the stack (LLVM then needs no run-time overlap checks), and from there
-    to the Jacobian's buffer and f0, hub0, Jw. theta_j is rotated by the series whatever
+    to the Jacobian's buffer and f0, hub0, Jw; a whole chunk's states come in, and its rows
+    go out, as one vector move per row (:func:`~.fastmath.move_lanes`: scalar moves cost
+    1.3 us of the 36-roller bearing's 4.6 us pass). theta_j is rotated by the series whatever
     eps_j: returns the number of elements beyond its range; then f0 is not exact, and the
     integrator takes it again (:func:`_stage`; hub0, which it does not use, stays as it
     is). In J the series is as good as exact (its error is eps^8 / 8!, 2.5e-13 at 0.1 rad),
@@ -566,13 +602,21 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
             jk = min(base + np.uint64(k), u - np.uint64(1))
             on = base + np.uint64(k) < u and (mode == JAC_ALL or flags[jk])
             inp[7 * JL + k] = 1.0 if on else 0.0
-            inp[k] = s[o_r + jk]
-            inp[JL + k] = s[o_rd + jk]
-            inp[2 * JL + k] = s[o_eps + jk]
-            inp[3 * JL + k] = s[o_psid + jk]
-            inp[4 * JL + k] = s[o_wr + jk]
-            inp[5 * JL + k] = p[o_cos + jk]
-            inp[6 * JL + k] = p[o_sin + jk]
+        if base + np.uint64(JL) <= u:  # (a whole chunk: vector moves)
+            for q in range(5):
+                K.fm.move_lanes(inp, np.uint64(q * JL), s, o_r + np.uint64(q) * u + base, JL)
+            K.fm.move_lanes(inp, np.uint64(5 * JL), p, o_cos + base, JL)
+            K.fm.move_lanes(inp, np.uint64(6 * JL), p, o_sin + base, JL)
+        else:
+            for k in range(JL):
+                jk = min(base + np.uint64(k), u - np.uint64(1))
+                inp[k] = s[o_r + jk]
+                inp[JL + k] = s[o_rd + jk]
+                inp[2 * JL + k] = s[o_eps + jk]
+                inp[3 * JL + k] = s[o_psid + jk]
+                inp[4 * JL + k] = s[o_wr + jk]
+                inp[5 * JL + k] = p[o_cos + jk]
+                inp[6 * JL + k] = p[o_sin + jk]
         for k in range(JL):  # one SIMD iteration: every store goes to the stack
             live = inp[7 * JL + k] != 0.0  # (in the sums: a live lane, flagged if not JAC_ALL)
             r = inp[k]
@@ -591,43 +635,6 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
             buf[J_H * JL + k] = hx
             buf[(J_H + 1) * JL + k] = hy
             buf[(J_H + 2) * JL + k] = hc
-            buf[(J_A + 0) * JL + k] = 0.0
-            buf[(J_A + 1) * JL + k] = 1.0
-            buf[(J_A + 2) * JL + k] = 0.0
-            buf[(J_A + 3) * JL + k] = 0.0
-            buf[(J_A + 4) * JL + k] = 0.0
-            buf[(J_A + 10) * JL + k] = 0.0
-            buf[(J_A + 11) * JL + k] = 0.0
-            buf[(J_A + 12) * JL + k] = 0.0
-            buf[(J_A + 13) * JL + k] = 1.0
-            buf[(J_A + 14) * JL + k] = 0.0
-            buf[(J_B + 0) * JL + k] = 0.0
-            buf[(J_B + 1) * JL + k] = 0.0
-            buf[(J_B + 2) * JL + k] = 0.0
-            buf[(J_B + 3) * JL + k] = 0.0
-            buf[(J_B + 4) * JL + k] = 0.0
-            buf[(J_B + 5) * JL + k] = 0.0
-            buf[(J_B + 12) * JL + k] = 0.0
-            buf[(J_B + 13) * JL + k] = 0.0
-            buf[(J_B + 14) * JL + k] = 0.0
-            buf[(J_B + 15) * JL + k] = 0.0
-            buf[(J_B + 16) * JL + k] = 0.0
-            buf[(J_B + 17) * JL + k] = -1.0
-            buf[(J_C + 10) * JL + k] = 0.0
-            buf[(J_E + 10) * JL + k] = 0.0
-            buf[(J_E + 13) * JL + k] = 0.0
-            buf[(J_E + 16) * JL + k] = 0.0
-            buf[(J_E + 17) * JL + k] = 0.0
-            buf[(J_E + 18) * JL + k] = 0.0
-            buf[(J_E + 19) * JL + k] = 0.0
-            buf[(J_E + 20) * JL + k] = 0.0
-            buf[(J_E + 21) * JL + k] = 0.0
-            buf[(J_E + 22) * JL + k] = 0.0
-            buf[(J_E + 27) * JL + k] = 0.0
-            buf[(J_E + 28) * JL + k] = 0.0
-            buf[(J_E + 29) * JL + k] = 0.0
-            buf[(J_E + 30) * JL + k] = 0.0
-            buf[(J_E + 31) * JL + k] = 0.0
             ct = e.cos_t
             st = e.sin_t
             sum_x += hx if live else 0.0
@@ -839,22 +846,31 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
             for k in range(n_live):
                 if flags[base + k]:
                     j = base + k
-                    for row in range(J_W):
+                    for i in range(_N_VAR):
+                        row = _VAR_ROWS[i]
                         jac[np.uint64(row) * u + j] = buf[row * JL + k]
                     # the element's rates and hub terms at s (for :func:`_anchor`)
                     _rates_out(buf, k, j, u, o_r, f0, hub0)
             continue
         if n_live == JL:
-            for row in range(J_W):
-                for k in range(JL):
-                    jac[np.uint64(row) * u + base + np.uint64(k)] = buf[row * JL + k]
+            for i in range(_N_VAR):
+                row = _VAR_ROWS[i]
+                K.fm.move_lanes(jac, row * u + base, buf, row * np.uint64(JL), JL)
+            for q in range(8):
+                K.fm.move_lanes(f0, o_r + np.uint64(q) * u + base, buf,
+                                np.uint64((J_F + q) * JL), JL)
+            for q in range(3):
+                K.fm.move_lanes(hub0, np.uint64(q) * u + base, buf,
+                                np.uint64((J_H + q) * JL), JL)
         else:
-            for row in range(J_W):
+            for i in range(_N_VAR):
+                row = _VAR_ROWS[i]
                 for k in range(n_live):
                     jac[np.uint64(row) * u + base + k] = buf[row * JL + k]
+            for k in range(n_live):
+                _rates_out(buf, k, base + k, u, o_r, f0, hub0)
         for k in range(n_live):
             j = base + k
-            _rates_out(buf, k, j, u, o_r, f0, hub0)
             flags[j] = buf[J_N * JL + k] != 0.0
             Jw[o_r + j] = 0.0
             Jw[o_rd + j] = 0.0
@@ -1082,6 +1098,72 @@ def _schur(p, gh, C, D, G, S, piv_s):
     _lu(S, piv_s, N_HUB)
 
 
+_M_ROWS = (1, 3, 4)
+"""Rows of A_j and B_j that the reduced factors read (rd, psi_dot, omega_r)."""
+_N_AS = N_LOC * N_LOC * JL
+_N_BS = N_LOC * N_HUB * JL
+_N_LUS = N_LU * JL
+_N_GS = 3 * N_HUB * JL
+
+
+@nb.njit(inline='always', **_JIT)
+def _factor_elements(p, gh, A, B, lu, G, flags, only):
+    """
+    Write the reduced factors and G_j of every element (``only``: of those flagged in flags).
+
+    :data:`JL` elements at a time: their rows of A_j, B_j onto the stack, one SIMD iteration
+    of :func:`_factor_element` there, and its factors back (each lane's loads and stores
+    then on the stack, which LLVM vectorizes without run-time overlap checks; the loop over
+    the elements in place stayed scalar, 1.2 us of 36 rollers).
+    """
+    n_b = int(p[K.P_NB])
+    u = np.uint64(n_b)
+    g2 = gh * gh
+    a_s = nb.carray(K.fm.stack_doubles(_N_AS), (N_LOC, N_LOC, JL))
+    b_s = nb.carray(K.fm.stack_doubles(_N_BS), (N_LOC, N_HUB, JL))
+    lu_s = nb.carray(K.fm.stack_doubles(_N_LUS), (N_LU, JL))
+    g_s = nb.carray(K.fm.stack_doubles(_N_GS), (3 * N_HUB, JL))
+    for base in range(np.uint64(0), u, np.uint64(JL)):
+        n_live = min(u - base, np.uint64(JL))
+        if only:
+            n_on = 0
+            for k in range(n_live):
+                n_on += 1 if flags[base + k] else 0
+            if n_on == 0:
+                continue
+        if n_live == JL:
+            for r in _M_ROWS:
+                for c in range(N_LOC):
+                    K.fm.move_lanes(a_s, np.uint64((r * N_LOC + c) * JL), A,
+                                    np.uint64(r * N_LOC + c) * u + base, JL)
+                for c in range(N_HUB):
+                    K.fm.move_lanes(b_s, np.uint64((r * N_HUB + c) * JL), B,
+                                    np.uint64(r * N_HUB + c) * u + base, JL)
+        else:
+            for r in _M_ROWS:
+                for c in range(N_LOC):
+                    for k in range(JL):
+                        a_s[r, c, k] = A[r, c, min(base + np.uint64(k), u - np.uint64(1))]
+                for c in range(N_HUB):
+                    for k in range(JL):
+                        b_s[r, c, k] = B[r, c, min(base + np.uint64(k), u - np.uint64(1))]
+        for k in range(JL):  # one SIMD iteration
+            _factor_element(gh, g2, a_s, b_s, lu_s, g_s, k)
+        if n_live == JL and not only:
+            for q in range(N_LU):
+                K.fm.move_lanes(lu, np.uint64(q) * u + base, lu_s, np.uint64(q * JL), JL)
+            for q in range(3 * N_HUB):
+                K.fm.move_lanes(G, np.uint64(q) * u + base, g_s, np.uint64(q * JL), JL)
+            continue
+        for k in range(n_live):
+            if only and not flags[base + k]:
+                continue
+            for q in range(N_LU):
+                lu[q, base + k] = lu_s[q, k]
+            for q in range(3 * N_HUB):
+                G[q, base + k] = g_s[q, k]
+
+
 @nb.njit(**_JIT)
 def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     """
@@ -1098,10 +1180,7 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     ``piv`` and ``col`` are not used (the 5 x 5 blocks of before needed them).
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
-    n_b = int(p[K.P_NB])
-    g2 = gh * gh
-    for j in range(np.uint64(n_b)):
-        _factor_element(gh, g2, A, B, lu, G, j)
+    _factor_elements(p, gh, A, B, lu, G, col, False)
     _schur(p, gh, C, D, G, S, piv_s)
 
 
@@ -1115,11 +1194,7 @@ def _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags):
     rounding of its SIMD loop.
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
-    n_b = int(p[K.P_NB])
-    g2 = gh * gh
-    for j in range(n_b):
-        if flags[j]:
-            _factor_element(gh, g2, A, B, lu, G, j)
+    _factor_elements(p, gh, A, B, lu, G, flags, True)
     _schur(p, gh, C, D, G, S, piv_s)
 
 
