@@ -263,7 +263,7 @@ def test_a_spin_is_held_to_the_scale_of_the_fastest():
     assert err == pytest.approx(5.0 / (1.0 + 0.05 * 20.0))
     s[o_w + 10] = 440.0
     err, at = IM._error(s, k1, k1.copy(), h, n_b, n_dyn)
-    assert at == o_w + 3
+    assert at == 0  # (within tolerance: no location)
     assert err == pytest.approx(5.0 / (1.0 + 0.05 * IM.SPIN_FLOOR * 440.0))
     assert err < 1.0
 
@@ -608,3 +608,49 @@ def test_cli_simulate_runs_the_implicit_integrator():
     run = _cli('simulate', '--integrator', 'implicit', '--load', '3000', '--duration', '0.02')
     assert run.returncode == 0, run.stderr
     assert 'implicit ROS2' in run.stdout
+
+
+def _estimates(s, k1, k2, h, n_b):
+    """The error estimate per dynamic state over its tolerance, in numpy (docs/model.md)."""
+    e = np.abs(0.5 * h * (k1 + k2))
+    tol = np.zeros_like(s)
+    tol[:K.HEAD] = np.array(IM.ERR_ABS) + IM.ERR_REL * np.abs(s[:K.HEAD])
+    spin = np.abs(s[K.HEAD + K.B_WR * n_b:K.HEAD + (K.B_WR + 1) * n_b]).max()
+    for b, block in enumerate(IM.LOC_BLOCKS):
+        q = slice(K.HEAD + block * n_b, K.HEAD + (block + 1) * n_b)
+        size = np.abs(s[q]) if block != K.B_WR else np.maximum(np.abs(s[q]), 0.4 * spin)
+        tol[q] = IM.ERR_ABS_LOC[b] + IM.ERR_REL * size
+    dyn = np.zeros(s.shape[0], dtype=bool)
+    dyn[:K.HEAD + K.B_EI * n_b] = True
+    return np.where(dyn, e / np.where(dyn, tol, 1.0), 0.0)
+
+
+def test_the_error_estimate_is_the_largest_over_the_states_and_keeps_a_nan():
+    n_b = 36
+    m = K.state_size(n_b)
+    rng = np.random.default_rng(7)
+    s = rng.normal(size=m) * 10.0
+    k1 = rng.normal(size=m) * 1e3
+    k2 = rng.normal(size=m) * 1e3
+    h = 1e-4
+    n_dyn = K.HEAD + K.B_EI * n_b
+    ref = _estimates(s, k1, k2, h, n_b)
+    # beyond tolerance: the largest, and where it is
+    err, at = IM._error(s, k1, k2, h, n_b, n_dyn)
+    assert ref.max() > 1.0
+    assert err == pytest.approx(ref.max(), rel=1e-12) and at == int(np.argmax(ref))
+    # within: the largest, no location
+    err, at = IM._error(s, k1 * 1e-4, k2 * 1e-4, h, n_b, n_dyn)
+    small = _estimates(s, k1 * 1e-4, k2 * 1e-4, h, n_b)
+    assert small.max() < 1.0
+    assert err == pytest.approx(small.max(), rel=1e-12) and at == 0
+    # a NaN in one state, anywhere among the dynamic ones (a finite estimate after it too)
+    for q in (0, K.HEAD + 3, K.HEAD + K.B_PSID * n_b + 17, n_dyn - 1):
+        bad = k1 * 1e-4
+        bad[q] = np.nan
+        assert math.isnan(IM._error(s, bad, k2 * 1e-4, h, n_b, n_dyn)[0])
+    # the energies are not in it
+    quiet = k1 * 1e-4
+    quiet[n_dyn:] = 1e30
+    assert IM._error(s, quiet, k2 * 1e-4, h, n_b, n_dyn)[0] == pytest.approx(small.max(),
+                                                                           rel=1e-12)

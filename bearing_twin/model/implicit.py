@@ -1200,10 +1200,20 @@ def _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags):
 
 @nb.njit(inline='always', **_JIT)
 def _energy_row(E, a, j, kr, krd, keps, kpsid, kwr, k0, k1, k2, k3, k4, k5):
-    """Return row ``a`` (a literal) of E_j times the element's and the hub's k."""
-    return (E[a, 0, j] * kr + E[a, 1, j] * krd + E[a, 2, j] * keps + E[a, 3, j] * kpsid
-            + E[a, 4, j] * kwr + E[a, 5, j] * k0 + E[a, 6, j] * k1 + E[a, 7, j] * k2
-            + E[a, 8, j] * k3 + E[a, 9, j] * k4 + E[a, 10, j] * k5)
+    """
+    Return row ``a`` of E_j times the element's and the hub's k.
+
+    The structural zeros of E_j (:data:`_CONST_ROWS`) are left out: P_i does not depend on
+    omega_c, P_o on eps nor on the hub, P_c on r nor on x, y, xd, yd, psi_c.
+    """
+    if a == 0:
+        return (E[0, 0, j] * kr + E[0, 1, j] * krd + E[0, 2, j] * keps + E[0, 3, j] * kpsid
+                + E[0, 4, j] * kwr + E[0, 5, j] * k0 + E[0, 6, j] * k1 + E[0, 7, j] * k2
+                + E[0, 8, j] * k3 + E[0, 9, j] * k4)
+    if a == 1:
+        return E[1, 0, j] * kr + E[1, 1, j] * krd + E[1, 3, j] * kpsid + E[1, 4, j] * kwr
+    return (E[2, 1, j] * krd + E[2, 2, j] * keps + E[2, 3, j] * kpsid + E[2, 4, j] * kwr
+            + E[2, 10, j] * k5)
 
 
 @nb.njit(inline='always', **_JIT)
@@ -1710,10 +1720,10 @@ def _relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags, jac, D, fp, hub
 def _spin_scale(s, n_b):
     """Return the fastest element's spin |omega_r| (rad/s), the scale of :func:`_loc_tol`."""
     o_w = K.HEAD + LOC_BLOCKS[B_SPIN] * n_b
-    spin = 0.0
-    for j in range(n_b):
-        spin = max(spin, abs(s[o_w + j]))
-    return spin
+    top = 0
+    for j in range(n_b):  # (by the bits, as in :func:`_error`: SIMD code)
+        top = max(top, K.fm.bits_of(abs(s[o_w + j])))
+    return K.fm.float_of(top)
 
 
 @nb.njit(inline='always', **_JIT)
@@ -1737,23 +1747,44 @@ def _error(s, k1, k2, h, n_b, n_dyn):
 
     ROS2's solution less the first-order y + h k1: h (k1 + k2) / 2, on the dynamic states,
     each against ERR_ABS + ERR_REL |y| (the elements' states against :func:`_loc_tol`).
-    NaN for a non-finite step.
+    NaN for a non-finite step (a NaN in any state). Also returns the state where it is
+    largest, beyond tolerance (0 within, and for NaN). The first pass, a maximum alone, is
+    SIMD code (scalar with the location in it: 0.3 us of the 36-roller bearing's step).
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
-    worst = 0.0
-    at = 0
+    # The largest estimate by the bits of each: a non-negative double's bits, as an int64,
+    # order as its value does, with NaN above inf (LLVM makes SIMD code of an integer
+    # maximum; of a float maximum that must keep NaN, not).
+    top = 0
     for q in range(K.HEAD):
-        e = abs(0.5 * h * (k1[q] + k2[q])) / (ERR_ABS[q] + ERR_REL * abs(s[q]))
-        at = q if not (e <= worst) else at
-        worst = e if not (e <= worst) else worst
+        e = abs(0.5 * h * (k1[q] + k2[q]) / (ERR_ABS[q] + ERR_REL * abs(s[q])))
+        top = max(top, K.fm.bits_of(e))
     spin = _spin_scale(s, n_b)
     for b in range(N_LOC):
         o_b = K.HEAD + LOC_BLOCKS[b] * n_b
         for j in range(n_b):
             q = o_b + j
+            e = abs(0.5 * h * (k1[q] + k2[q]) / _loc_tol(b, s[q], spin))
+            top = max(top, K.fm.bits_of(e))
+    worst = K.fm.float_of(top)
+    if worst != worst:
+        return worst, 0
+    if worst <= 1.0:
+        return worst, 0
+    # beyond tolerance: again, scalar, with the state where it is largest (a split's cause)
+    worst = 0.0
+    at = 0
+    for q in range(K.HEAD):
+        e = abs(0.5 * h * (k1[q] + k2[q])) / (ERR_ABS[q] + ERR_REL * abs(s[q]))
+        at = q if e > worst else at
+        worst = max(worst, e)
+    for b in range(N_LOC):
+        o_b = K.HEAD + LOC_BLOCKS[b] * n_b
+        for j in range(n_b):
+            q = o_b + j
             e = abs(0.5 * h * (k1[q] + k2[q])) / _loc_tol(b, s[q], spin)
-            at = q if not (e <= worst) else at
-            worst = e if not (e <= worst) else worst
+            at = q if e > worst else at
+            worst = max(worst, e)
     return worst, at
 
 
