@@ -652,5 +652,5 @@ def test_the_error_estimate_is_the_largest_over_the_states_and_keeps_a_nan():
     # the energies are not in it
     quiet = k1 * 1e-4
     quiet[n_dyn:] = 1e30
-    assert IM._error(s, quiet, k2 * 1e-4, h, n_b, n_dyn)[0] == pytest.approx(small.max(),
-                                                                           rel=1e-12)
+    err, _ = IM._error(s, quiet, k2 * 1e-4, h, n_b, n_dyn)
+    assert err == pytest.approx(small.max(), rel=1e-12)
