@@ -611,7 +611,7 @@ def test_cli_simulate_runs_the_implicit_integrator():
 
 
 def _estimates(s, k1, k2, h, n_b):
-    """The error estimate per dynamic state over its tolerance, in numpy (docs/model.md)."""
+    """Return the error estimate per dynamic state over its tolerance, in numpy (model.md)."""
     e = np.abs(0.5 * h * (k1 + k2))
     tol = np.zeros_like(s)
     tol[:K.HEAD] = np.array(IM.ERR_ABS) + IM.ERR_REL * np.abs(s[:K.HEAD])
