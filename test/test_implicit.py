@@ -648,7 +648,8 @@ def test_the_error_estimate_is_the_largest_over_the_states_and_keeps_a_nan():
     for q in (0, K.HEAD + 3, K.HEAD + K.B_PSID * n_b + 17, n_dyn - 1):
         bad = k1 * 1e-4
         bad[q] = np.nan
-        assert math.isnan(IM._error(s, bad, k2 * 1e-4, h, n_b, n_dyn)[0])
+        err, at = IM._error(s, bad, k2 * 1e-4, h, n_b, n_dyn)
+        assert math.isnan(err) and at == -1
     # the energies are not in it
     quiet = k1 * 1e-4
     quiet[n_dyn:] = 1e30

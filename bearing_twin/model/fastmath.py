@@ -6,7 +6,9 @@ compiles to SIMD code. It can do so only if the loop body holds nothing but arit
 selects, sqrt and fabs: the libm exp and log are scalar calls (numba has no SVML here) and a
 branch around a call stops it too. :func:`exp`, :func:`log` and :func:`root18` are
 plain-arithmetic versions, accurate to about 1 ulp. The intrinsics reinterpret bits, inline a
-function into its callers, set its vector width, or give it a buffer on the stack.
+function into its callers, set its vector width, give it a buffer on the stack, read an
+array's first values as a tuple (:func:`leading_values`), or move a few doubles as one
+vector (:func:`move_lanes`).
 
 Nothing here knows about bearings; :mod:`.laws` and :mod:`.kernel` use it.
 """
@@ -263,11 +265,14 @@ def move_lanes(typingctx, dst, i, src, j, n):
     Copy ``n`` (a literal int) float64 from src's flat index j to dst's flat index i.
 
     One vector load and one vector store (a copy loop of a few doubles between numba arrays
-    compiles to scalar moves, at 2.3 ns per 4 doubles here against 0.8 ns). Unchecked: the
-    caller guarantees both ranges, and both arrays C-contiguous.
+    compiles to scalar moves, at 2.3 ns per 4 doubles here against 0.8 ns). Only for
+    C-contiguous float64 arrays and integer indices (else no match); the ranges are not
+    checked: the caller guarantees them.
     """
-    if (not isinstance(n, types.IntegerLiteral) or dst.dtype != types.float64
-            or src.dtype != types.float64):
+    if (not isinstance(n, types.IntegerLiteral) or not isinstance(dst, types.Array)
+            or not isinstance(src, types.Array) or dst.dtype != types.float64
+            or src.dtype != types.float64 or dst.layout != 'C' or src.layout != 'C'
+            or not isinstance(i, types.Integer) or not isinstance(j, types.Integer)):
         return None
     vty = llvm_ir.VectorType(llvm_ir.DoubleType(), n.literal_value)
 

@@ -124,8 +124,9 @@ HUB_ROWS = (K.IXD, K.IYD, K.IWC)
 
 # Rows of the Jacobian's one buffer (Workspace.jac, rows x N_b: the element last): A_j, B_j,
 # C_j and E_j are views of it, then each element's share of D. The analytic Jacobian's
-# element pass writes these rows and those of d f / d omega_i, f0 and hub0 to a buffer on
-# the stack, rows x JL lanes, and copies them out from there (:func:`_jacobian`).
+# element pass writes these rows (but for the constant ones, :data:`_CONST_ROWS`) and those
+# of d f / d omega_i, f0 and hub0 to a buffer on the stack, rows x JL lanes, and copies them
+# out from there (:func:`_jacobian`).
 J_A = 0
 J_B = J_A + N_LOC * N_LOC
 J_C = J_B + N_LOC * N_HUB
@@ -168,7 +169,7 @@ W_JACS = 2
 W_SPLITS = 3
 """steps refused by the error estimate (each taken again as shorter steps) so far"""
 W_WHY = 4
-"""state index with the largest error of the last refused step"""
+"""state index with the largest error of the last refused step (-1: a NaN in the step)"""
 W_RETAKES = 5
 """steps taken again with re-taken blocks of the elements whose contact closes (so far)"""
 W_CHECKS = 6
@@ -539,7 +540,7 @@ def _jacobian(s, omega_i, W, p, f0, hub0, jac, D, Jw, law, flags, mode, h_near):
     go to a buffer on the stack (LLVM then needs no run-time overlap checks), and from there
     to the Jacobian's buffer and f0, hub0, Jw; a whole chunk's states come in, and its rows
     go out, as one vector move per row (:func:`~.fastmath.move_lanes`: scalar moves cost
-    1.3 us of the 36-roller bearing's 4.6 us pass). theta_j is rotated by the series whatever
+    about 1 us of the 36-roller bearing's 4.6 us pass). theta_j is rotated by the series whatever
     eps_j: returns the number of elements beyond its range; then f0 is not exact, and the
     integrator takes it again (:func:`_stage`; hub0, which it does not use, stays as it
     is). In J the series is as good as exact (its error is eps^8 / 8!, 2.5e-13 at 0.1 rad),
@@ -1104,6 +1105,8 @@ _N_AS = N_LOC * N_LOC * JL
 _N_BS = N_LOC * N_HUB * JL
 _N_LUS = N_LU * JL
 _N_GS = 3 * N_HUB * JL
+_NO_FLAGS = np.zeros(0, dtype=np.bool_)
+"""The flags of :func:`_factor_elements` when it factors every element (not read)."""
 
 
 @nb.njit(inline='always', **_JIT)
@@ -1170,17 +1173,18 @@ def _factor(p, gh, A, B, C, D, lu, piv, G, S, piv_s, col):
     Factors of W = I - gh J for gh = gamma h: the reduced M_j, G_j and the Schur S.
 
     The rows r and eps of J are kinematic, r' = rd and eps' = psi_dot - omega_c (rows 0 and 2
-    of A_j and B_j are those of :func:`_jacobian`, whatever else changes A_j), so
+    of A_j and B_j are constant, written with the workspace: :data:`_CONST_ROWS`), so
     k_r = f_r + gh k_rd and k_eps = f_eps + gh (k_psid - k_omega_c) are put into the other
     three rows. Per element that leaves the 3 x 3 block M_j on (rd, psi_dot, omega_r),
     LU-factored without pivoting (its pivots were checked over the envelope grid:
     docs/performance.md), into ``lu`` (N_LU x N_b: one row per slot, unit strides over the
     elements), and G_j = gh M_j^-1 B'_j into ``G`` (3 N_HUB x N_b). The rows of C act on the
     hub rows IXD, IYD (minus the sums over m_i) and IWC (R_m / J_c times the torque sum).
-    ``piv`` and ``col`` are not used (the 5 x 5 blocks of before needed them).
+    The elements run :data:`JL` at a time (:func:`_factor_elements`). ``piv`` and ``col``
+    are not used (the 5 x 5 blocks of before needed them).
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
-    _factor_elements(p, gh, A, B, lu, G, col, False)
+    _factor_elements(p, gh, A, B, lu, G, _NO_FLAGS, False)
     _schur(p, gh, C, D, G, S, piv_s)
 
 
@@ -1190,8 +1194,8 @@ def _refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags):
     Form the factors of :func:`_factor` again after a re-take of the flagged elements' blocks.
 
     Only the flagged elements' M_j and G_j are factored again; S, which sums over all
-    elements, is formed again from D and every C_j G_j. Equal to :func:`_factor` up to the
-    rounding of its SIMD loop.
+    elements, is formed again from D and every C_j G_j. The flagged elements' factors are
+    those :func:`_factor` gives, to the bit (the same SIMD iteration).
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     _factor_elements(p, gh, A, B, lu, G, flags, True)
@@ -1747,8 +1751,8 @@ def _error(s, k1, k2, h, n_b, n_dyn):
 
     ROS2's solution less the first-order y + h k1: h (k1 + k2) / 2, on the dynamic states,
     each against ERR_ABS + ERR_REL |y| (the elements' states against :func:`_loc_tol`).
-    NaN for a non-finite step (a NaN in any state). Also returns the state where it is
-    largest, beyond tolerance (0 within, and for NaN). The first pass, a maximum alone, is
+    NaN for a NaN in any state (an inf gives inf). Also returns the state where it is
+    largest, beyond tolerance (0 within, -1 for NaN). The first pass, a maximum alone, is
     SIMD code (scalar with the location in it: 0.3 us of the 36-roller bearing's step).
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
@@ -1768,7 +1772,7 @@ def _error(s, k1, k2, h, n_b, n_dyn):
             top = max(top, K.fm.bits_of(e))
     worst = K.fm.float_of(top)
     if worst != worst:
-        return worst, 0
+        return worst, -1
     if worst <= 1.0:
         return worst, 0
     # beyond tolerance: again, scalar, with the state where it is largest (a split's cause)
