@@ -1731,6 +1731,18 @@ def _spin_scale(s, n_b):
 
 
 @nb.njit(inline='always', **_JIT)
+def _estimate(k1, k2, h, q):
+    """Return state q's error estimate: ROS2's solution less y + h k1, h (k1 + k2) / 2."""
+    return 0.5 * h * (k1[q] + k2[q])
+
+
+@nb.njit(inline='always', **_JIT)
+def _hub_tol(q, s_q):
+    """Return the tolerance of hub state q (value ``s_q``): ERR_ABS[q] + ERR_REL |s_q|."""
+    return ERR_ABS[q] + ERR_REL * abs(s_q)
+
+
+@nb.njit(inline='always', **_JIT)
 def _loc_tol(b, s_q, spin):
     """
     Return the tolerance of an element state (LOC_BLOCKS[b], value ``s_q``) in the estimates.
@@ -1761,14 +1773,14 @@ def _error(s, k1, k2, h, n_b, n_dyn):
     # maximum; of a float maximum that must keep NaN, not).
     top = 0
     for q in range(K.HEAD):
-        e = abs(0.5 * h * (k1[q] + k2[q]) / (ERR_ABS[q] + ERR_REL * abs(s[q])))
+        e = abs(_estimate(k1, k2, h, q) / _hub_tol(q, s[q]))
         top = max(top, K.fm.bits_of(e))
     spin = _spin_scale(s, n_b)
     for b in range(N_LOC):
         o_b = K.HEAD + LOC_BLOCKS[b] * n_b
         for j in range(n_b):
             q = o_b + j
-            e = abs(0.5 * h * (k1[q] + k2[q]) / _loc_tol(b, s[q], spin))
+            e = abs(_estimate(k1, k2, h, q) / _loc_tol(b, s[q], spin))
             top = max(top, K.fm.bits_of(e))
     worst = K.fm.float_of(top)
     if worst != worst:
@@ -1779,14 +1791,14 @@ def _error(s, k1, k2, h, n_b, n_dyn):
     worst = 0.0
     at = 0
     for q in range(K.HEAD):
-        e = abs(0.5 * h * (k1[q] + k2[q])) / (ERR_ABS[q] + ERR_REL * abs(s[q]))
+        e = abs(_estimate(k1, k2, h, q)) / _hub_tol(q, s[q])
         at = q if e > worst else at
         worst = max(worst, e)
     for b in range(N_LOC):
         o_b = K.HEAD + LOC_BLOCKS[b] * n_b
         for j in range(n_b):
             q = o_b + j
-            e = abs(0.5 * h * (k1[q] + k2[q])) / _loc_tol(b, s[q], spin)
+            e = abs(_estimate(k1, k2, h, q)) / _loc_tol(b, s[q], spin)
             at = q if e > worst else at
             worst = max(worst, e)
     return worst, at
@@ -1811,7 +1823,7 @@ def _over(s, k1, k2, h, n_b, flags, chk):
     """
     K.fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
     for q in range(K.HEAD):
-        if not (abs(0.5 * h * (k1[q] + k2[q])) <= ERR_ABS[q] + ERR_REL * abs(s[q])):
+        if not (abs(_estimate(k1, k2, h, q)) <= _hub_tol(q, s[q])):
             return -1
     spin = _spin_scale(s, n_b)
     n = 0
@@ -1819,7 +1831,7 @@ def _over(s, k1, k2, h, n_b, flags, chk):
         chk[j] = False
         for b in range(N_LOC):
             q = K.HEAD + LOC_BLOCKS[b] * n_b + j
-            if not (abs(0.5 * h * (k1[q] + k2[q])) <= _loc_tol(b, s[q], spin)):
+            if not (abs(_estimate(k1, k2, h, q)) <= _loc_tol(b, s[q], spin)):
                 chk[j] = True
         if chk[j] and flags[j]:
             return -1
