@@ -116,12 +116,38 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def local_cluster(n: int, pin: bool = True, dashboard: str | None = None) -> tuple[Any, Any]:
+    """
+    Return (Client, LocalCluster) of ``n`` worker processes of one thread each.
+
+    With ``pin`` and at most one worker per usable core, worker ``k`` keeps all its threads
+    on the ``k``-th core (:mod:`.worker_pinning`).
+    """
+    import dask
+    from dask.distributed import Client, LocalCluster
+    dask.config.set(DASK_CONFIG)
+    lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                      dashboard_address=dashboard, silence_logs=40)
+    client = Client(lc)
+    if pin:
+        from .worker_pinning import PinToCore, usable_cores
+        cores = usable_cores()
+        if n <= len(cores):
+            client.register_plugin(PinToCore(cores[:n]))
+    return client, lc
+
+
 def connect(cluster: str | None, workers: int | None,
-            say: Callable[[str], None] = lambda line: None) -> tuple[Any, Any]:
-    """Return (Client, LocalCluster or None) for a ``cluster`` value (module docstring)."""
+            say: Callable[[str], None] = lambda line: None,
+            pin: bool = True) -> tuple[Any, Any]:
+    """
+    Return (Client, LocalCluster or None) for a ``cluster`` value (module docstring).
+
+    ``pin``: a local cluster's workers each on a core of their own (:func:`local_cluster`).
+    """
     try:
         import dask
-        from dask.distributed import Client, LocalCluster
+        from dask.distributed import Client
     except ImportError:
         raise ClusterError("Dask is not installed: pip install 'dask[distributed]==2026.8.0'"
                            ) from None
@@ -131,9 +157,7 @@ def connect(cluster: str | None, workers: int | None,
         dashboard = None
         if cluster == 'local-dask' and importlib.util.find_spec('bokeh') is not None:
             dashboard = ':0'  # the dashboard needs bokeh
-        lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                          dashboard_address=dashboard, silence_logs=40)
-        client = Client(lc)
+        client, lc = local_cluster(n, pin, dashboard)
         if cluster == 'local-dask':
             link = f', dashboard {client.dashboard_link}' if dashboard else \
                 ' (no dashboard: bokeh is not installed)'
@@ -196,7 +220,7 @@ def run_fleet(bags: list[Path], job: FleetJob, cluster: str | None = None,
               workers: int | None = None, retry_failed: bool = False,
               on_row: Callable[[dict, Any], None] | None = None,
               say: Callable[[str], None] = lambda line: None,
-              client: Any = None) -> FleetResult:
+              client: Any = None, pin: bool = True) -> FleetResult:
     """
     Summarise every bag on a cluster into the table of ``job.out_dir``; see the module doc.
 
@@ -204,7 +228,7 @@ def run_fleet(bags: list[Path], job: FleetJob, cluster: str | None = None,
     skipped (a failed one too, unless ``retry_failed``); the rows of bags not in ``bags``
     stay in the table. ``on_row(row, client)``
     is called in this process after each row is written. ``client``: use this Dask client
-    (not closed here) instead of connecting to ``cluster``.
+    (not closed here) instead of connecting to ``cluster``. ``pin``: see :func:`connect`.
     """
     wall0 = time.perf_counter()
     out_dir = Path(job.out_dir)
@@ -216,7 +240,7 @@ def run_fleet(bags: list[Path], job: FleetJob, cluster: str | None = None,
     own = client is None
     lc = None
     if own:
-        client, lc = connect(cluster, workers, say)
+        client, lc = connect(cluster, workers, say, pin)
     rows: list[dict[str, Any]] = []
     skipped = failed = 0
     model_s = 0.0

@@ -42,6 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    'tcp://HOST:8786')
     p.add_argument('--workers', type=int, metavar='N',
                    help='worker processes of a local cluster (default: all cores)')
+    p.add_argument('--no-pin', action='store_true',
+                   help="leave a local cluster's workers where the system puts them (default: "
+                   'each worker on a core of its own, when they fit)')
     p.add_argument('--keep-outputs', action='store_true',
                    help='write the replayed outputs of each bag as a bag in DIR/outputs')
     p.add_argument('--retry-failed', action='store_true',
@@ -106,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     say = (lambda *a: None) if args.quiet else print
     try:
         res = run_fleet(bags, job, cluster=args.cluster, workers=args.workers,
-                        retry_failed=args.retry_failed, say=say)
+                        retry_failed=args.retry_failed, say=say, pin=not args.no_pin)
     except ClusterError as exc:
         raise CommandError(str(exc)) from None
     for row in res.rows:

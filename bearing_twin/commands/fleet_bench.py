@@ -2,14 +2,16 @@
 ``bearing-twin fleet-bench``: the rate of ``bearing-twin fleet`` on W local workers.
 
 Writes N rig bags of D s (a run-up on Float64 ``/rig/shaft_speed`` and ``/rig/radial_load``
-at 1 kHz), times one replay of a bag in this process (the rate of ``bearing-twin replay``),
-then the fleet of N bags on a local Dask cluster of W worker processes for each W. The
-workers are warmed first (one short bag each: the kernel loaded from numba's cache), so the
-rates are those of a long fleet run. Prints, per W, bags per second and the ratio to the
-single replay's rate (target: at least 0.8 W), the wall and CPU time of a bag on its worker
-(against the single replay's: on a shared machine the CPU time shows what the fleet costs
-and the wall time what the other jobs took), and the workers' resident memory over the
-bags. The bags and tables are written in a temporary folder, removed at the end.
+at 1 kHz). The reference, "one replay", is a process of its own without Dask that replays a
+bag as ``bearing-twin replay`` does. In each of R rounds, for each W, the fleet of the N bags
+runs on a fresh local Dask cluster of W worker processes, warmed first (one short bag each:
+the kernel loaded from numba's cache); three reference replays run before and after every
+fleet run, and the run's ratio is its bags per second over the rate of those six (median).
+The machine's speed drifts within a minute on a shared VM; measured around each run, the
+drift cancels. Prints each run (bags per second, the ratio, the target 0.8 W, a bag's wall
+and CPU time on its worker, the workers' resident memory over the bags), then per W the
+median ratio over the rounds against the target. The bags and tables are written in a
+temporary folder, removed at the end.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 import platform
 import tempfile
 import time
+from typing import Any
 
 NAME = 'fleet-bench'
 HELP = 'benchmark bearing-twin fleet: bags per second on 1, 2, ... local workers'
@@ -32,6 +35,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='model time of each bag, s (default 10)')
     p.add_argument('--workers', default='1,2', metavar='W,W',
                    help='worker counts to measure (default 1,2)')
+    p.add_argument('--rounds', type=int, default=3,
+                   help='fleet runs of each worker count, interleaved with the reference '
+                   'replays (default 3)')
+    p.add_argument('--no-pin', action='store_true',
+                   help='leave the workers where the system puts them (as bearing-twin fleet '
+                   '--no-pin)')
 
 
 def write_rig_bag(path: Path, duration: float, rpm: float, load: float,
@@ -56,55 +65,96 @@ def write_rig_bag(path: Path, duration: float, rpm: float, load: float,
     return path
 
 
-def _bench(folder: Path, n_bags: int, duration: float, counts: list[int]) -> int:
-    import dask
-    from dask.distributed import Client, LocalCluster
-    from ..bag.fleet import FleetJob, summarise_bag
-    from ..bag.fleet_run import DASK_CONFIG, run_fleet
-    dask.config.set(DASK_CONFIG)
+def timed_replay(path: str) -> float:
+    """Replay a bag as ``bearing-twin replay`` does; return its wall time, s."""
     from ..bag.replay import replay
+    t0 = time.perf_counter()
+    replay(path)
+    return time.perf_counter() - t0
+
+
+def _median(xs: list[float]) -> float:
+    s = sorted(xs)
+    n = len(s)
+    return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
+
+
+def _fleet_once(bags: list[Path], warm: Path, w: int, out: Path,
+                pin: bool) -> tuple[float, Any]:
+    """Run the fleet of ``bags`` on a fresh local cluster of ``w`` warmed workers."""
+    from ..bag.fleet import FleetJob, summarise_bag
+    from ..bag.fleet_run import local_cluster, run_fleet
+    client, lc = local_cluster(w, pin)
+    try:
+        job = FleetJob(out_dir=str(out))
+        client.run(summarise_bag, str(warm), job, job.digest())
+        t0 = time.perf_counter()
+        res = run_fleet(bags, job, client=client)
+        return time.perf_counter() - t0, res
+    finally:
+        client.close()
+        lc.close()
+
+
+def _bench(folder: Path, n_bags: int, duration: float, counts: list[int],
+           rounds: int, pin: bool) -> int:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
     bags = [write_rig_bag(folder / f'bag_{k:03d}', duration, 2000.0 + 100.0 * k, 5.0 + k)
             for k in range(n_bags)]
     warm = write_rig_bag(folder / 'warm', 0.2, 2000.0, 5.0)
-    replay(warm)  # this process's kernels loaded
-    walls, cpus = [], []
-    for bag in bags[:3]:  # the median of three replays
-        t0 = time.perf_counter()
-        single = replay(bag)
-        walls.append(time.perf_counter() - t0)
-        cpus.append(single.cpu_s)
-    one = sorted(walls)[len(walls) // 2]
-    one_cpu = sorted(cpus)[len(cpus) // 2]
-    rate1 = 1.0 / one
+    n_ref = min(3, n_bags)
     print(f'machine: {platform.node()}, {platform.processor() or platform.machine()}, '
           f'{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}')
-    print(f'{n_bags} bags of {duration:g} s; one replay in this process (median of '
-          f'{len(walls)}): {one:.3f} s wall '
-          f'({single.simulated_s / one:.1f} x real time), {rate1:.3f} bags/s, CPU '
-          f'{one_cpu:.3f} s')
-    print(f'{"W":>3} {"wall s":>8} {"bags/s":>8} {"x one replay":>13} {"target":>7} '
-          f'{"worker s/bag":>13} {"CPU s/bag":>10} {"worker RSS MB (first..last bag)":>32}')
+    print(f'{n_bags} bags of {duration:g} s, {rounds} round(s), workers '
+          f'{"each pinned to a core" if pin else "not pinned"}; "one replay": {n_ref} replays '
+          'in a process of their own (no Dask in it) before and after each fleet run')
+    print(f'{"round":>5} {"W":>3} {"wall s":>8} {"bags/s":>8} {"one replay s":>13} '
+          f'{"x one replay":>13} {"target":>7} {"worker s/bag":>13} {"CPU s/bag":>10} '
+          f'{"worker RSS MB (first..last bag)":>32}')
+    ratios: dict[int, list[float]] = {w: [] for w in counts}
+    refs: list[float] = []
+    per_bag: dict[int, list[float]] = {w: [] for w in counts}
+    # the reference process: spawned, as a `bearing-twin replay` process starts afresh
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as ref:
+        ref.submit(timed_replay, str(warm)).result()  # its kernels loaded
+
+        def reference() -> list[float]:
+            return [ref.submit(timed_replay, str(b)).result() for b in bags[:n_ref]]
+
+        before = reference()
+        refs.extend(before)
+        for r in range(1, rounds + 1):
+            for w in counts:
+                wall, res = _fleet_once(bags, warm, w, folder / f'fleet_r{r}_w{w}', pin)
+                if res.failed:
+                    print(f'{w:>3} {res.failed} bag(s) failed: '
+                          f'{next(x["error"] for x in res.rows if x["error"])}')
+                    return 1
+                after = reference()
+                refs.extend(after)
+                one = _median(before + after)
+                before = after
+                rate = n_bags / wall
+                ratio = rate * one
+                ratios[w].append(ratio)
+                worker: dict[str, list[float]] = {}
+                for row in res.rows:
+                    worker.setdefault(row['worker'], []).append(row['worker_rss_MB'])
+                rss = ', '.join(f'{v[0]:.0f}..{v[-1]:.0f}' for v in worker.values())
+                bag_s = _median([row['wall_s'] for row in res.rows])
+                per_bag[w].append(bag_s / one)
+                cpu = _median([row['cpu_s'] for row in res.rows])
+                print(f'{r:>5} {w:>3} {wall:>8.2f} {rate:>8.3f} {one:>13.3f} {ratio:>13.2f} '
+                      f'{0.8 * w:>7.1f} {bag_s:>13.3f} {cpu:>10.3f} {rss:>32}')
+    one = _median(refs)
+    print(f'one replay: median {one:.3f} s wall over {len(refs)} replays '
+          f'({duration / one:.1f} x real time), {min(refs):.3f}..{max(refs):.3f} s')
     for w in counts:
-        with LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
-                          dashboard_address=None, silence_logs=40) as lc, Client(lc) as client:
-            job = FleetJob(out_dir=str(folder / f'fleet_w{w}'))
-            digest = job.digest()
-            client.run(summarise_bag, str(warm), job, digest)
-            t0 = time.perf_counter()
-            res = run_fleet(bags, job, client=client)
-            wall = time.perf_counter() - t0
-        if res.failed:
-            print(f'{w:>3} {res.failed} bag(s) failed: {res.rows[0]["error"]}')
-            return 1
-        per: dict[str, list[float]] = {}
-        for r in res.rows:
-            per.setdefault(r['worker'], []).append(r['worker_rss_MB'])
-        rss = ', '.join(f'{v[0]:.0f}..{v[-1]:.0f}' for v in per.values())
-        rate = n_bags / wall
-        per_bag = sum(r['wall_s'] for r in res.rows) / len(res.rows)
-        cpu = sum(r['cpu_s'] for r in res.rows) / len(res.rows)
-        print(f'{w:>3} {wall:>8.2f} {rate:>8.3f} {rate / rate1:>13.2f} {0.8 * w:>7.1f} '
-              f'{per_bag:>13.3f} {cpu:>10.3f} {rss:>32}')
+        met = 'met' if _median(ratios[w]) >= 0.8 * w else 'NOT met'
+        print(f'W = {w}: x one replay, median of {len(ratios[w])} round(s) '
+              f'{_median(ratios[w]):.2f} (target {0.8 * w:.1f}: {met}); a bag on its worker '
+              f'{_median(per_bag[w]):.2f} x one replay')
     return 0
 
 
@@ -114,9 +164,10 @@ def run(args: argparse.Namespace) -> int:
         counts = [int(x) for x in args.workers.split(',') if x.strip()]
     except ValueError:
         raise CommandError(f'--workers wants counts such as 1,2, got {args.workers!r}') from None
-    if not counts or min(counts) < 1 or args.bags < 1:
-        raise CommandError('--workers and --bags must be >= 1')
+    if not counts or min(counts) < 1 or args.bags < 1 or args.rounds < 1:
+        raise CommandError('--workers, --bags and --rounds must be >= 1')
     if not (math.isfinite(args.duration) and 0.1 <= args.duration <= 3600.0):
         raise CommandError(f'--duration must be within 0.1..3600 s, got {args.duration}')
     with tempfile.TemporaryDirectory(prefix='fleet_bench_') as tmp:
-        return _bench(Path(tmp), args.bags, args.duration, counts)
+        return _bench(Path(tmp), args.bags, args.duration, counts, args.rounds,
+                      not args.no_pin)

@@ -28,7 +28,7 @@ pytest.importorskip('pyarrow')
 
 from bearing_twin import cli  # noqa: E402
 from bearing_twin.bag.fleet import content_hash, figures, find_bags, FleetJob  # noqa: E402
-from bearing_twin.bag.fleet_run import read_table, run_fleet  # noqa: E402
+from bearing_twin.bag.fleet_run import local_cluster, read_table, run_fleet  # noqa: E402
 from bearing_twin.bag.replay import replay  # noqa: E402
 from bearing_twin.bag.rig import InputOptions  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
@@ -71,10 +71,27 @@ def bags(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def cluster():
-    from dask.distributed import Client, LocalCluster
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=50) as lc, Client(lc) as client:
+    # the command's own local cluster: two workers, each pinned to a core
+    client, lc = local_cluster(2)
+    try:
         yield lc, client
+    finally:
+        client.close()
+        lc.close()
+
+
+def thread_cores(client):
+    """{worker name: [the cores each of its threads may run on]}, read in /proc."""
+    def cores():
+        return [sorted(os.sched_getaffinity(int(tid))) for tid in os.listdir('/proc/self/task')]
+    info = client.scheduler_info()['workers']
+    return {info[addr]['name']: got for addr, got in client.run(cores).items()}
+
+
+def expected_cores():
+    """{worker name: [core]} if two workers fit on this machine's cores, else None."""
+    mine = sorted(os.sched_getaffinity(0))
+    return {0: [mine[0]], 1: [mine[1]]} if len(mine) >= 2 else None
 
 
 OPTS = InputOptions(speed_joint='shaft')
@@ -215,6 +232,32 @@ def test_a_worker_killed_in_the_middle_leaves_every_bag_done_once(bags, cluster,
     # the nanny started a new worker process in place of the killed one
     client.wait_for_workers(2, timeout=60)
     assert killed[0] not in client.run(os.getpid).values()
+    # and pinned it to the core of the worker it replaces
+    want = expected_cores()
+    if want is not None:
+        for name, per_thread in thread_cores(client).items():
+            assert all(c == want[name] for c in per_thread), (name, per_thread)
+
+
+def test_each_local_worker_keeps_all_its_threads_on_a_core_of_its_own(cluster):
+    lc, client = cluster
+    got = thread_cores(client)
+    assert sorted(got) == [0, 1]
+    want = expected_cores()
+    mine = sorted(os.sched_getaffinity(0))
+    for name, per_thread in got.items():
+        assert len(per_thread) >= 2  # the event loop's thread and others, not only one
+        if want is None:  # one core: nothing to pin
+            assert all(c == mine for c in per_thread)
+        else:
+            assert all(c == want[name] for c in per_thread), (name, per_thread)
+    # an unpinned local cluster leaves its workers on every core
+    client2, lc2 = local_cluster(1, pin=False)
+    try:
+        assert all(c == mine for per in thread_cores(client2).values() for c in per)
+    finally:
+        client2.close()
+        lc2.close()
 
 
 def test_a_second_run_skips_every_bag_and_a_changed_bag_runs_again(bags, cluster, singles,
