@@ -201,8 +201,6 @@ _N_AS = N_LOC * N_LOC * JL
 _N_BS = N_LOC * N_HUB * JL
 _N_LUS = N_LU * JL
 _N_GS = 3 * N_HUB * JL
-_NO_FLAGS = np.zeros(0, dtype=np.bool_)
-"""The flags of :func:`_factor_elements` when it factors every element (not read)."""
 
 
 @nb.njit(**_JIT)
@@ -280,7 +278,8 @@ def factor(p, gh, A, B, C, D, lu, G, S, piv_s):
     The elements run :data:`JL` at a time (:func:`_factor_elements`).
     """
     fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
-    _factor_elements(p, gh, A, B, lu, G, _NO_FLAGS, False)
+    # (an empty flags array of refactor's type: one compiled _factor_elements for both)
+    _factor_elements(p, gh, A, B, lu, G, np.empty(0, dtype=np.bool_), fm.runtime(False))
     _schur(p, gh, C, D, G, S, piv_s)
 
 
@@ -294,7 +293,7 @@ def refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags):
     those :func:`factor` gives, to the bit (the same SIMD iteration).
     """
     fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
-    _factor_elements(p, gh, A, B, lu, G, flags, True)
+    _factor_elements(p, gh, A, B, lu, G, flags, fm.runtime(True))
     _schur(p, gh, C, D, G, S, piv_s)
 
 

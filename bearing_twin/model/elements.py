@@ -6,9 +6,10 @@ and the loops over the elements.
 
 Speed (docs/performance.md): the element loop is written branch-free (compute, then select)
 with plain-arithmetic exp and log so that LLVM compiles it to SIMD code, 4 elements per
-instruction (8 in one iteration for 5 to 8 balls on AVX-512: :func:`element_pass_wide`);
-the integrators call the element pass directly, one compiled version for balls and one for
-rollers. ``bearing-twin bench`` measures it.
+instruction (8 in one iteration for 5 to 8 balls on AVX-512: :func:`element_pass_wide`).
+The integrators call the element pass directly; numba compiles each pass once, with its
+flags and power law as run-time values, and LLVM specialises every inlined copy on its
+caller's constants. ``bearing-twin bench`` measures it.
 """
 
 from __future__ import annotations
@@ -177,10 +178,21 @@ def element_pass(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, wa
     Returns the sums of Eqs. 20 and 22-23 and the number of elements whose |eta| is beyond
     the series range.
 
-    Called with ``want_forces`` and ``exact`` false it compiles to SIMD code (one version per
-    power law ``law``, each with only its own power); with either true
-    (evaluate(), or the rare fall-back to sin/cos) it runs element by element.
+    Called with ``want_forces`` and ``exact`` false it compiles to SIMD code, with only the
+    power of ``law``; with either true (evaluate(), or the rare fall-back to sin/cos) it runs
+    element by element. The callers pass constants: the pass is compiled once
+    (:func:`~.fastmath.runtime`), and LLVM makes each inlined copy of its caller's constants.
     """
+    fm.inline_into_callers()
+    return _element_pass(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref,
+                         fm.runtime(want_forces), fm.runtime(exact), fm.runtime(law),
+                         fm.runtime(est))
+
+
+@nb.njit(**_JIT)
+def _element_pass(s, omega_i, p, ds, forces, rates, psi_ref, cos_ref, sin_ref, want_forces,
+                  exact, law, est):
+    """:func:`element_pass`, with its flags as run-time values."""
     fm.inline_into_callers()
     n_b = int(p[P_NB])
     omega_c = s[IWC]
@@ -281,8 +293,17 @@ def element_pass_wide(s, omega_i, p, ds, rates, psi_ref, cos_ref, sin_ref, law, 
     straight to ds would not vectorise: the blocks of ds are N_b < WIDE apart) and from there
     to ds a whole vector per block, which writes the dead lanes over the end of the block
     before, or over ds[:HEAD]; see the last loop. The caller must write ds[:HEAD] after
-    (:func:`hub_rates`). ``law`` is LAW_BALL (other laws compile, but are not used).
+    (:func:`hub_rates`). ``law`` is LAW_BALL (other laws compile, but are not used). Compiled
+    once, as :func:`element_pass` is.
     """
+    fm.inline_into_callers()
+    return _element_pass_wide(s, omega_i, p, ds, rates, psi_ref, cos_ref, sin_ref,
+                              fm.runtime(law), fm.runtime(est))
+
+
+@nb.njit(**_JIT)
+def _element_pass_wide(s, omega_i, p, ds, rates, psi_ref, cos_ref, sin_ref, law, est):
+    """:func:`element_pass_wide`, with its flags as run-time values."""
     fm.inline_into_callers()
     n_b = int(p[P_NB])
     omega_c = s[IWC]

@@ -206,6 +206,23 @@ def inline_into_callers(typingctx):
     return types.none(), codegen
 
 
+@intrinsic
+def runtime(typingctx, x):
+    """
+    Return ``x`` typed as a run-time value: a literal constant's plain type (free).
+
+    numba compiles a function once per literal constant its callers pass (``True``,
+    ``LAW_BALL``, ...). A flag passed through ``runtime`` gives one compiled version for every
+    value. In a function inlined by LLVM (:func:`inline_into_callers`) the caller's constant
+    still reaches the body, and LLVM removes the branches it decides before it vectorises.
+    """
+    plain = types.unliteral(x)
+
+    def codegen(context, builder, signature, args):
+        return context.cast(builder, args[0], signature.args[0], signature.return_type)
+    return plain(x), codegen
+
+
 @intrinsic(prefer_literal=True)
 def prefer_wide_vectors(typingctx, wide):
     """

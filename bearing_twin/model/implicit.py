@@ -216,18 +216,18 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             near = 0.0
             fresh = False
             if not retaken:  # (a step taken again keeps its f0 + gamma h f_t)
+                f0_wanted = True
                 if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
                     # the Jacobian's pass is the first stage's f (no stage_rates of its own,
                     # unless an element is beyond the series of the rotation)
                     far, near = take_jacobian(s, omega_0, W_0, p, f0, hub0, jac, D, Jw, law,
-                                              flags, JAC_ALL, NEAR * h)
-                    if far > 0.0:
-                        stage_rates(s, omega_0, W_0, p, f0, forces, rates, law, wide)
+                                              flags, fm.runtime(JAC_ALL), NEAR * h)
+                    f0_wanted = far > 0.0
                     iws[W_AGE] = 0
                     iws[W_STEPS] = 0
                     iws[W_JACS] += 1
                     fresh = True
-                else:
+                if f0_wanted:  # one call site: each is a copy of the element pass (LLVM)
                     stage_rates(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             if iws[W_STEPS] != sub:
                 factor(p, gh, A, B, C, D, lu, G, S, piv_s)
@@ -252,7 +252,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             checked = near > 0.0 and iws[W_HOT] > 0 and not retaken and sub > MIN_TICKS
             if checked:
                 iws[W_CHECKS] += 1
-            ahead = checked and stiffening(s, tmp, p, flags, law, True) > 0
+            ahead = checked and stiffening(s, tmp, p, flags, law, fm.runtime(True)) > 0
             if ahead:
                 iws[W_PASSES] += relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags,
                                              jac, D, fp, hub_p, Jw, law, f0, hub0, ft, fresh,
@@ -274,7 +274,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             # the contact is closed (tmp holds the prediction y + h k1); those re-taken
             # ahead keep theirs.
             if (not (err <= 1.0) and not retaken and sub > MIN_TICKS
-                    and stiffening(s, tmp, p, flags, law, False) > 0
+                    and stiffening(s, tmp, p, flags, law, fm.runtime(False)) > 0
                     and (not ahead or others(flags, done, n_b) > 0)):
                 iws[W_PASSES] += relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags,
                                              jac, D, fp, hub_p, Jw, law, f0, hub0, ft, fresh,

@@ -475,7 +475,7 @@ def jacobian_at(s, omega_i, W, p, jac, D, Jw, law):
     m = s.shape[0]
     n_b = int(p[LY.P_NB])
     take_jacobian(s, omega_i, W, p, np.empty(m), np.empty(3 * n_b), jac, D, Jw, law,
-                  np.zeros(n_b, dtype=np.bool_), JAC_ALL, 0.0)
+                  np.zeros(n_b, dtype=np.bool_), fm.runtime(JAC_ALL), 0.0)
 
 
 @nb.njit(**_JIT)

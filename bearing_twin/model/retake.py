@@ -144,9 +144,11 @@ def stiffening(s, sp, p, flags, law, only):
         return n
     # The series of the rotation first (a loop that compiles to SIMD code), sin and cos only
     # if an element is beyond it.
-    n, n_far = _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p, False)
+    n, n_far = _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p,
+                                 fm.runtime(False))
     if n_far > 0:
-        n, n_far = _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p, True)
+        n, n_far = _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p,
+                                     fm.runtime(True))
     return n
 
 
@@ -199,7 +201,8 @@ def contact_blocks(sp, omega_p, W_p, p, flags, jac, D, fp, hub_p, Jw, law):
     """
     fm.inline_into_callers()
     _take_out(p, flags, jac, D)
-    far, _ = take_jacobian(sp, omega_p, W_p, p, fp, hub_p, jac, D, Jw, law, flags, JAC_PUT_IN, 0.0)
+    far, _ = take_jacobian(sp, omega_p, W_p, p, fp, hub_p, jac, D, Jw, law, flags,
+                           fm.runtime(JAC_PUT_IN), 0.0)
     return far
 
 
