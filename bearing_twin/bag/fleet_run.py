@@ -116,25 +116,41 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def local_cluster(n: int, pin: bool = True, dashboard: str | None = None) -> tuple[Any, Any]:
+def local_cluster(n: int, pin: bool = True,
+                  dashboard: str | None = None) -> tuple[Any, Any, bool]:
     """
-    Return (Client, LocalCluster) of ``n`` worker processes of one thread each.
+    Return (Client, LocalCluster, pinned) for ``n`` worker processes of one thread each.
 
     With ``pin`` and at most one worker per usable core, worker ``k`` keeps all its threads
-    on the ``k``-th core (:mod:`.worker_pinning`).
+    on a core of its own (:mod:`.worker_pinning`); ``pinned`` says whether they were.
+    Raises :class:`ClusterError` if Dask is not installed; closes the cluster if the client
+    cannot be made.
     """
-    import dask
-    from dask.distributed import Client, LocalCluster
+    try:
+        import dask
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise ClusterError("Dask is not installed: pip install 'dask[distributed]==2026.8.0'"
+                           ) from None
     dask.config.set(DASK_CONFIG)
     lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                       dashboard_address=dashboard, silence_logs=40)
-    client = Client(lc)
-    if pin:
-        from .worker_pinning import PinToCore, usable_cores
-        cores = usable_cores()
-        if n <= len(cores):
-            client.register_plugin(PinToCore(cores[:n]))
-    return client, lc
+    client = None
+    try:
+        client = Client(lc)
+        pinned = False
+        if pin:
+            from .worker_pinning import PinToCore, spread_cores
+            cores = spread_cores()
+            if n <= len(cores):
+                client.register_plugin(PinToCore(cores[:n]))
+                pinned = True
+        return client, lc, pinned
+    except BaseException:
+        if client is not None:
+            client.close()
+        lc.close()
+        raise
 
 
 def connect(cluster: str | None, workers: int | None,
@@ -157,7 +173,9 @@ def connect(cluster: str | None, workers: int | None,
         dashboard = None
         if cluster == 'local-dask' and importlib.util.find_spec('bokeh') is not None:
             dashboard = ':0'  # the dashboard needs bokeh
-        client, lc = local_cluster(n, pin, dashboard)
+        client, lc, pinned = local_cluster(n, pin, dashboard)
+        if pin and not pinned:
+            say(f'{n} workers on {default_workers()} cores: the workers are not pinned')
         if cluster == 'local-dask':
             link = f', dashboard {client.dashboard_link}' if dashboard else \
                 ' (no dashboard: bokeh is not installed)'

@@ -80,17 +80,17 @@ def _median(xs: list[float]) -> float:
 
 
 def _fleet_once(bags: list[Path], warm: Path, w: int, out: Path,
-                pin: bool) -> tuple[float, Any]:
+                pin: bool) -> tuple[float, Any, bool]:
     """Run the fleet of ``bags`` on a fresh local cluster of ``w`` warmed workers."""
     from ..bag.fleet import FleetJob, summarise_bag
     from ..bag.fleet_run import local_cluster, run_fleet
-    client, lc = local_cluster(w, pin)
+    client, lc, pinned = local_cluster(w, pin)
     try:
         job = FleetJob(out_dir=str(out))
         client.run(summarise_bag, str(warm), job, job.digest())
         t0 = time.perf_counter()
         res = run_fleet(bags, job, client=client)
-        return time.perf_counter() - t0, res
+        return time.perf_counter() - t0, res, pinned
     finally:
         client.close()
         lc.close()
@@ -106,12 +106,11 @@ def _bench(folder: Path, n_bags: int, duration: float, counts: list[int],
     n_ref = min(3, n_bags)
     print(f'machine: {platform.node()}, {platform.processor() or platform.machine()}, '
           f'{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}')
-    print(f'{n_bags} bags of {duration:g} s, {rounds} round(s), workers '
-          f'{"each pinned to a core" if pin else "not pinned"}; "one replay": {n_ref} replays '
+    print(f'{n_bags} bags of {duration:g} s, {rounds} round(s); "one replay": {n_ref} replays '
           'in a process of their own (no Dask in it) before and after each fleet run')
     print(f'{"round":>5} {"W":>3} {"wall s":>8} {"bags/s":>8} {"one replay s":>13} '
           f'{"x one replay":>13} {"target":>7} {"worker s/bag":>13} {"CPU s/bag":>10} '
-          f'{"worker RSS MB (first..last bag)":>32}')
+          f'{"worker RSS MB (first..last bag)":>32} {"pinned":>7}')
     ratios: dict[int, list[float]] = {w: [] for w in counts}
     refs: list[float] = []
     per_bag: dict[int, list[float]] = {w: [] for w in counts}
@@ -126,7 +125,8 @@ def _bench(folder: Path, n_bags: int, duration: float, counts: list[int],
         refs.extend(before)
         for r in range(1, rounds + 1):
             for w in counts:
-                wall, res = _fleet_once(bags, warm, w, folder / f'fleet_r{r}_w{w}', pin)
+                wall, res, pinned = _fleet_once(bags, warm, w, folder / f'fleet_r{r}_w{w}',
+                                                pin)
                 if res.failed:
                     print(f'{w:>3} {res.failed} bag(s) failed: '
                           f'{next(x["error"] for x in res.rows if x["error"])}')
@@ -146,7 +146,8 @@ def _bench(folder: Path, n_bags: int, duration: float, counts: list[int],
                 per_bag[w].append(bag_s / one)
                 cpu = _median([row['cpu_s'] for row in res.rows])
                 print(f'{r:>5} {w:>3} {wall:>8.2f} {rate:>8.3f} {one:>13.3f} {ratio:>13.2f} '
-                      f'{0.8 * w:>7.1f} {bag_s:>13.3f} {cpu:>10.3f} {rss:>32}')
+                      f'{0.8 * w:>7.1f} {bag_s:>13.3f} {cpu:>10.3f} {rss:>32} '
+                      f'{"yes" if pinned else "no":>7}')
     one = _median(refs)
     print(f'one replay: median {one:.3f} s wall over {len(refs)} replays '
           f'({duration / one:.1f} x real time), {min(refs):.3f}..{max(refs):.3f} s')
@@ -168,6 +169,10 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError('--workers, --bags and --rounds must be >= 1')
     if not (math.isfinite(args.duration) and 0.1 <= args.duration <= 3600.0):
         raise CommandError(f'--duration must be within 0.1..3600 s, got {args.duration}')
+    from ..bag.fleet_run import ClusterError
     with tempfile.TemporaryDirectory(prefix='fleet_bench_') as tmp:
-        return _bench(Path(tmp), args.bags, args.duration, counts, args.rounds,
-                      not args.no_pin)
+        try:
+            return _bench(Path(tmp), args.bags, args.duration, counts, args.rounds,
+                          not args.no_pin)
+        except ClusterError as exc:
+            raise CommandError(str(exc)) from None

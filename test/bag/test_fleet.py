@@ -16,6 +16,7 @@ from pathlib import Path
 import shutil
 import signal
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -27,10 +28,12 @@ pytest.importorskip('dask.distributed')
 pytest.importorskip('pyarrow')
 
 from bearing_twin import cli  # noqa: E402
+from bearing_twin.bag import worker_pinning  # noqa: E402
 from bearing_twin.bag.fleet import content_hash, figures, find_bags, FleetJob  # noqa: E402
 from bearing_twin.bag.fleet_run import local_cluster, read_table, run_fleet  # noqa: E402
 from bearing_twin.bag.replay import replay  # noqa: E402
 from bearing_twin.bag.rig import InputOptions  # noqa: E402
+from bearing_twin.bag.worker_pinning import spread_cores  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 
 N_GOOD = 18
@@ -72,7 +75,8 @@ def bags(tmp_path_factory):
 @pytest.fixture(scope='module')
 def cluster():
     # the command's own local cluster: two workers, each pinned to a core
-    client, lc = local_cluster(2)
+    client, lc, pinned = local_cluster(2)
+    assert pinned == (expected_cores() is not None)
     try:
         yield lc, client
     finally:
@@ -90,8 +94,19 @@ def thread_cores(client):
 
 def expected_cores():
     """{worker name: [core]} if two workers fit on this machine's cores, else None."""
-    mine = sorted(os.sched_getaffinity(0))
+    mine = spread_cores()
     return {0: [mine[0]], 1: [mine[1]]} if len(mine) >= 2 else None
+
+
+def wait_pinned(client, want, timeout=30.0):
+    """Return thread_cores once every worker's threads are on its core (or at the timeout)."""
+    end = time.monotonic() + timeout
+    while True:
+        got = thread_cores(client)
+        if all(c == want.get(name) for name, per in got.items() for c in per) or \
+                time.monotonic() > end:
+            return got
+        time.sleep(0.2)
 
 
 OPTS = InputOptions(speed_joint='shaft')
@@ -233,9 +248,10 @@ def test_a_worker_killed_in_the_middle_leaves_every_bag_done_once(bags, cluster,
     client.wait_for_workers(2, timeout=60)
     assert killed[0] not in client.run(os.getpid).values()
     # and pinned it to the core of the worker it replaces
+    # (a new worker runs the plugin's setup after it registers: wait for it)
     want = expected_cores()
     if want is not None:
-        for name, per_thread in thread_cores(client).items():
+        for name, per_thread in wait_pinned(client, want).items():
             assert all(c == want[name] for c in per_thread), (name, per_thread)
 
 
@@ -252,12 +268,21 @@ def test_each_local_worker_keeps_all_its_threads_on_a_core_of_its_own(cluster):
         else:
             assert all(c == want[name] for c in per_thread), (name, per_thread)
     # an unpinned local cluster leaves its workers on every core
-    client2, lc2 = local_cluster(1, pin=False)
+    client2, lc2, pinned = local_cluster(1, pin=False)
+    assert not pinned
     try:
         assert all(c == mine for per in thread_cores(client2).values() for c in per)
     finally:
         client2.close()
         lc2.close()
+    # and more workers than cores are not pinned either
+    client3, lc3, pinned = local_cluster(len(mine) + 1)
+    assert not pinned
+    try:
+        assert all(c == mine for per in thread_cores(client3).values() for c in per)
+    finally:
+        client3.close()
+        lc3.close()
 
 
 def test_a_second_run_skips_every_bag_and_a_changed_bag_runs_again(bags, cluster, singles,
@@ -308,6 +333,17 @@ def test_worker_memory_does_not_grow_with_the_bags(bags, cluster, tmp_path):
             # a leak of one bag's outputs (100 results of ~10 kB) per bag would add > 1 MB
             # per bag; allow allocator noise
             assert np.max(rss[3:]) - rss[2] < 8.0, rss
+
+
+@pytest.mark.parametrize('siblings, order', [
+    ({0: (0, 0), 1: (0, 1), 2: (0, 0), 3: (0, 1)}, [0, 1, 2, 3]),  # 0|2 and 1|3 share a core
+    ({0: (0, 0), 1: (0, 0), 2: (0, 1), 3: (0, 1)}, [0, 2, 1, 3]),  # 0|1 and 2|3 share a core
+    ({1: (0, 1), 5: (1, 0), 7: (1, 1)}, [1, 5, 7]),                # no hyperthreads, a cpuset
+])
+def test_workers_get_one_thread_per_physical_core_first(monkeypatch, siblings, order):
+    monkeypatch.setattr(worker_pinning.os, 'sched_getaffinity', lambda pid: set(siblings))
+    monkeypatch.setattr(worker_pinning, '_physical_core', siblings.__getitem__)
+    assert worker_pinning.spread_cores() == order
 
 
 def test_bags_are_found_by_folder_glob_and_path_and_bad_arguments_are_one_line(

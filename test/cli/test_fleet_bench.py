@@ -11,6 +11,8 @@ import re
 from bearing_twin.cli import main
 import pytest
 
+pytest.importorskip('dask.distributed')  # an optional dependency (requirements.txt)
+
 ROW = re.compile(r'^\s+(\d+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s')
 
 
@@ -19,9 +21,10 @@ def test_a_small_bench_prints_each_round_and_the_median_verdict(capsys):
                '--rounds', '2'])
     out = capsys.readouterr().out
     assert rc == 0, out
-    assert 'workers each pinned to a core' in out
     rows = [ROW.match(line) for line in out.splitlines()]
     rows = [[float(x) for x in m.groups()] for m in rows if m]
+    pinned = [line.split()[-1] for line in out.splitlines() if ROW.match(line)]
+    assert pinned == ['yes', 'yes']  # one worker fits on any machine's cores
     assert [(int(r[0]), int(r[1])) for r in rows] == [(1, 1), (2, 1)]
     ratios = []
     for _, w, wall, rate, one, ratio, target in rows:
