@@ -233,7 +233,9 @@ def prefer_wide_vectors(typingctx, wide):
     element pass sets it (measured on an AVX-512 machine: the same time as with the
     attribute on the element pass alone, 0.996; docs/performance.md).
     """
-    on = isinstance(wide, types.BooleanLiteral) and wide.literal_value
+    if not isinstance(wide, types.BooleanLiteral):
+        return None  # a typing error: a run-time flag would silently keep 256-bit vectors
+    on = wide.literal_value
 
     def codegen(context, builder, signature, args):
         if on:

@@ -145,10 +145,10 @@ def stiffening(s, sp, p, flags, law, only):
     # The series of the rotation first (a loop that compiles to SIMD code), sin and cos only
     # if an element is beyond it.
     n, n_far = _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p,
-                                 fm.runtime(False))
+                                fm.runtime(False))
     if n_far > 0:
         n, n_far = _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p,
-                                     fm.runtime(True))
+                                    fm.runtime(True))
     return n
 
 

@@ -108,8 +108,9 @@ def _rk4(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
     Run :func:`rk4_run` for one power law (LAW_ code), stages calling :func:`rhs`'s parts.
 
     ``law``, ``wide`` (the element pass of :func:`element_pass_wide`) and the ``est`` flag of the
-    element passes are literal constants at their call sites, so that numba compiles one
-    version of each with the branches on them removed.
+    element passes are constants at their call sites: ``wide`` a literal that numba's
+    pruning removes the other pass for, the flags of the element passes run-time values
+    that LLVM folds into each inlined copy (:func:`~.fastmath.runtime`).
 
     Calls that pass arrays from inside a compiled function cost reference counting
     (atomic operations, some 10 ns each), so the stages call the element pass themselves.
