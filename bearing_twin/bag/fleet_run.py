@@ -116,6 +116,17 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def _configure_dask() -> None:
+    """Set :data:`DASK_CONFIG`; :class:`ClusterError` if Dask is not installed."""
+    try:
+        import dask
+        import dask.distributed  # noqa: F401 - the cluster's half of Dask
+    except ImportError:
+        raise ClusterError("Dask is not installed: pip install 'dask[distributed]==2026.8.0'"
+                           ) from None
+    dask.config.set(DASK_CONFIG)
+
+
 def local_cluster(n: int, pin: bool = True,
                   dashboard: str | None = None) -> tuple[Any, Any, bool]:
     """
@@ -126,13 +137,8 @@ def local_cluster(n: int, pin: bool = True,
     Raises :class:`ClusterError` if Dask is not installed; closes the cluster if the client
     cannot be made.
     """
-    try:
-        import dask
-        from dask.distributed import Client, LocalCluster
-    except ImportError:
-        raise ClusterError("Dask is not installed: pip install 'dask[distributed]==2026.8.0'"
-                           ) from None
-    dask.config.set(DASK_CONFIG)
+    _configure_dask()
+    from dask.distributed import Client, LocalCluster
     lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                       dashboard_address=dashboard, silence_logs=40)
     client = None
@@ -161,13 +167,8 @@ def connect(cluster: str | None, workers: int | None,
 
     ``pin``: a local cluster's workers each on a core of their own (:func:`local_cluster`).
     """
-    try:
-        import dask
-        from dask.distributed import Client
-    except ImportError:
-        raise ClusterError("Dask is not installed: pip install 'dask[distributed]==2026.8.0'"
-                           ) from None
-    dask.config.set(DASK_CONFIG)
+    _configure_dask()
+    from dask.distributed import Client
     if cluster in (None, 'local', 'local-dask'):
         n = workers or default_workers()
         dashboard = None

@@ -6,7 +6,6 @@ import signal
 import struct
 import subprocess
 import sys
-import textwrap
 import time
 
 from bearing_twin.bag import codec, open_bag, SegmentedRecorder
@@ -70,25 +69,15 @@ def test_refuses_non_empty_directory(tmp_path):
         SegmentedRecorder(tmp_path)
 
 
-CHILD = textwrap.dedent("""
-    import struct, sys, time
-    from bearing_twin.bag import SegmentedRecorder
-    rec = SegmentedRecorder(sys.argv[1], storage=sys.argv[2], segment_s=0.15,
-                            metadata={'who': 'child'})
-    k = 0
-    while True:
-        data = b'\\x00\\x01\\x00\\x00' + struct.pack('<d', float(k))
-        rec.write('/shaft_speed', 'std_msgs/msg/Float64', 10**9 + k * 10**6, data)
-        k += 1
-        time.sleep(0.0005)
-""")
+CHILD = ROOT / 'test' / 'fixtures' / 'recording_child.py'
+"""Records until it is killed (its own process)."""
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_sigkill_keeps_closed_segments(tmp_path, storage):
     out = tmp_path / 'rec'
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    child = subprocess.Popen([sys.executable, '-c', CHILD, str(out), storage], env=env)
+    child = subprocess.Popen([sys.executable, str(CHILD), str(out), storage], env=env)
     try:
         deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline:

@@ -139,23 +139,14 @@ def test_recording_is_one_bag_that_independent_readers_decode(tmp_path):
     assert not (out / '.splits').exists()
 
 
-CHILD = textwrap.dedent("""
-    import struct, sys, time
-    from bearing_twin.bag import SegmentedRecorder
-    rec = SegmentedRecorder(sys.argv[1], segment_s=0.15, metadata={'who': 'child'})
-    k = 0
-    while True:
-        data = b'\\x00\\x01\\x00\\x00' + struct.pack('<d', float(k))
-        rec.write('/shaft_speed', 'std_msgs/msg/Float64', 10**9 + k * 10**6, data)
-        k += 1
-        time.sleep(0.0005)
-""")
+CHILD = ROOT / 'test' / 'fixtures' / 'recording_child.py'
+"""Records until it is killed (its own process)."""
 
 
 def test_reindex_rebuilds_the_metadata_after_sigkill(tmp_path, capsys):
     out = tmp_path / 'killed'
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    child = subprocess.Popen([sys.executable, '-c', CHILD, str(out)], env=env)
+    child = subprocess.Popen([sys.executable, str(CHILD), str(out)], env=env)
     try:
         deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline and len(list(out.glob('killed_*.mcap'))) < 3:

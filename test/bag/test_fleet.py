@@ -267,22 +267,16 @@ def test_each_local_worker_keeps_all_its_threads_on_a_core_of_its_own(cluster):
             assert all(c == mine for c in per_thread)
         else:
             assert all(c == want[name] for c in per_thread), (name, per_thread)
-    # an unpinned local cluster leaves its workers on every core
-    client2, lc2, pinned = local_cluster(1, pin=False)
-    assert not pinned
-    try:
-        assert all(c == mine for per in thread_cores(client2).values() for c in per)
-    finally:
-        client2.close()
-        lc2.close()
-    # and more workers than cores are not pinned either
-    client3, lc3, pinned = local_cluster(len(mine) + 1)
-    assert not pinned
-    try:
-        assert all(c == mine for per in thread_cores(client3).values() for c in per)
-    finally:
-        client3.close()
-        lc3.close()
+    # an unpinned local cluster leaves its workers on every core, and so does one of more
+    # workers than cores
+    for n, pin in ((1, False), (len(mine) + 1, True)):
+        client2, lc2, pinned = local_cluster(n, pin=pin)
+        try:
+            assert not pinned
+            assert all(c == mine for per in thread_cores(client2).values() for c in per)
+        finally:
+            client2.close()
+            lc2.close()
 
 
 def test_a_second_run_skips_every_bag_and_a_changed_bag_runs_again(bags, cluster, singles,

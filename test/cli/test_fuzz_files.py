@@ -26,6 +26,14 @@ from bag_data import rig_messages, write_bag  # noqa: E402, I100
 PKG = Path(__file__).resolve().parents[2] / 'bearing_twin'
 
 
+def _twin_node(args):
+    """Run twin_node's main(args) in a child process; return its CompletedProcess."""
+    code = ('import sys; from bearing_twin.ros.twin_node import main; '
+            f'sys.exit(main({list(args)!r}))')
+    return subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=120)
+
+
 def _bomb(levels=6, width=9, field='m_i'):
     """Return an alias bomb in a known field: width**levels values in a few hundred bytes."""
     lines = ['a0: &a0 [' + ', '.join(['1'] * width) + ']']
@@ -106,10 +114,7 @@ def test_case12_malformed_yaml_is_one_line_with_its_place(tmp_path, capsys):
 def test_case5_node_bearing_parameter_exits_2_in_one_line(tmp_path):
     bomb = tmp_path / 'bomb.yaml'
     bomb.write_text(_bomb())
-    code = ('import sys; from bearing_twin.ros.twin_node import main; '
-            f'sys.exit(main(["--ros-args", "-p", "bearing:={bomb}"]))')
-    run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         timeout=120)
+    run = _twin_node(['--ros-args', '-p', f'bearing:={bomb}'])
     assert run.returncode == 2, run.stderr[-2000:]
     _one_line_error(run.stderr, 'twin_node: error:', 'alias')
 
@@ -163,10 +168,7 @@ def test_case9_fixed_step_bounds_alike_in_cli_params_file_and_node(tmp_path, dt)
         return  # a NaN cannot be written to a ROS params file
     params = tmp_path / 'params.yaml'
     params.write_text(f'/**:\n  ros__parameters:\n    dt: {dt!r}\n')
-    code = ('import sys; from bearing_twin.ros.twin_node import main; '
-            f'sys.exit(main(["--ros-args", "--params-file", "{params}"]))')
-    node = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                          timeout=120)
+    node = _twin_node(['--ros-args', '--params-file', str(params)])
     assert node.returncode == 2, node.stderr[-2000:]
     _one_line_error(node.stderr, 'twin_node: error:', 'dt')
 

@@ -42,8 +42,13 @@ def depends(kind):
 
 
 def imported_top_level_names():
+    return top_level_imports(sorted((ROOT / 'bearing_twin').rglob('*.py')))
+
+
+def top_level_imports(paths):
+    """{top-level module: the first file (relative to the root) that imports it}."""
     names = {}
-    for path in sorted((ROOT / 'bearing_twin').rglob('*.py')):
+    for path in paths:
         for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
             if isinstance(node, ast.Import):
                 mods = [alias.name for alias in node.names]
@@ -103,18 +108,7 @@ def test_package_xml_and_setup_py_agree_on_name_and_version():
 
 
 def launch_imports():
-    names = {}
-    for path in sorted((ROOT / 'launch').glob('*.py')):
-        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
-            if isinstance(node, ast.Import):
-                mods = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                mods = [node.module]
-            else:
-                continue
-            for mod in mods:
-                names.setdefault(mod.split('.')[0], path.relative_to(ROOT))
-    return names
+    return top_level_imports(sorted((ROOT / 'launch').glob('*.py')))
 
 
 def test_the_installed_launch_files_imports_are_exec_depends():
