@@ -13,6 +13,7 @@ every harness it started after the test, whether it passed or failed.
 
 import os
 from pathlib import Path
+import select
 import subprocess
 import time
 
@@ -69,6 +70,31 @@ def stop(proc, sig, timeout):
         out, _ = proc.communicate()
         pytest.fail(f'{Path(proc.args[0]).name} did not stop on {sig.name}:\n{out}')
     return out
+
+
+def wait_for_output(proc, text, timeout):
+    """
+    Read a process's output (a text pipe) until ``text`` appears; return what was read.
+
+    Reads the pipe's file descriptor, not its buffered reader: a ``readline`` after
+    ``select`` leaves the lines that came in the same write in the reader's buffer, where
+    ``select`` no longer sees them. Fails when the process ends or ``timeout`` s pass first.
+    """
+    fd = proc.stdout.fileno()
+    got = b''
+    deadline = time.monotonic() + timeout
+    while text.encode() not in got:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            pytest.fail(f'no {text!r} from {Path(proc.args[0]).name} in {timeout:g} s:\n'
+                        + got.decode(errors='replace'))
+        if select.select([fd], [], [], min(0.5, left))[0]:
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                pytest.fail(f'{Path(proc.args[0]).name} ended before {text!r}:\n'
+                            + got.decode(errors='replace'))
+            got += chunk
+    return got.decode(errors='replace')
 
 
 class Harness:

@@ -21,7 +21,7 @@ from bearing_twin.engine import settings as S
 from bearing_twin.engine.gearbox import GearboxError, Inputs, load_gearbox, parse_gearbox
 from bearing_twin.model import resolve_bearing
 from bearing_twin.ros.domain import private_domain_id
-from harness import installed, stop
+from harness import installed, stop, wait_for_output
 import pytest
 import yaml
 
@@ -207,25 +207,20 @@ def test_bad_gearbox_file_exits_2_with_one_line(tmp_path, content, args, match):
 
 @pytest.mark.ros
 def test_sigterm_exits_0_once_the_twins_run(tmp_path):
-    import select
     exe = installed('gearbox_twin')
     path = tmp_path / 'gearbox.yaml'
     path.write_text('twins: [{namespace: /a}, {namespace: /b}]\n')
     env = dict(os.environ, ROS_DOMAIN_ID=str(private_domain_id()))
     proc = subprocess.Popen([str(exe), '--gearbox', str(path)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    seen = []
+    seen = ''
     try:
         # start-up: the twins' warm-ups (a kernel compile if the cache is cold) while the
         # other xdist worker may hold both cores
-        deadline = time.monotonic() + 180.0
-        while not any('2 twins in one executor' in line for line in seen):
-            assert time.monotonic() < deadline and proc.poll() is None, ''.join(seen)
-            if select.select([proc.stdout], [], [], 0.5)[0]:
-                seen.append(proc.stdout.readline())
+        seen = wait_for_output(proc, '2 twins in one executor', 180.0)
     finally:
         out = stop(proc, signal.SIGTERM, 20.0)
-    assert proc.returncode == 0, ''.join(seen) + out
+    assert proc.returncode == 0, seen + out
     assert 'Traceback' not in out
 
 
