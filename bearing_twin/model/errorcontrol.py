@@ -211,18 +211,41 @@ def doubled(s, k1, k2, h, t0, knots_ts, knots_w, knots_tl, knots_W, p, chk, jac,
     for q in range(m):
         z[q] = s[q]
     far = 0.0
-    for half in range(2):
+    # The two stages of the two half steps as one loop: one call site of the blocks' pass
+    # (each call site is a copy of the Jacobian's pass, LLVM).
+    for stage in range(4):
+        half = stage // 2
+        second = stage % 2
         t_a = t0 + half * hs
         w_a = KN.input_at(t_a, knots_ts, knots_w)
-        W_a = KN.input_at(t_a, knots_tl, knots_W)
         w_b = KN.input_at(t_a + hs, knots_ts, knots_w)
-        W_b = KN.input_at(t_a + hs, knots_tl, knots_W)
         w_dot = (w_b - w_a) / hs
+        if second:
+            w_c = w_b
+            W_c = KN.input_at(t_a + hs, knots_tl, knots_W)
+        else:
+            w_c = w_a
+            W_c = KN.input_at(t_a, knots_tl, knots_W)
         for a in range(N_HUB):
-            z[a] = s[a] + half * hs * v[a]
-        far += contact_blocks(z, w_a, W_a, p, chk, jac, D, fp, hub_p, Jw, law)
+            z[a] = s[a] + (half + second) * hs * v[a]
+        far += contact_blocks(z, w_c, W_c, p, chk, jac, D, fp, hub_p, Jw, law)
         for j in range(n_b):
             if not chk[j]:
+                continue
+            if second:
+                for b in range(N_LOC):
+                    q = LY.HEAD + LOC_BLOCKS[b] * n_b + j
+                    fz[q] = fp[q] - K1_IN_K2 * ka[q] - gh * Jw[q] * w_dot
+                element_k(p, gh, fz, kb, lu, G, v_neg, j)
+                kr, krd, keps, kpsid, kwr = local_k(kb, n_b, j)
+                for r in range(3):
+                    q = o_e + r * n_b + j
+                    kb[q] = fp[q] - K1_IN_K2 * ka[q] - gh * Jw[q] * w_dot + gh * energy_row(
+                        e_1, r, j, kr, krd, keps, kpsid, kwr, v_neg[0], v_neg[1], v_neg[2],
+                        v_neg[3], v_neg[4], v_neg[5])
+                for b in range(LY.N_BLOCKS):
+                    q = LY.HEAD + b * n_b + j
+                    z[q] = za[q] + hs * (B1 * ka[q] + B2 * kb[q])
                 continue
             factor_element(gh, g2, A, B, lu, G, j)
             for b in range(N_LOC):
@@ -240,25 +263,6 @@ def doubled(s, k1, k2, h, t0, knots_ts, knots_w, knots_tl, knots_W, p, chk, jac,
                 q = LY.HEAD + b * n_b + j
                 za[q] = z[q]
                 z[q] += hs * ka[q]
-        for a in range(N_HUB):
-            z[a] = s[a] + (half + 1) * hs * v[a]
-        far += contact_blocks(z, w_b, W_b, p, chk, jac, D, fp, hub_p, Jw, law)
-        for j in range(n_b):
-            if not chk[j]:
-                continue
-            for b in range(N_LOC):
-                q = LY.HEAD + LOC_BLOCKS[b] * n_b + j
-                fz[q] = fp[q] - K1_IN_K2 * ka[q] - gh * Jw[q] * w_dot
-            element_k(p, gh, fz, kb, lu, G, v_neg, j)
-            kr, krd, keps, kpsid, kwr = local_k(kb, n_b, j)
-            for r in range(3):
-                q = o_e + r * n_b + j
-                kb[q] = fp[q] - K1_IN_K2 * ka[q] - gh * Jw[q] * w_dot + gh * energy_row(
-                    e_1, r, j, kr, krd, keps, kpsid, kwr, v_neg[0], v_neg[1], v_neg[2],
-                    v_neg[3], v_neg[4], v_neg[5])
-            for b in range(LY.N_BLOCKS):
-                q = LY.HEAD + b * n_b + j
-                z[q] = za[q] + hs * (B1 * ka[q] + B2 * kb[q])
     spin = _spin_scale(s, n_b)
     worst = 0.0
     for j in range(n_b):

@@ -203,7 +203,6 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
         # on how the run is cut into calls, since a step never crosses k_end).
         rem = steps
         level = 0
-        retaken = False
         while rem > 0:
             parts = 1 << level
             sub = (rem + parts - 1) // parts
@@ -215,20 +214,19 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             gh = GAMMA * h
             near = 0.0
             fresh = False
-            if not retaken:  # (a step taken again keeps its f0 + gamma h f_t)
-                f0_wanted = True
-                if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
-                    # the Jacobian's pass is the first stage's f (no stage_rates of its own,
-                    # unless an element is beyond the series of the rotation)
-                    far, near = take_jacobian(s, omega_0, W_0, p, f0, hub0, jac, D, Jw, law,
-                                              flags, fm.runtime(JAC_ALL), NEAR * h)
-                    f0_wanted = far > 0.0
-                    iws[W_AGE] = 0
-                    iws[W_STEPS] = 0
-                    iws[W_JACS] += 1
-                    fresh = True
-                if f0_wanted:  # one call site: each is a copy of the element pass (LLVM)
-                    stage_rates(s, omega_0, W_0, p, f0, forces, rates, law, wide)
+            f0_wanted = True
+            if iws[W_AGE] >= jac_every or (level > 0 and iws[W_AGE] > 0):
+                # the Jacobian's pass is the first stage's f (no stage_rates of its own,
+                # unless an element is beyond the series of the rotation)
+                far, near = take_jacobian(s, omega_0, W_0, p, f0, hub0, jac, D, Jw, law,
+                                          flags, fm.runtime(JAC_ALL), NEAR * h)
+                f0_wanted = far > 0.0
+                iws[W_AGE] = 0
+                iws[W_STEPS] = 0
+                iws[W_JACS] += 1
+                fresh = True
+            if f0_wanted:  # one call site: each is a copy of the element pass (LLVM)
+                stage_rates(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             if iws[W_STEPS] != sub:
                 factor(p, gh, A, B, C, D, lu, G, S, piv_s)
                 iws[W_STEPS] = sub
@@ -236,55 +234,54 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             # piecewise linear inputs inside a segment): ROS2's gamma h f_t terms.
             omega_1, i_w = KN.input_from(t1, knots_ts, knots_w, i_w)
             W_1, i_W = KN.input_from(t1, knots_tl, knots_W, i_W)
-            if not retaken:
-                w_dot = (omega_1 - omega_0) / h
-                for q in range(m):
-                    ft[q] = gh * Jw[q] * w_dot
-                ft[LY.IXD] += gh * (W_1 - W_0) / (h * p[LY.P_MI])
-                for q in range(m):
-                    f0[q] += ft[q]
+            w_dot = (omega_1 - omega_0) / h
+            for q in range(m):
+                ft[q] = gh * Jw[q] * w_dot
+            ft[LY.IXD] += gh * (W_1 - W_0) / (h * p[LY.P_MI])
+            for q in range(m):
+                f0[q] += ft[q]
             solve(p, gh, f0, k1, lu, C, G, S, piv_s, E, kh)
             for q in range(m):
                 tmp[q] = s[q] + h * k1[q]
             # An element near closing: does the prediction y + h k1 close (or stiffen) a race
             # contact? Then those elements' blocks are re-taken now, as a refused step's
             # would be (below), without the refused attempt.
-            checked = near > 0.0 and iws[W_HOT] > 0 and not retaken and sub > MIN_TICKS
+            checked = near > 0.0 and iws[W_HOT] > 0 and sub > MIN_TICKS
             if checked:
                 iws[W_CHECKS] += 1
             ahead = checked and stiffening(s, tmp, p, flags, law, fm.runtime(True)) > 0
-            if ahead:
-                iws[W_PASSES] += relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags,
-                                             jac, D, fp, hub_p, Jw, law, f0, hub0, ft, fresh,
-                                             lu, G, S, piv_s, kh, f_keep, first)
-                for j in range(n_b):
-                    done[j] = flags[j]
-                iws[W_STEPS] = sub
-                iws[W_RETAKES] += 1
-                iws[W_AHEAD] += 1
-                iws[W_HOT] = HOT_STEPS
-            stage_rates(tmp, omega_1, W_1, p, f1, forces, rates, law, wide)
-            for q in range(m):
-                f1[q] -= K1_IN_K2 * k1[q] + ft[q]
-            solve(p, gh, f1, k2, lu, C, G, S, piv_s, E, kh)
-            # Error estimate: the difference from the first-order solution y + h k1.
-            err, at = error_ratio(s, k1, k2, h, n_b, n_dyn)
-            # A refused step whose prediction closes (or stiffens) a race contact is taken
-            # again, once, at the same length, with those elements' blocks of J taken where
-            # the contact is closed (tmp holds the prediction y + h k1); those re-taken
-            # ahead keep theirs.
-            if (not (err <= 1.0) and not retaken and sub > MIN_TICKS
-                    and stiffening(s, tmp, p, flags, law, fm.runtime(False)) > 0
-                    and (not ahead or others(flags, done, n_b) > 0)):
-                iws[W_PASSES] += relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags,
-                                             jac, D, fp, hub_p, Jw, law, f0, hub0, ft, fresh,
-                                             lu, G, S, piv_s, kh, f_keep, first)
-                iws[W_STEPS] = sub
-                iws[W_RETAKES] += 1
-                iws[W_HOT] = HOT_STEPS
-                retaken = True
-                continue
+            # The second stage, once, or twice where the step is taken again. One call site
+            # each of the re-take and of the stiffening test: each is a copy (LLVM).
+            retake = ahead
             retaken = False
+            while True:
+                if retake:
+                    iws[W_PASSES] += relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags,
+                                                 jac, D, fp, hub_p, Jw, law, f0, hub0, ft,
+                                                 fresh, lu, G, S, piv_s, kh, f_keep, first)
+                    iws[W_STEPS] = sub
+                    iws[W_RETAKES] += 1
+                    iws[W_HOT] = HOT_STEPS
+                    if not retaken:  # ahead of the second stage
+                        for j in range(n_b):
+                            done[j] = flags[j]
+                        iws[W_AHEAD] += 1
+                stage_rates(tmp, omega_1, W_1, p, f1, forces, rates, law, wide)
+                for q in range(m):
+                    f1[q] -= K1_IN_K2 * k1[q] + ft[q]
+                solve(p, gh, f1, k2, lu, C, G, S, piv_s, E, kh)
+                # Error estimate: the difference from the first-order solution y + h k1.
+                err, at = error_ratio(s, k1, k2, h, n_b, n_dyn)
+                # A refused step whose prediction closes (or stiffens) a race contact is taken
+                # again, once, at the same length, with those elements' blocks of J taken
+                # where the contact is closed (tmp holds the prediction y + h k1); those
+                # re-taken ahead keep theirs.
+                if (retaken or err <= 1.0 or sub <= MIN_TICKS
+                        or stiffening(s, tmp, p, flags, law, fm.runtime(False)) == 0
+                        or (ahead and others(flags, done, n_b) == 0)):
+                    break
+                retake = True
+                retaken = True
             kept = False
             # A step beyond tolerance on a few elements' states alone: their error by step
             # doubling of those elements (the hub on the step's line) decides, before a split.

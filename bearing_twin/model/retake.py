@@ -363,29 +363,34 @@ def relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags, jac, D, fp, hub_
     m = s.shape[0]
     n_b = int(p[LY.P_NB])
     A, B, C, E = jac_blocks(jac, n_b)
-    if not fresh:
-        contact_blocks(tmp, omega_0, W_0, p, flags, jac, D, fp, hub_p, Jw, law)
-        refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
-        solve(p, gh, f0, k1, lu, C, G, S, piv_s, E, kh)
-        for q in range(m):
-            tmp[q] = s[q] + h * k1[q]
-        return 1
     base_x = f0[LY.IXD]
     base_y = f0[LY.IYD]
     base_c = f0[LY.IWC]
     g2 = gh * gh
-    for q in range(m):
-        f_keep[q] = f0[q]
-        first[q] = tmp[q]
-    for a in range(N_HUB):
-        kh[a] = k1[a]  # the hub's part of the first solve, held in the local passes
+    if fresh:
+        for q in range(m):
+            f_keep[q] = f0[q]
+            first[q] = tmp[q]
+        for a in range(N_HUB):
+            kh[a] = k1[a]  # the hub's part of the first solve, held in the local passes
+    # One loop, one call site of the blocks' pass (each call site is a copy of the Jacobian's
+    # pass, LLVM): the anchored passes, then, if they do not settle (or hub0 is not this
+    # step's), the plain re-take at the first prediction.
     n = 0
-    settled = False
-    while n < ANCHOR_ITERS:
+    while True:
+        plain = not fresh or n == ANCHOR_ITERS
+        if plain and fresh:
+            for q in range(m):
+                f0[q] = f_keep[q]
+                tmp[q] = first[q]
         for q in range(m):
             lin[q] = tmp[q]
-        _at_rest(lin, s, h, n == 0, p, flags, n_b)
+        if not plain:
+            _at_rest(lin, s, h, n == 0, p, flags, n_b)
         contact_blocks(lin, omega_0, W_0, p, flags, jac, D, fp, hub_p, Jw, law)
+        n += 1
+        if plain:
+            break
         _anchor(s, lin, p, flags, jac, fp, hub_p, f0, hub0, ft, base_x, base_y, base_c)
         for j in range(n_b):
             if flags[j]:
@@ -394,17 +399,8 @@ def relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags, jac, D, fp, hub_
                 for b in range(N_LOC):
                     q = LY.HEAD + LOC_BLOCKS[b] * n_b + j
                     tmp[q] = s[q] + h * k1[q]
-        n += 1
         if _unsettled(lin, tmp, p, flags) == 0:
-            settled = True
             break
-    if not settled:
-        # the plain re-take at the first prediction
-        for q in range(m):
-            f0[q] = f_keep[q]
-            tmp[q] = first[q]
-        contact_blocks(tmp, omega_0, W_0, p, flags, jac, D, fp, hub_p, Jw, law)
-        n += 1
     refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags)
     solve(p, gh, f0, k1, lu, C, G, S, piv_s, E, kh)
     for q in range(m):
