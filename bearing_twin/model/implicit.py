@@ -225,8 +225,6 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 iws[W_STEPS] = 0
                 iws[W_JACS] += 1
                 fresh = True
-            if f0_wanted:  # one call site: each is a copy of the element pass (LLVM)
-                stage_rates(s, omega_0, W_0, p, f0, forces, rates, law, wide)
             if iws[W_STEPS] != sub:
                 factor(p, gh, A, B, C, D, lu, G, S, piv_s)
                 iws[W_STEPS] = sub
@@ -238,21 +236,12 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             for q in range(m):
                 ft[q] = gh * Jw[q] * w_dot
             ft[LY.IXD] += gh * (W_1 - W_0) / (h * p[LY.P_MI])
-            for q in range(m):
-                f0[q] += ft[q]
-            solve(p, gh, f0, k1, lu, C, G, S, piv_s, E, kh)
-            for q in range(m):
-                tmp[q] = s[q] + h * k1[q]
-            # An element near closing: does the prediction y + h k1 close (or stiffen) a race
-            # contact? Then those elements' blocks are re-taken now, as a refused step's
-            # would be (below), without the refused attempt.
-            checked = near > 0.0 and iws[W_HOT] > 0 and sub > MIN_TICKS
-            if checked:
-                iws[W_CHECKS] += 1
-            ahead = checked and stiffening(s, tmp, p, flags, law, fm.runtime(True)) > 0
-            # The second stage, once, or twice where the step is taken again. One call site
-            # each of the re-take and of the stiffening test: each is a copy (LLVM).
-            retake = ahead
+            # The two stages in one loop, the second once, or twice where the step is taken
+            # again: one call site each of the stage pass, the solve, the re-take and the
+            # stiffening test (each call site is a copy, LLVM).
+            second = False
+            ahead = False
+            retake = False
             retaken = False
             while True:
                 if retake:
@@ -266,10 +255,32 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                         for j in range(n_b):
                             done[j] = flags[j]
                         iws[W_AHEAD] += 1
-                stage_rates(tmp, omega_1, W_1, p, f1, forces, rates, law, wide)
-                for q in range(m):
-                    f1[q] -= K1_IN_K2 * k1[q] + ft[q]
-                solve(p, gh, f1, k2, lu, C, G, S, piv_s, E, kh)
+                if second:
+                    x, omega_x, W_x, f, k = tmp, omega_1, W_1, f1, k2
+                else:
+                    x, omega_x, W_x, f, k = s, omega_0, W_0, f0, k1
+                if second or f0_wanted:
+                    stage_rates(x, omega_x, W_x, p, f, forces, rates, law, wide)
+                if second:
+                    for q in range(m):
+                        f1[q] -= K1_IN_K2 * k1[q] + ft[q]
+                else:
+                    for q in range(m):
+                        f0[q] += ft[q]
+                solve(p, gh, f, k, lu, C, G, S, piv_s, E, kh)
+                if not second:
+                    for q in range(m):
+                        tmp[q] = s[q] + h * k1[q]
+                    # An element near closing: does the prediction y + h k1 close (or stiffen)
+                    # a race contact? Then those elements' blocks are re-taken now, as a
+                    # refused step's would be (below), without the refused attempt.
+                    checked = near > 0.0 and iws[W_HOT] > 0 and sub > MIN_TICKS
+                    if checked:
+                        iws[W_CHECKS] += 1
+                    ahead = checked and stiffening(s, tmp, p, flags, law, fm.runtime(True)) > 0
+                    retake = ahead
+                    second = True
+                    continue
                 # Error estimate: the difference from the first-order solution y + h k1.
                 err, at = error_ratio(s, k1, k2, h, n_b, n_dyn)
                 # A refused step whose prediction closes (or stiffens) a race contact is taken
