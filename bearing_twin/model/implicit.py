@@ -237,8 +237,8 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 ft[q] = gh * Jw[q] * w_dot
             ft[LY.IXD] += gh * (W_1 - W_0) / (h * p[LY.P_MI])
             # The two stages in one loop, the second once, or twice where the step is taken
-            # again: one call site each of the stage pass, the solve, the re-take and the
-            # stiffening test (each call site is a copy, LLVM).
+            # again: one call site each of the stage pass, the solve and the re-take (each
+            # call site is a copy, LLVM).
             second = False
             ahead = False
             retake = False
