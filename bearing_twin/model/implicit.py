@@ -230,8 +230,9 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
                 iws[W_STEPS] = sub
             # The inputs' time derivative over the step (their secant; exact for the
             # piecewise linear inputs inside a segment): ROS2's gamma h f_t terms.
-            omega_1, i_w = KN.input_from(t1, knots_ts, knots_w, i_w)
-            W_1, i_W = KN.input_from(t1, knots_tl, knots_W, i_W)
+            # (cursors of their own: a refused step is taken again from t0)
+            omega_1, i_w1 = KN.input_from(t1, knots_ts, knots_w, i_w)
+            W_1, i_W1 = KN.input_from(t1, knots_tl, knots_W, i_W)
             w_dot = (omega_1 - omega_0) / h
             for q in range(m):
                 ft[q] = gh * Jw[q] * w_dot
@@ -325,6 +326,8 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
             iws[W_AGE] += 1
             iws[W_HOT] -= 1 if iws[W_HOT] > 0 else 0
             kk += sub
+            i_w = i_w1
+            i_W = i_W1
             rem -= sub
             n_steps += 1
             h_min = min(h_min, sub)

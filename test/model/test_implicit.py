@@ -521,6 +521,33 @@ def test_chunking_invariance_and_refused_steps(bearing):
     np.testing.assert_array_equal(joined.S_r, out_one.S_r)
 
 
+@pytest.mark.parametrize('t_knot', [2.00003e-3, 6.00002e-3])
+def test_a_split_step_takes_its_inputs_at_its_own_times(t_knot):
+    """
+    A refused step taken again as shorter ones evaluates the inputs at the shorter steps' times.
+
+    Harris 1966 at C0 and half its limiting speed, the shaft speed falling to 0.3 of it in
+    10 us from ``t_knot``, a knot inside a step of 1e-4 s that the cliff makes refuse. The
+    inner race's sliding energy after 0.01 s: 39.8 J (implicit), 42.5 J (RK4). Taken again
+    from knot cursors already at the end of the refused step, the shorter steps before the
+    cliff ran at its bottom (an input extrapolated from the later segment, there 0.3 of the
+    speed): 61.3 J.
+    """
+    params = preset('harris1966')
+    env = params.limits
+    w0 = 0.5 * env.speed_limit
+    speed = Profile(np.array([0.0, t_knot, t_knot + 1e-5, 1.0]),
+                    np.array([w0, w0, 0.3 * w0, 0.3 * w0]))
+    load = Profile.constant(env.C0)
+    energy = {}
+    for name, config in (('implicit', IMPLICIT), ('rk4', TwinConfig())):
+        twin = Twin(params, config, omega_i=w0, W=env.C0)
+        energy[name] = float(twin.advance(0.01, speed, load).E_i[-1].sum())
+        if name == 'implicit':
+            assert twin.workspace.iws[IM.W_SPLITS] > 0  # refused steps taken as shorter ones
+    assert abs(energy['implicit'] / energy['rk4'] - 1.0) < 0.1, energy
+
+
 def test_static_equilibrium_start_stays_at_rest():
     params = preset('harris1966')
     twin = Twin(params, IMPLICIT, omega_i=0.0, W=1e4)
