@@ -146,14 +146,32 @@ class GuardedNode(Node):
                                                       lambda request, response: response),
                                       **kwargs)
 
+    def _wrapped(self, kind: str, callback: Callable, wrapper: Callable) -> Callable:
+        """Keep the guard's wrapper of a parameter callback, so that it can be removed."""
+        self.__dict__.setdefault('_parameter_wrappers', {})[(kind, callback)] = wrapper
+        return wrapper
+
+    def _unwrapped(self, kind: str, callback: Callable) -> Callable:
+        """Return (and forget) the wrapper that stands for ``callback`` in rclpy's list."""
+        return self.__dict__.get('_parameter_wrappers', {}).pop((kind, callback), callback)
+
     def add_on_set_parameters_callback(self, callback: Callable) -> None:
-        super().add_on_set_parameters_callback(
-            self.guard.wrap('parameter check', callback, _refused('parameter check')))
+        super().add_on_set_parameters_callback(self._wrapped('on', callback, self.guard.wrap(
+            'parameter check', callback, _refused('parameter check'))))
+
+    def remove_on_set_parameters_callback(self, callback: Callable) -> None:
+        super().remove_on_set_parameters_callback(self._unwrapped('on', callback))
 
     def add_pre_set_parameters_callback(self, callback: Callable) -> None:
-        super().add_pre_set_parameters_callback(
-            self.guard.wrap('parameter pre-set', callback, lambda params: params))
+        super().add_pre_set_parameters_callback(self._wrapped('pre', callback, self.guard.wrap(
+            'parameter pre-set', callback, lambda params: params)))
+
+    def remove_pre_set_parameters_callback(self, callback: Callable) -> None:
+        super().remove_pre_set_parameters_callback(self._unwrapped('pre', callback))
 
     def add_post_set_parameters_callback(self, callback: Callable) -> None:
-        super().add_post_set_parameters_callback(
-            self.guard.wrap('parameter post-set', callback))
+        super().add_post_set_parameters_callback(self._wrapped('post', callback, self.guard.wrap(
+            'parameter post-set', callback)))
+
+    def remove_post_set_parameters_callback(self, callback: Callable) -> None:
+        super().remove_post_set_parameters_callback(self._unwrapped('post', callback))

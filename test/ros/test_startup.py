@@ -170,3 +170,51 @@ def test_a_compile_in_the_node_is_stale_on_diagnostics_and_interruptible(tmp_pat
     assert 'compiling the model for rk4/ball-wide' in log
     assert "parameter 'bearng' is not a parameter of this node" in log
     assert 'did you mean bearing?' in log
+
+
+@pytest.mark.ros
+def test_the_end_of_a_compile_in_the_background_starts_the_twin(monkeypatch):
+    """
+    When the compile ends, the twin starts: its outputs come and parameter changes are taken.
+
+    ``compiled.ready`` is made to say no, so that the node takes the path of a compile in the
+    background; that compile then finds the kernels in the cache (seconds, not minutes).
+    While it runs, a parameter change is refused; afterwards the refusal is removed (rclpy
+    holds the guard's wrapper of it, which the node must remove), and no callback has failed.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+
+    from bearing_twin.model import compiled
+    from bearing_twin.ros.twin_node import TwinNode
+    monkeypatch.setattr(compiled, 'ready', lambda job: False)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=private_domain_id())
+    nodes = []
+    try:
+        twin = TwinNode(context=ctx, compile_in_background=True)
+        nodes.append(twin)
+        assert twin.compiling is not None and twin.runner is None
+        probe = rclpy.create_node('startup_probe', context=ctx)
+        nodes.append(probe)
+        got = []
+        probe.create_subscription(Float64, '/cage_speed', got.append, 10)
+        executor = SingleThreadedExecutor(context=ctx)
+        for node in nodes:
+            executor.add_node(node)
+        change = [Parameter('alarm.warn_pct', value=12.0)]
+        assert not twin.set_parameters(change)[0].successful  # refused while compiling
+        deadline = time.monotonic() + 120.0
+        while not got and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert got, 'no cage_speed after the compile'
+        assert twin.compiling is None and twin.runner is not None
+        assert twin.set_parameters(change)[0].successful
+        assert twin.get_parameter('alarm.warn_pct').value == 12.0
+        assert twin.guard.total == 0, twin.guard.errors
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=ctx)
