@@ -22,6 +22,7 @@ prints it on stderr; the live node compiles in a thread of its own and says so o
 from __future__ import annotations
 
 import functools
+import gc
 import json
 import os
 from pathlib import Path
@@ -161,11 +162,45 @@ class _Preparing:
 
     def __enter__(self) -> None:
         _INSIDE.job = self.job  # the throwaway twin inside must not prepare again
+        _hold_gc()
 
     def __exit__(self, kind, value, traceback) -> None:
         _INSIDE.job = None
+        _release_gc()
         if kind is None:
             _PREPARED.add(self.job)
+
+
+_GC_LOCK = threading.Lock()
+_GC_HELD = [0, False]  # preparations running in this process; whether gc was enabled
+
+
+def _hold_gc() -> None:
+    """
+    Stop Python's cyclic garbage collector while a job is prepared (any thread).
+
+    numba's compile makes millions of objects, and the collector's full passes over them are
+    a sixth of the compile's CPU: the four set-up jobs on an empty cache, one process, took
+    126.5 s of CPU with the collector running (21.2 s of it in the collector) against 97.3 s
+    with it held (5.9 s: the collection after each job), for a peak RSS of 0.98 against
+    0.60 GB. :func:`_release_gc` collects once when the last preparation ends.
+    """
+    with _GC_LOCK:
+        if _GC_HELD[0] == 0:
+            _GC_HELD[1] = gc.isenabled()
+            gc.disable()
+        _GC_HELD[0] += 1
+
+
+def _release_gc() -> None:
+    """Start the collector again after the last preparation, and collect once."""
+    with _GC_LOCK:
+        _GC_HELD[0] -= 1
+        last = _GC_HELD[0] == 0
+        if last and _GC_HELD[1]:
+            gc.enable()
+    if last:
+        gc.collect()
 
 
 def tell(line: str) -> None:

@@ -107,3 +107,49 @@ def test_other_code_keeps_numbas_own_locators():
     for locator in cache.LOCATORS:
         assert locator.from_function(test_other_code_keeps_numbas_own_locators,
                                      str(here)) is None
+
+
+def test_the_collector_is_held_while_any_thread_prepares_a_job():
+    """
+    Python's cyclic collector is off while a job is prepared, in any thread, and back after.
+
+    numba's compile makes millions of objects, and the collector's full passes over them are
+    a sixth of the compile's CPU (compiled._hold_gc). Two preparations overlap here, one in a
+    thread: the collector comes back only when the last ends, and a collector the caller had
+    turned off stays off.
+    """
+    import gc
+    import threading
+
+    from bearing_twin.model import compiled
+
+    job = compiled.Job('rk4', 'test-only')
+    entered, leave = threading.Event(), threading.Event()
+
+    def other():
+        with compiled.preparing(job):
+            entered.set()
+            leave.wait(10.0)
+
+    was = gc.isenabled()
+    gc.enable()
+    try:
+        thread = threading.Thread(target=other)
+        with compiled.preparing(job):
+            assert not gc.isenabled()
+            thread.start()
+            assert entered.wait(10.0)
+        assert not gc.isenabled()  # the thread still prepares
+        leave.set()
+        thread.join(10.0)
+        assert gc.isenabled()
+        gc.disable()
+        with compiled.preparing(job):
+            assert not gc.isenabled()
+        assert not gc.isenabled()  # off before, off after
+    finally:
+        leave.set()
+        if was:
+            gc.enable()
+        else:
+            gc.disable()
