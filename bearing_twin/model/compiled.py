@@ -193,13 +193,18 @@ def _hold_gc() -> None:
 
 
 def _release_gc() -> None:
-    """Start the collector again after the last preparation, and collect once."""
+    """
+    Start the collector again after the last preparation, and collect once.
+
+    Not where the caller had turned it off: a process that prepares a job and exits (the
+    children of :func:`prepare_in_processes`) skips the collection (1.5-2 s a job).
+    """
     with _GC_LOCK:
         _GC_HELD[0] -= 1
-        last = _GC_HELD[0] == 0
-        if last and _GC_HELD[1]:
+        collect = _GC_HELD[0] == 0 and _GC_HELD[1]
+        if collect:
             gc.enable()
-    if last:
+    if collect:
         gc.collect()
 
 
@@ -228,7 +233,8 @@ def _write_mark(job: Job, took: float) -> None:
 
 
 _ONE = r"""
-import json, sys, time
+import gc, json, sys, time
+gc.disable()  # prepares one job and exits: no collection needed (compiled._hold_gc)
 t0, c0 = time.perf_counter(), time.process_time()
 from bearing_twin.model import compiled, params, twin
 p = params.preset(sys.argv[1])

@@ -116,7 +116,7 @@ def test_the_collector_is_held_while_any_thread_prepares_a_job():
     numba's compile makes millions of objects, and the collector's full passes over them are
     a sixth of the compile's CPU (compiled._hold_gc). Two preparations overlap here, one in a
     thread: the collector comes back only when the last ends, and a collector the caller had
-    turned off stays off.
+    turned off stays off, with no collection made.
     """
     import gc
     import threading
@@ -144,9 +144,13 @@ def test_the_collector_is_held_while_any_thread_prepares_a_job():
         thread.join(10.0)
         assert gc.isenabled()
         gc.disable()
+        collections = []
+        gc.callbacks.append(lambda phase, info: collections.append(phase))
         with compiled.preparing(job):
             assert not gc.isenabled()
+        gc.callbacks.pop()
         assert not gc.isenabled()  # off before, off after
+        assert collections == []  # and not collected for
     finally:
         leave.set()
         if was:
