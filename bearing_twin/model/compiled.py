@@ -181,9 +181,9 @@ def _hold_gc() -> None:
 
     numba's compile makes millions of objects, and the collector's full passes over them are
     a sixth of the compile's CPU: the four set-up jobs on an empty cache, one process, took
-    126.5 s of CPU with the collector running (21.2 s of it in the collector) against 97.3 s
-    with it held (5.9 s: the collection after each job), for a peak RSS of 0.98 against
-    0.60 GB. :func:`_release_gc` collects once when the last preparation ends.
+    126.5 s of CPU with the collector running (21.2 s of it in the collector; peak RSS 0.60
+    GB) against 97.3 s with it held (5.9 s: the collection after each job; peak RSS 0.98 GB).
+    :func:`_release_gc` collects once when the last preparation ends.
     """
     with _GC_LOCK:
         if _GC_HELD[0] == 0:

@@ -148,12 +148,20 @@ class GuardedNode(Node):
 
     def _wrapped(self, kind: str, callback: Callable, wrapper: Callable) -> Callable:
         """Keep the guard's wrapper of a parameter callback, so that it can be removed."""
-        self.__dict__.setdefault('_parameter_wrappers', {})[(kind, callback)] = wrapper
+        wrappers = self.__dict__.setdefault('_parameter_wrappers', {})
+        wrappers.setdefault((kind, callback), []).append(wrapper)
         return wrapper
 
     def _unwrapped(self, kind: str, callback: Callable) -> Callable:
-        """Return (and forget) the wrapper that stands for ``callback`` in rclpy's list."""
-        return self.__dict__.get('_parameter_wrappers', {}).pop((kind, callback), callback)
+        """Return (and forget) a wrapper that stands for ``callback`` in rclpy's list."""
+        wrappers = self.__dict__.get('_parameter_wrappers', {})
+        kept = wrappers.get((kind, callback))
+        if not kept:
+            return callback  # never added: rclpy's remove raises, as for any node
+        wrapper = kept.pop()
+        if not kept:
+            del wrappers[(kind, callback)]
+        return wrapper
 
     def add_on_set_parameters_callback(self, callback: Callable) -> None:
         super().add_on_set_parameters_callback(self._wrapped('on', callback, self.guard.wrap(

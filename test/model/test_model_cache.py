@@ -131,6 +131,10 @@ def test_the_collector_is_held_while_any_thread_prepares_a_job():
             entered.set()
             leave.wait(10.0)
 
+    def count(phase, info):
+        collections.append(phase)
+
+    collections: list = []
     was = gc.isenabled()
     gc.enable()
     try:
@@ -144,14 +148,15 @@ def test_the_collector_is_held_while_any_thread_prepares_a_job():
         thread.join(10.0)
         assert gc.isenabled()
         gc.disable()
-        collections = []
-        gc.callbacks.append(lambda phase, info: collections.append(phase))
+        collections.clear()
+        gc.callbacks.append(count)
         with compiled.preparing(job):
             assert not gc.isenabled()
-        gc.callbacks.pop()
         assert not gc.isenabled()  # off before, off after
         assert collections == []  # and not collected for
     finally:
+        if count in gc.callbacks:
+            gc.callbacks.remove(count)
         leave.set()
         if was:
             gc.enable()

@@ -174,3 +174,29 @@ def test_the_guard_returns_a_refusal_for_a_parameter_callback_that_raises(harnes
     result = rig.twin.set_parameters([Parameter('alarm.warn_pct', value=12.0)])[0]
     assert not result.successful and 'parameter check' in result.reason
     assert rig.twin.guard.errors == {'parameter check': 1}
+
+
+def test_a_guarded_parameter_callback_is_removed_as_rclpy_removes_one(harness):
+    """remove_on/pre/post_set_parameters_callback take out the guard's wrapper of a callback."""
+    from rcl_interfaces.msg import SetParametersResult
+    rig = harness('paramremove', Rig)
+    change = [Parameter('alarm.warn_pct', value=12.0)]
+
+    def refuse(params):
+        return SetParametersResult(successful=False, reason='refused here')
+    rig.twin.add_on_set_parameters_callback(refuse)
+    rig.twin.add_on_set_parameters_callback(refuse)  # twice: removed twice
+    assert not rig.twin.set_parameters(change)[0].successful
+    rig.twin.remove_on_set_parameters_callback(refuse)
+    assert not rig.twin.set_parameters(change)[0].successful
+    rig.twin.remove_on_set_parameters_callback(refuse)
+    assert rig.twin.set_parameters(change)[0].successful
+    with pytest.raises(ValueError):
+        rig.twin.remove_on_set_parameters_callback(refuse)  # never added (any more)
+    seen = []
+    rig.twin.add_post_set_parameters_callback(seen.append)
+    rig.twin.remove_post_set_parameters_callback(seen.append)
+    rig.twin.add_pre_set_parameters_callback(lambda params: seen.append(params) or params)
+    rig.twin.set_parameters([Parameter('alarm.warn_pct', value=13.0)])
+    assert len(seen) == 1  # the pre-set callback only
+    assert rig.twin.guard.total == 0

@@ -193,6 +193,7 @@ def test_the_end_of_a_compile_in_the_background_starts_the_twin(monkeypatch):
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=private_domain_id())
     nodes = []
+    executor = None
     try:
         twin = TwinNode(context=ctx, compile_in_background=True)
         nodes.append(twin)
@@ -215,6 +216,8 @@ def test_the_end_of_a_compile_in_the_background_starts_the_twin(monkeypatch):
         assert twin.get_parameter('alarm.warn_pct').value == 12.0
         assert twin.guard.total == 0, twin.guard.errors
     finally:
+        if executor is not None:
+            executor.shutdown()
         for node in nodes:
             node.destroy_node()
         rclpy.shutdown(context=ctx)
