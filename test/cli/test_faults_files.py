@@ -22,6 +22,7 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'fixtures'))
 from bag_data import rig_messages, write_bag  # noqa: E402, I100
+from node_child import run_twin_node  # noqa: E402
 
 INPUTS = Inputs(topics=('shaft_speed', 'radial_load', 'joint_states', 'radial_load_wrench'),
                 load='radial_load')
@@ -136,10 +137,6 @@ def test_a_fixed_dt_the_model_cannot_run_is_one_line_at_the_warm_up(dt):
 
 
 def test_node_start_with_a_fixed_dt_it_cannot_run_exits_2_in_one_line():
-    import subprocess
-    code = ('import sys; from bearing_twin.ros.twin_node import main; '
-            'sys.exit(main(["--ros-args", "-p", "dt:=1e-3"]))')
-    run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         timeout=180)
+    run = run_twin_node(['--ros-args', '-p', 'dt:=1e-3'], timeout=180)
     assert run.returncode == 2, run.stderr[-2000:]
     _one_line(run.stderr, 'twin_node: error:', 'dt = 0.001 s')

@@ -22,16 +22,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'fixtures'))
 from bag_data import rig_messages, write_bag  # noqa: E402, I100
+from node_child import run_twin_node as _twin_node  # noqa: E402
 
 PKG = Path(__file__).resolve().parents[2] / 'bearing_twin'
-
-
-def _twin_node(args):
-    """Run twin_node's main(args) in a child process; return its CompletedProcess."""
-    code = ('import sys; from bearing_twin.ros.twin_node import main; '
-            f'sys.exit(main({list(args)!r}))')
-    return subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                          timeout=120)
 
 
 def _bomb(levels=6, width=9, field='m_i'):

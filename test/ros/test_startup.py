@@ -218,6 +218,8 @@ def test_the_end_of_a_compile_in_the_background_starts_the_twin(monkeypatch):
     finally:
         if executor is not None:
             executor.shutdown()
+        if nodes:
+            nodes[0].close()  # the twin's recorder and timers, as Harness.close does
         for node in nodes:
             node.destroy_node()
         rclpy.shutdown(context=ctx)
