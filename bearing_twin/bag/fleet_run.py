@@ -37,10 +37,22 @@ ALLOWED_FAILURES = 3
 
 
 DASK_CONFIG = {'distributed.scheduler.allowed-failures': ALLOWED_FAILURES,
-               'distributed.worker.profile.enabled': False}
-"""Dask settings of a fleet run (passed on to the workers of a local cluster). Dask's
-statistical profiler samples every thread of a worker each 10 ms: with it a bag took about
-45 % more wall time on a worker (docs/performance.md, "Fleet")."""
+               'distributed.worker.profile.enabled': False,
+               'distributed.admin.tick.interval': '1s',
+               'distributed.admin.system-monitor.interval': '5s',
+               'distributed.worker.memory.monitor-interval': '1s'}
+"""Dask settings of a fleet run (passed on to the workers of a local cluster).
+
+- Dask's statistical profiler samples every thread of a worker each 10 ms: with it a bag
+  took about 45 % more wall time on a worker.
+- The event loops' periodic work: the tick that measures a blocked loop (20 ms by default),
+  the system monitor that feeds the dashboard (0.5 s) and the memory monitor of each worker
+  and nanny (0.1 s). A local cluster's scheduler and nannies share the cores with the
+  workers; at these intervals their loop took 0.19-0.28 s of CPU over a fleet of 20 bags
+  against 0.54-0.68 s at Dask's defaults. A worker over its memory limit is paused or
+  restarted within 1 s.
+
+docs/performance.md, "Fleet"."""
 
 
 class ClusterError(RuntimeError):
