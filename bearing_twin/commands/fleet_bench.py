@@ -7,9 +7,13 @@ bag as ``bearing-twin replay`` does. In each of R rounds, for each W, the fleet 
 runs on a fresh local Dask cluster of W worker processes, warmed first (one short bag each:
 the kernel loaded from numba's cache); three reference replays run before and after every
 fleet run, and the run's ratio is its bags per second over the rate of those six (median).
+The bags' shaft speeds differ (2000 rpm + 100 rpm per bag), and a faster bag takes longer:
+the three reference bags are spread over the fleet (the 4th, 11th and 17th of 20).
 The machine's speed drifts within a minute on a shared VM; measured around each run, the
-drift cancels. Prints each run (bags per second, the ratio, the target 0.8 W, a bag's wall
-and CPU time on its worker, the workers' resident memory over the bags), then per W the
+drift cancels, unless the speed changed during the run: the column "drift" is the median of
+the three replays after the run over that of the three before (1.00: no change). Prints each
+run (bags per second, the ratio, the target 0.8 W, a bag's wall and CPU time on its worker,
+the workers' resident memory over the bags, the drift), then per W the
 median ratio over the rounds against the target. The bags and tables are written in a
 temporary folder, removed at the end.
 """
@@ -35,9 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='model time of each bag, s (default 10)')
     p.add_argument('--workers', default='1,2', metavar='W,W',
                    help='worker counts to measure (default 1,2)')
-    p.add_argument('--rounds', type=int, default=3,
+    p.add_argument('--rounds', type=int, default=5,
                    help='fleet runs of each worker count, interleaved with the reference '
-                   'replays (default 3)')
+                   'replays (default 5)')
     p.add_argument('--no-pin', action='store_true',
                    help='leave the workers where the system puts them (as bearing-twin fleet '
                    '--no-pin)')
@@ -104,13 +108,17 @@ def _bench(folder: Path, n_bags: int, duration: float, counts: list[int],
             for k in range(n_bags)]
     warm = write_rig_bag(folder / 'warm', 0.2, 2000.0, 5.0)
     n_ref = min(3, n_bags)
+    # spread over the fleet: a bag's replay costs more the faster its shaft turns (0.323 s at
+    # 2000 rpm to 0.384 s at 3900 rpm here), so the median of these is that of the fleet
+    ref_bags = [bags[(2 * i + 1) * n_bags // (2 * n_ref)] for i in range(n_ref)]
     print(f'machine: {platform.node()}, {platform.processor() or platform.machine()}, '
           f'{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}')
-    print(f'{n_bags} bags of {duration:g} s, {rounds} round(s); "one replay": {n_ref} replays '
-          'in a process of their own (no Dask in it) before and after each fleet run')
+    print(f'{n_bags} bags of {duration:g} s, {rounds} round(s); "one replay": the replays of '
+          f'bags {", ".join(str(bags.index(b)) for b in ref_bags)} in a process of their own '
+          '(no Dask in it) before and after each fleet run')
     print(f'{"round":>5} {"W":>3} {"wall s":>8} {"bags/s":>8} {"one replay s":>13} '
           f'{"x one replay":>13} {"target":>7} {"worker s/bag":>13} {"CPU s/bag":>10} '
-          f'{"worker RSS MB (first..last bag)":>32} {"pinned":>7}')
+          f'{"worker RSS MB (first..last bag)":>32} {"pinned":>7} {"drift":>6}')
     ratios: dict[int, list[float]] = {w: [] for w in counts}
     refs: list[float] = []
     per_bag: dict[int, list[float]] = {w: [] for w in counts}
@@ -119,7 +127,7 @@ def _bench(folder: Path, n_bags: int, duration: float, counts: list[int],
         ref.submit(timed_replay, str(warm)).result()  # its kernels loaded
 
         def reference() -> list[float]:
-            return [ref.submit(timed_replay, str(b)).result() for b in bags[:n_ref]]
+            return [ref.submit(timed_replay, str(b)).result() for b in ref_bags]
 
         before = reference()
         refs.extend(before)
@@ -134,6 +142,7 @@ def _bench(folder: Path, n_bags: int, duration: float, counts: list[int],
                 after = reference()
                 refs.extend(after)
                 one = _median(before + after)
+                drift = _median(after) / _median(before)
                 before = after
                 rate = n_bags / wall
                 ratio = rate * one
@@ -147,7 +156,7 @@ def _bench(folder: Path, n_bags: int, duration: float, counts: list[int],
                 cpu = _median([row['cpu_s'] for row in res.rows])
                 print(f'{r:>5} {w:>3} {wall:>8.2f} {rate:>8.3f} {one:>13.3f} {ratio:>13.2f} '
                       f'{0.8 * w:>7.1f} {bag_s:>13.3f} {cpu:>10.3f} {rss:>32} '
-                      f'{"yes" if pinned else "no":>7}')
+                      f'{"yes" if pinned else "no":>7} {drift:>6.2f}')
     one = _median(refs)
     print(f'one replay: median {one:.3f} s wall over {len(refs)} replays '
           f'({duration / one:.1f} x real time), {min(refs):.3f}..{max(refs):.3f} s')
