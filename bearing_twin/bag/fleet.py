@@ -36,6 +36,7 @@ from .reader import open_bag
 from .replay import replay
 from .rig import InputOptions
 from .. import __version__
+from ..engine.damage import minimum_load_N
 from ..engine.series import Run, run_from_results, summary
 from ..model import RPM
 
@@ -63,6 +64,15 @@ COLUMNS = (
     ('sliding_energy_J', 'float', 'J', 'sliding energy at the end of the run'),
     ('agreement_rms_rad_s', 'float', 'rad/s', 'RMS of the cage speed agreement residual '
      '(NaN without a cage pickup)'),
+    ('p0_peak_Pa', 'float', 'Pa', 'highest peak Hertz pressure p0 of any race contact'),
+    ('q_peak_W_m2', 'float', 'W/m^2', 'highest peak frictional power intensity mu p0 |V| '
+     'of any race contact (smearing)'),
+    ('energy_density_peak_J_m2', 'float', 'J/m^2', 'largest frictional energy per contact '
+     'area since a reset (smearing)'),
+    ('time_below_min_load_s', 'float', 's', 'time with the radial load below the minimum '
+     'load Frm'),
+    ('load_over_min_load_min', 'float', '-', 'lowest radial load over the minimum load '
+     '(below 1: below it)'),
     ('model_params_hash', 'str', '-', 'SHA-256 of the model, engine, bearing and options'),
     ('software_version', 'str', '-', 'bearing_twin version'),
     ('wall_s', 'float', 's', 'wall time of the bag on its worker (hash, replay, figures)'),
@@ -221,47 +231,119 @@ class Collector:
     """
     What :func:`~bearing_twin.engine.series.summary` needs of each result, 8 bytes a value.
 
-    Given to ``replay(keep_results=...)``, it takes each StepResult in turn and keeps its
-    numbers in arrays (about 200 bytes per chunk for 8 elements, against about 10 kB for a
-    StepResult), so that a worker's memory grows with a bag's length 50 times less.
+    Given to ``replay(keep_results=...)``, it takes each StepResult in turn. It holds the
+    output arrays of the last :data:`BATCH` chunks, then copies their numbers into flat
+    arrays (about 200 bytes per chunk for 8 elements, against about 10 kB for a StepResult),
+    so that a worker's memory grows with a bag's length 50 times less. Taking a chunk costs
+    about 2 us (a copy per chunk cost 19 us, 5 % of a 6304 chunk's replay).
     :meth:`run` builds the same :class:`~bearing_twin.engine.series.Run` as
     :func:`~bearing_twin.engine.series.run_from_results` of the results.
     """
 
-    SCALARS = ('omega_i', 'W', 'omega_c', 'omega_cr', 'S_c')
+    BATCH = 256
+    """Chunks whose output arrays are held before their numbers are copied."""
+
+    FIELDS = ('omega_i', 'W', 'omega_c', 'omega_cr', 'S_c', 'omega_r', 'S_r', 'E_i', 'E_o',
+              'E_c', 'P_i', 'P_o', 'P_c', 'p0_i', 'p0_o', 'qp_i', 'qp_o', 'e_i', 'e_o')
+    """The Outputs fields held."""
+    DAMAGE = FIELDS[13:]
+    PEAKS = {'p0': ('p0_i', 'p0_o'), 'q': ('qp_i', 'qp_o'), 'e': ('e_i', 'e_o')}
+    """Per row, the largest over the elements and both races (:func:`damage_rows`)."""
 
     def __init__(self) -> None:
-        self.cols = {name: array('d') for name in (*self.SCALARS, 't', 'energy', 'power',
-                                                   'omega_r', 'S_r')}
+        self.cols = {name: array('d') for name in (*self.FIELDS[:7], 'energy_total', 'power',
+                                                   *self.PEAKS, 't', 'min_load')}
         self.level = array('q')
         self.last: Any = None
+        self._held: list[tuple[Any, ...]] = []
 
     def __call__(self, result: Any) -> None:
         """Take the numbers of one result."""
         o = result.outputs
-        c = self.cols
-        c['t'].append(result.t)
-        for name in self.SCALARS:
-            c[name].extend(getattr(o, name).ravel().tolist())
-        c['omega_r'].extend(o.omega_r.ravel().tolist())
-        c['S_r'].extend(o.S_r.ravel().tolist())
-        c['energy'].extend(o.energy_total.ravel().tolist())
-        c['power'].extend(np.sum(o.power, axis=1).ravel().tolist())
+        self.cols['t'].append(result.t)
         self.level.append(result.alarm.level)
+        self.cols['min_load'].append(min_load_of(result))
+        self._held.append((o.omega_i, o.W, o.omega_c, o.omega_cr, o.S_c, o.omega_r, o.S_r,
+                           o.E_i, o.E_o, o.E_c, o.P_i, o.P_o, o.P_c, o.p0_i, o.p0_o, o.qp_i,
+                           o.qp_o, o.e_i, o.e_o))
         self.last = result
+        if len(self._held) >= self.BATCH:
+            self._copy()
+
+    def _copy(self) -> None:
+        """Copy the numbers of the held arrays into the flat ones."""
+        if not self._held:
+            return
+        x = {name: np.concatenate(arrays) for name, arrays in zip(self.FIELDS, zip(*self._held))}
+        # as Outputs.energy_total and np.sum(Outputs.power, axis=1), row by row (a row's sum
+        # over its elements has the same bits in one array of many rows)
+        x['energy_total'] = np.sum(x['E_i'] + x['E_o'] + x['E_c'], axis=1)
+        x['power'] = np.sum(x['P_i'] + x['P_o'] + x['P_c'], axis=1)
+        x.update(damage_rows(x))
+        for name, col in self.cols.items():
+            if name in x:
+                col.frombytes(np.ascontiguousarray(x[name], dtype=float).tobytes())
+        self._held.clear()
+
+    def damage(self) -> dict[str, np.ndarray]:
+        """Return the damage rows of the results taken (:func:`damage_figures`' arguments)."""
+        self._copy()
+        return {name: np.array(self.cols[name], dtype=float)
+                for name in ('t', 'W', 'min_load', *self.PEAKS)}
 
     def run(self, bearing: str) -> Run:
         """Return the Run of the results taken (ValueError if there were none)."""
         if self.last is None:
             raise ValueError('the replay produced no outputs')
+        self._copy()
         c = {name: np.array(v, dtype=float) for name, v in self.cols.items()}
         n = c['t'].size
         t = c['t']
         return Run(t=t, omega_i=c['omega_i'], W=c['W'], omega_c=c['omega_c'],
                    omega_cr=c['omega_cr'], S_c=c['S_c'], omega_r=c['omega_r'].reshape(n, -1),
-                   S_r=c['S_r'].reshape(n, -1), energy=c['energy'], power=c['power'],
+                   S_r=c['S_r'].reshape(n, -1), energy=c['energy_total'], power=c['power'],
                    level_t=t, level=np.array(self.level, dtype=np.int64), bearing=bearing,
                    source='replay')
+
+
+def min_load_of(result: Any) -> float:
+    """Return the minimum radial load Frm (N) at a result's shaft speed (NaN without a bearing)."""
+    p, s = result.params, result.settings
+    if p is None:
+        return math.nan
+    return minimum_load_N(p.is_ball, p.R_m, s.envelope_load, float(result.outputs.omega_i[0]),
+                          s.min_load_viscosity, s.min_load_kr)
+
+
+def damage_rows(x: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Return per row the largest p0 (Pa), peak q (W/m^2) and energy density e (J/m^2)."""
+    return {peak: np.maximum(np.max(x[a], axis=1), np.max(x[b], axis=1))
+            for peak, (a, b) in Collector.PEAKS.items()}
+
+
+def damage_figures(t: np.ndarray, W: np.ndarray, min_load: np.ndarray, p0: np.ndarray,
+                   q: np.ndarray, e: np.ndarray) -> dict[str, float]:
+    """
+    Return a row's damage figures from the replay's rows.
+
+    ``t`` the rows' times (s), ``W`` the radial load (N), ``min_load`` the minimum load Frm
+    (N) of each row, and the rows' largest ``p0`` (Pa), ``q`` (W/m^2) and ``e`` (J/m^2). A
+    row below the minimum load counts until the next row, as the alarm's periods do.
+    """
+    with np.errstate(invalid='ignore', divide='ignore'):
+        ratio = W / min_load
+    below = ratio < 1.0
+    span = np.diff(t)
+    return {'p0_peak_Pa': _nanstat(p0, np.max), 'q_peak_W_m2': _nanstat(q, np.max),
+            'energy_density_peak_J_m2': _nanstat(e, np.max),
+            'time_below_min_load_s': float(np.sum(span[below[:-1]])),
+            'load_over_min_load_min': _nanstat(ratio, np.min)}
+
+
+def _nanstat(x: np.ndarray, fn: Any) -> float:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(fn(x)) if x.size else math.nan
 
 
 def figures(res: Any, collected: Collector | None = None) -> dict[str, Any]:
@@ -273,8 +355,16 @@ def figures(res: Any, collected: Collector | None = None) -> dict[str, Any]:
     bearing = res.metadata.get('bearing', {}).get('name', '')
     if collected is not None:
         run, last = collected.run(bearing), collected.last
+        damage = collected.damage()
     else:
         run, last = run_from_results(res.results, bearing), res.results[-1]
+        # the figures of the twin's own minimum load and smearing statuses, row by row
+        d = [r.damage for r in res.results]
+        nan = math.nan
+        damage = {'t': run.t, 'W': run.W,
+                  **{k: np.array([getattr(x, a) if x is not None else nan for x in d], float)
+                     for k, a in (('min_load', 'min_load_N'), ('p0', 'p0_max_Pa'),
+                                  ('q', 'q_peak_W_m2'), ('e', 'energy_density_J_m2'))}}
     f = summary(run)
     h = last.health
     agreement = last.agreement
@@ -299,6 +389,7 @@ def figures(res: Any, collected: Collector | None = None) -> dict[str, Any]:
         'alarm_count': int(f['alarm_periods']),
         'sliding_energy_J': f['sliding_energy_J'],
         'agreement_rms_rad_s': rms,
+        **damage_figures(**damage),
         'model_s': res.simulated_s,
         'cpu_s': res.cpu_s,
     }

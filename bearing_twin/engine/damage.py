@@ -39,6 +39,16 @@ ROLLER_C_SHARE = 0.02
 """Rule of thumb for roller bearings: the minimum radial load is 0.02 C."""
 
 
+def minimum_load_N(is_ball: bool, pitch_radius: float, C0: float, omega_i: float,
+                   nu_mm2_s: float, kr: float = SKF_KR_63) -> float:
+    """Return the minimum radial load Frm, N, of :func:`minimum_load` (without its words)."""
+    if is_ball:
+        n_rpm = abs(omega_i) / RPM
+        dm_mm = 2e3 * pitch_radius
+        return 1e3 * kr * (nu_mm2_s * n_rpm / 1000.0) ** (2.0 / 3.0) * (dm_mm / 100.0) ** 2
+    return ROLLER_C_SHARE * C0
+
+
 def minimum_load(is_ball: bool, pitch_radius: float, C0: float, omega_i: float,
                  nu_mm2_s: float, kr: float = SKF_KR_63) -> tuple[float, str]:
     """
@@ -47,14 +57,12 @@ def minimum_load(is_ball: bool, pitch_radius: float, C0: float, omega_i: float,
     ``pitch_radius`` R_m (m), ``C0`` the static rating (N), ``nu_mm2_s`` the operating
     viscosity (mm^2/s), ``kr`` SKF's factor of the series (balls).
     """
+    frm = minimum_load_N(is_ball, pitch_radius, C0, omega_i, nu_mm2_s, kr)
     if is_ball:
-        n_rpm = abs(omega_i) / RPM
-        dm_mm = 2e3 * pitch_radius
-        frm = 1e3 * kr * (nu_mm2_s * n_rpm / 1000.0) ** (2.0 / 3.0) * (dm_mm / 100.0) ** 2
         rule = (f'SKF deep groove ball bearings: Frm = kr (nu n/1000)^(2/3) (dm/100)^2 kN, '
-                f'kr {kr:g}, nu {nu_mm2_s:g} mm^2/s, n {n_rpm:.5g} rpm, dm {dm_mm:.4g} mm')
+                f'kr {kr:g}, nu {nu_mm2_s:g} mm^2/s, n {abs(omega_i) / RPM:.5g} rpm, '
+                f'dm {2e3 * pitch_radius:.4g} mm')
         return frm, rule
-    frm = ROLLER_C_SHARE * C0
     rule = (f'roller bearings, rule of thumb Frm = {ROLLER_C_SHARE:g} C with C0 = {C0:.5g} N '
             "for C (the model has no dynamic rating C; SKF's rule for cylindrical roller "
             'bearings needs the reference speed and the series factor)')

@@ -265,7 +265,8 @@ def write_fleet_report(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
     """
     Plot a fleet table (rows of :mod:`bearing_twin.bag.fleet`) into out_dir; return the PNGs.
 
-    Peak cage slip and sliding energy against the run's start date, and peak cage slip
+    Peak cage slip, sliding energy and peak frictional power intensity q (the smearing
+    measure) against the run's start date, and peak cage slip
     against the largest radial load, coloured by the highest shaft speed. Failed rows are
     left out.
     """
@@ -287,10 +288,13 @@ def write_fleet_report(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
 
     for key, scale, label, name in (
             ('cage_slip_peak_pct', 1.0, 'peak cage slip S_c [%]', 'fleet_slip_date.png'),
-            ('sliding_energy_J', 1e3, 'sliding energy [mJ]', 'fleet_energy_date.png')):
+            ('sliding_energy_J', 1e3, 'sliding energy [mJ]', 'fleet_energy_date.png'),
+            ('q_peak_W_m2', 1e-6, 'peak frictional power intensity q [MW/m^2]',
+             'fleet_q_date.png')):
         fig, ax = plt.subplots(figsize=(7, 3.6))
-        ax.plot(dates, [r[key] * scale for r in good], 'o', color='tab:red' if scale == 1.0
-                else 'tab:brown')
+        ax.plot(dates, [r.get(key, math.nan) * scale for r in good], 'o',
+                color={'cage_slip_peak_pct': 'tab:red', 'sliding_energy_J': 'tab:brown'}.get(
+                    key, 'tab:purple'))
         ax.set_xlabel('start of the run (UTC)')
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)

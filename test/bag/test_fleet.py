@@ -41,7 +41,8 @@ DAY_NS = 86_400 * 10**9
 FIGURES = ('source', 'speed_min_rpm', 'speed_max_rpm', 'load_min_N', 'load_max_N',
            'samples_used', 'samples_rejected', 'chunks', 'cage_slip_peak_pct',
            'time_in_warn_s', 'time_in_error_s', 'alarm_count', 'sliding_energy_J',
-           'agreement_rms_rad_s', 'model_s')
+           'agreement_rms_rad_s', 'p0_peak_Pa', 'q_peak_W_m2', 'energy_density_peak_J_m2',
+           'time_below_min_load_s', 'load_over_min_load_min', 'model_s')
 
 
 def rig_bag(path, k, duration=1.0, rate=500, load=None):
@@ -138,6 +139,12 @@ def values(bag, suffix):
         return [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages(conns)]
 
 
+def diagnostics(bag):
+    with AnyReader([Path(bag)]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/diagnostics']
+        return [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
+
+
 def same(a, b):
     if isinstance(a, float) and math.isnan(a):
         return isinstance(b, float) and math.isnan(b)
@@ -192,8 +199,24 @@ def test_fleet_rows_equal_single_replays_and_bad_bags_are_rows(bags, cluster, si
         assert row['chunks'] == len(slip)
         assert row['cage_slip_peak_pct'] == max(abs(s) for s in slip if math.isfinite(s))
         assert row['sliding_energy_J'] == values(single, '/sliding_energy')[-1]
+        for figure, topic in (('p0_peak_Pa', '/contact_pressure'),
+                              ('q_peak_W_m2', '/friction_power_intensity')):
+            peak = max(x for msg in values(single, topic) for x in msg if math.isfinite(x))
+            assert row[figure] == peak > 0.0
+        # the minimum load: the twin's own statuses on /diagnostics agree with the row
+        loads = [(st.level, {kv.key: kv.value for kv in st.values})
+                 for msg in diagnostics(single) for st in msg.status
+                 if st.name.endswith('minimum load')]
+        assert loads
+        below = [float(v['radial_load_N']) < float(v['minimum_load_N']) for _, v in loads]
+        assert [lv == 1 for lv, _ in loads] == below
+        if any(below):
+            assert row['time_below_min_load_s'] > 0.0 and row['load_over_min_load_min'] < 1.0
+        if row['load_over_min_load_min'] >= 1.0:
+            assert not any(below) and row['time_below_min_load_s'] == 0.0
         assert row['speed_max_rpm'] == pytest.approx(1000.0 + 250.0 * int(bag.name[-2:]),
                                                      rel=1e-9)
+    assert any(by_path[str(b)]['time_below_min_load_s'] > 0.0 for b in good)
     # the kept outputs equal the single replay's output bag, message by message
     for bag in good:
         row = by_path[str(bag)]
@@ -213,8 +236,8 @@ def test_fleet_rows_equal_single_replays_and_bad_bags_are_rows(bags, cluster, si
     rc = cli.main(['report', '--fleet', str(out)])
     assert rc == 0
     pngs = sorted((out / 'report').glob('*.png'))
-    assert [p.name for p in pngs] == ['fleet_energy_date.png', 'fleet_slip_date.png',
-                                      'fleet_slip_load.png']
+    assert [p.name for p in pngs] == ['fleet_energy_date.png', 'fleet_q_date.png',
+                                      'fleet_slip_date.png', 'fleet_slip_load.png']
     assert all(p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 5000
                for p in pngs)
 
