@@ -18,6 +18,7 @@ from .ros2 import JL, N_HUB, N_LOC, N_LU
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def _lu(a, piv, n):
     """LU factors with partial pivoting of the n x n matrix a, in place (piv: row swaps)."""
     fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
@@ -44,6 +45,7 @@ def _lu(a, piv, n):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def _lu_solve(a, piv, x, n):
     """Solve (factors of :func:`_lu`) a x = x in place for one vector x of length n."""
     fm.inline_into_callers()  # the same bits compiled or cached (fastmath.py)
@@ -263,6 +265,7 @@ def _factor_elements(p, gh, A, B, lu, G, flags, only):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def factor(p, gh, A, B, C, D, lu, G, S, piv_s):
     """
     Factors of W = I - gh J for gh = gamma h: the reduced M_j, G_j and the Schur S.
@@ -284,6 +287,7 @@ def factor(p, gh, A, B, C, D, lu, G, S, piv_s):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def refactor(p, gh, A, B, C, D, lu, G, S, piv_s, flags):
     """
     Form the factors of :func:`factor` again after a re-take of the flagged elements' blocks.
@@ -335,6 +339,7 @@ def _reduced_solve(lu, j, f_r, f_rd, f_e, f_psid, f_wr):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def solve(p, gh, f, k, lu, C, G, S, piv_s, E, kh):
     """
     Solve W k = f (factors of :func:`factor`).

@@ -77,6 +77,7 @@ def _loc_tol(b, s_q, spin):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def error_ratio(s, k1, k2, h, n_b, n_dyn):
     """
     Largest error estimate of a step over its tolerance (> 1: refuse the step), -.
@@ -131,6 +132,7 @@ states alone (the hub's within) has those elements checked by step doubling
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def over_tolerance(s, k1, k2, h, n_b, flags, chk):
     """
     Flag in ``chk`` the elements whose states' error estimate is beyond tolerance; count them.
@@ -160,6 +162,7 @@ def over_tolerance(s, k1, k2, h, n_b, flags, chk):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def doubled(s, k1, k2, h, t0, knots_ts, knots_w, knots_tl, knots_W, p, chk, jac, D, lu, G,
             fp, hub_p, Jw, law, z, fz, ka, kb, za):
     """

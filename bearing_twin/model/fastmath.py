@@ -26,6 +26,11 @@ from . import cache
 
 cache.install()  # before the first compiled function of the model (cache.py)
 
+from . import vectorizer  # noqa: E402 - after the cache's locators
+
+vectorizer.install()  # before the first compile (vectorizer.py)
+scalar_loops = vectorizer.scalar_loops
+
 
 # fastmath without 'nnan'/'ninf': the divergence check relies on NaN and inf propagating.
 JIT = {'cache': True, 'error_model': 'numpy',

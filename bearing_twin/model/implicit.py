@@ -353,6 +353,7 @@ def _implicit(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_e
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def _implicit_ball_wide(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
                         out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every,
                         ws, ctl):
@@ -363,6 +364,7 @@ def _implicit_ball_wide(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knot
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def _implicit_ball(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
                    out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, ws, ctl):
     """:func:`_implicit` for balls."""
@@ -372,6 +374,7 @@ def _implicit_ball(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, 
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def _implicit_roller(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
                      out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every, ws, ctl):
     """:func:`_implicit` for rollers (n = 10/9)."""
@@ -381,6 +384,7 @@ def _implicit_roller(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def _implicit_general(s, k0, k_end, tick, p, knots_ts, knots_w, knots_tl, knots_W, out_every,
                       out_states, out_inputs, limit_disp, limit_speed, h_ticks, jac_every,
                       ws, ctl):

@@ -113,6 +113,7 @@ def _stiffening_pass(s, sp, p, flags, law, c, cos_s, sin_s, cos_p, sin_p, exact)
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def stiffening(s, sp, p, flags, law, only):
     """
     Flag the elements with a race contact far stiffer at state sp than at state s.
@@ -153,6 +154,7 @@ def stiffening(s, sp, p, flags, law, only):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def others(flags, done, n_b):
     """Unflag the elements flagged in ``done``; return the number left flagged."""
     fm.inline_into_callers()
@@ -164,6 +166,7 @@ def others(flags, done, n_b):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def _take_out(p, flags, jac, D):
     """Take the flagged elements' shares of D (kept in jac's rows J_S) out of D."""
     fm.inline_into_callers()
@@ -207,6 +210,7 @@ def contact_blocks(sp, omega_p, W_p, p, flags, jac, D, fp, hub_p, Jw, law):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def _anchor(s, sp, p, flags, jac, fp, hub_p, f0, hub0, ft, base_x, base_y, base_c):
     """
     Put in f0 the flagged elements' rates linearised about sp, where their contact is closed.
@@ -277,6 +281,7 @@ def _anchor(s, sp, p, flags, jac, fp, hub_p, f0, hub0, ft, base_x, base_y, base_
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def _unsettled(lin, sp, p, flags):
     """
     Count the flagged elements whose linearisation point ``lin`` is far from the prediction sp.
@@ -304,6 +309,7 @@ def _unsettled(lin, sp, p, flags):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def _at_rest(sp, s, h, landing, p, flags, n_b):
     """
     Set the flagged elements' radial speed in sp so that their closed race contact is at rest.
@@ -340,6 +346,7 @@ def _at_rest(sp, s, h, landing, p, flags, n_b):
 
 
 @nb.njit(**_JIT)
+@fm.scalar_loops
 def relinearise(s, tmp, lin, k1, h, gh, omega_0, W_0, p, flags, jac, D, fp, hub_p, Jw, law,
                 f0, hub0, ft, fresh, lu, G, S, piv_s, kh, f_keep, first):
     """

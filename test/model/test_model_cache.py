@@ -91,8 +91,9 @@ def test_the_stamp_follows_the_imports():
     assert 'cache.py' not in names  # the locators: no part of the compiled code
     assert 'twin.py' not in names and 'params.py' not in names and 'kernel.py' not in names
     assert 'rk4.py' not in names  # the implicit integrator shares no private part of RK4's
+    # vectorizer.py decides how LLVM optimises the compiled code: part of every stamp
     assert {p.name for p in cache.imported_files(model / 'laws.py')} == {
-        'laws.py', 'fastmath.py'}
+        'laws.py', 'fastmath.py', 'vectorizer.py'}
 
 
 def test_other_code_keeps_numbas_own_locators():
@@ -162,3 +163,26 @@ def test_the_collector_is_held_while_any_thread_prepares_a_job():
             gc.enable()
         else:
             gc.disable()
+
+
+def test_the_set_up_jobs_run_in_one_interpreter_and_say_each_as_it_ends():
+    """
+    prepare_in_processes deals the jobs to its interpreters; one runs its share in turn.
+
+    On the suite's filled cache the RK4 jobs load without a compile; a job of an unknown
+    bearing gives its error and the job after it in the same interpreter is still prepared.
+    """
+    from bearing_twin.model import compiled
+
+    seen: list = []
+    results = compiled.prepare_in_processes(
+        [('6304', 'rk4'), ('no-such-bearing', 'rk4'), ('harris1966', 'rk4')], 1, seen.append)
+    assert seen == results
+    assert [(r['bearing'], r['job']) for r in results] == [
+        ('6304', 'rk4/ball-wide'), ('no-such-bearing', 'rk4'), ('harris1966', 'rk4/roller')]
+    good = [r for r in results if r['bearing'] != 'no-such-bearing']
+    assert all(r['error'] == '' and r['compiled'] == 0 for r in good), good
+    assert all(r['cpu_s'] > 0.0 and r['wall_s'] > 0.0 for r in good)
+    assert 'no-such-bearing' in results[1]['error']
+    # one interpreter: the second good job's times are its own, not the imports'
+    assert good[1]['wall_s'] < good[0]['wall_s']
