@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import platform
+import resource
 import shutil
 import subprocess
 import tempfile
@@ -76,17 +77,21 @@ def run(cold: bool, say: Callable[[str], None] = print) -> int:
         os.environ['NUMBA_CACHE_DIR'] = folder  # for the children of prepare_in_processes
         try:
             start = time.perf_counter()
+            used = resource.getrusage(resource.RUSAGE_CHILDREN)
             results = compiled.prepare_in_processes(compiled.setup_jobs(), 1)
             wall = time.perf_counter() - start
+            now = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = now.ru_utime + now.ru_stime - used.ru_utime - used.ru_stime
         finally:
             if before is None:
                 os.environ.pop('NUMBA_CACHE_DIR', None)
             else:
                 os.environ['NUMBA_CACHE_DIR'] = before
-    say('  compile of the set-up jobs on an empty cache (one after the other, one process each):')
+    say('  compile of the set-up jobs on an empty cache (one after the other, in one '
+        'interpreter):')
     for r in results:
         say(f"    {r['job']:<18} ({r['bearing']}): {r['cpu_s']:.1f} s CPU, "
             f"{r['wall_s']:.1f} s wall, {r['compiled']} functions {r['error']}")
-    say(f"    all four: {sum(r['cpu_s'] for r in results):.1f} s CPU (goal <= 90 s), "
+    say(f'    all four: {cpu:.1f} s CPU (goal <= 90 s; the interpreter, its start included), '
         f'{wall:.1f} s wall on {os.cpu_count()} cores')
     return 0

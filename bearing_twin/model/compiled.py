@@ -11,8 +11,8 @@ names the model's present sources, this numba and this CPU, so a process can tel
 first step whether that step will compile.
 
 ``bearing-twin compile`` (run by ``./dev.sh setup`` and by the package's build) prepares the
-jobs of :func:`setup_jobs` one after the other (each in a fresh process; they share most
-of their compiled functions); a :class:`~bearing_twin.model.twin.Twin`
+jobs of :func:`setup_jobs` one after the other in one fresh interpreter (they share most of
+their compiled functions); a :class:`~bearing_twin.model.twin.Twin`
 prepares its own job at its construction when it is not ready
 (:func:`bearing_twin.model.twin.prepare`), telling :data:`notice` first (the command line
 prints it on stderr; the live node compiles in a thread of its own and says so on
@@ -232,68 +232,100 @@ def _write_mark(job: Job, took: float) -> None:
         pass
 
 
-_ONE = r"""
+_JOBS = r"""
 import gc, json, sys, time
-gc.disable()  # prepares one job and exits: no collection needed (compiled._hold_gc)
-t0, c0 = time.perf_counter(), time.process_time()
+gc.disable()  # prepares its jobs and exits: no collection needed (compiled._hold_gc)
+t, c = time.perf_counter(), time.process_time()
 from bearing_twin.model import compiled, params, twin
-p = params.preset(sys.argv[1])
-config = twin.TwinConfig(integrator=sys.argv[2])
-job = compiled.job_of(p, config.integrator)
-twin.prepare(p, config, say=False)
-print(json.dumps({'job': job.name, 'bearing': sys.argv[1], 'compiled': compiled.compiles(),
-                  'wall_s': time.perf_counter() - t0, 'cpu_s': time.process_time() - c0}))
+done = 0
+for bearing, integrator in zip(sys.argv[1::2], sys.argv[2::2]):
+    row = {'job': integrator, 'bearing': bearing, 'error': ''}
+    try:
+        p = params.preset(bearing)
+        config = twin.TwinConfig(integrator=integrator)
+        row['job'] = compiled.job_of(p, config.integrator).name
+        twin.prepare(p, config, say=False)
+    except Exception as exc:
+        row['error'] = (' '.join(str(exc).split()) or type(exc).__name__)[:500]
+    n = compiled.compiles()
+    t1, c1 = time.perf_counter(), time.process_time()
+    row.update({'compiled': n - done, 'wall_s': t1 - t, 'cpu_s': c1 - c})
+    print(json.dumps(row), flush=True)
+    t, c, done = t1, c1, n
 """
+"""A child of :func:`prepare_in_processes`: prepares the (preset, integrator) pairs of its
+arguments in turn, one JSON line per job (the first job's times include the imports; a job
+that fails gives its error, and the next job is prepared)."""
 
 
-def prepare_in_processes(pairs: list[tuple[str, str]], processes: int = 2,
+def prepare_in_processes(pairs: list[tuple[str, str]], processes: int = 1,
                          on_done: Callable[[dict], None] | None = None) -> list[dict]:
     """
-    Prepare the jobs of (preset, integrator) pairs, ``processes`` fresh interpreters at once.
+    Prepare the jobs of (preset, integrator) pairs in ``processes`` fresh interpreters at once.
 
-    Returns one dict per pair: job, bearing, compiled (functions compiled, not loaded from
-    the cache), wall_s, cpu_s, and error ('' when it went well). The longest jobs (implicit)
-    start first.
+    The longest jobs (implicit) come first, dealt to the interpreters in turn; each
+    interpreter prepares its share one job after the other, so that the jobs after the first
+    use the functions they share with it as they are in memory, neither compiled nor loaded
+    again. Four set-up jobs on an empty cache, side by side: 60.2 s of CPU in one interpreter
+    against 64.1 s in one each (63.2 and 68.2 s with the interpreters' start; peak RSS 1.19
+    GB against 0.95 GB).
+
+    Returns one dict per pair, in the order they finish: job, bearing, compiled (functions
+    compiled, not loaded from the cache), wall_s, cpu_s (the first job of an interpreter
+    includes its imports), and error ('' when it went well). ``on_done`` is called with each
+    as its job ends.
     """
     todo = sorted(pairs, key=lambda pair: pair[1] != 'implicit')
+    n = max(1, min(processes, len(todo)))
+    shares = [todo[k::n] for k in range(n)]
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parents[2])
     env['PYTHONPATH'] = os.pathsep.join(p for p in (root, env.get('PYTHONPATH', '')) if p)
-    running: list[tuple] = []
-    results = []
+    results: list[dict] = []
+    children = []
 
-    def finish(pair, proc, out_file, err_file):
-        proc.wait()
-        out_file.seek(0)
-        err_file.seek(0)
-        out, err = out_file.read(), err_file.read()
-        out_file.close()
-        err_file.close()
-        if proc.returncode == 0 and out.strip():
-            result = json.loads(out.strip().splitlines()[-1])
-            result['error'] = ''
-        else:
-            last = (err.strip().splitlines() or ['exit code %d' % proc.returncode])[-1]
-            result = {'job': f'{pair[1]}', 'bearing': pair[0], 'compiled': 0,
-                      'wall_s': float('nan'), 'cpu_s': float('nan'), 'error': last}
+    def emit(result: dict) -> None:
         results.append(result)
         if on_done is not None:
             on_done(result)
 
+    def read_lines(child: dict) -> None:
+        child['out'].seek(child['offset'])
+        text = child['out'].read()
+        lines = text.split('\n')
+        child['offset'] += len(text) - len(lines[-1])  # a line still being written waits
+        for line in lines[:-1]:
+            if line.strip().startswith('{'):
+                result = json.loads(line)
+                child['left'].pop(0)
+                emit(result)
+
     try:
-        while todo or running:
-            while todo and len(running) < max(1, processes):
-                pair = todo.pop(0)
-                out_file = tempfile.TemporaryFile('w+')  # files: a full pipe would block
-                err_file = tempfile.TemporaryFile('w+')
-                proc = subprocess.Popen([sys.executable, '-c', _ONE, *pair], env=env,
-                                        stdout=out_file, stderr=err_file, text=True)
-                running.append((pair, proc, out_file, err_file))
+        for share in shares:
+            out = tempfile.TemporaryFile('w+')  # files: a full pipe would block the child
+            err = tempfile.TemporaryFile('w+')
+            args = [x for pair in share for x in pair]
+            proc = subprocess.Popen([sys.executable, '-c', _JOBS, *args], env=env,
+                                    stdout=out, stderr=err, text=True)
+            children.append({'proc': proc, 'out': out, 'err': err, 'offset': 0,
+                             'left': list(share)})
+        while any(child['proc'].poll() is None for child in children):
             time.sleep(0.05)
-            for item in [item for item in running if item[1].poll() is not None]:
-                running.remove(item)
-                finish(*item)
+            for child in children:
+                read_lines(child)
+        for child in children:
+            read_lines(child)
+            child['err'].seek(0)
+            last = (child['err'].read().strip().splitlines()
+                    or [f"exit code {child['proc'].returncode}"])[-1]
+            for bearing, integrator in child['left']:  # jobs the child did not finish
+                emit({'job': integrator, 'bearing': bearing, 'compiled': 0,
+                      'wall_s': float('nan'), 'cpu_s': float('nan'), 'error': last})
     finally:
-        for _, proc, *_files in running:
-            proc.kill()
+        for child in children:
+            if child['proc'].poll() is None:
+                child['proc'].kill()
+                child['proc'].wait()
+            child['out'].close()
+            child['err'].close()
     return results
