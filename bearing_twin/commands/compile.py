@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         return 1 if missing else 0
     twin.TwinConfig()  # (the settings import cleanly before any child starts)
     processes = args.processes or 1
-    print(f'bearing-twin compile: {len(pairs)} jobs in {processes} processes into {folder}',
+    print(f'bearing-twin compile: {len(pairs)} jobs in {processes} interpreter(s) into {folder}',
           file=sys.stderr)
 
     def done(result: dict) -> None:
