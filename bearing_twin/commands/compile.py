@@ -53,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     failed = [r for r in results if r['error']]
     cpu = sum(r['cpu_s'] for r in results if not r['error'])
     print(f'bearing-twin compile: {len(results) - len(failed)} of {len(results)} jobs ready, '
-          f'{cpu:.1f} s CPU in all', file=sys.stderr)
+          f'{cpu:.1f} s CPU in the jobs (the start and exit of the interpreters not counted)',
+          file=sys.stderr)
     return 1 if failed else 0
 
 

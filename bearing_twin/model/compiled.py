@@ -31,7 +31,6 @@ import subprocess
 import sys
 import tempfile
 import threading
-import time
 from typing import Callable, NamedTuple
 
 from . import cache
@@ -196,7 +195,7 @@ def _release_gc() -> None:
     """
     Start the collector again after the last preparation, and collect once.
 
-    Not where the caller had turned it off: a process that prepares a job and exits (the
+    Not where the caller had turned it off: a process that prepares its jobs and exits (the
     children of :func:`prepare_in_processes`) skips the collection (1.5-2 s a job).
     """
     with _GC_LOCK:
@@ -232,6 +231,9 @@ def _write_mark(job: Job, took: float) -> None:
         pass
 
 
+MARK = 'bearing-twin-job '
+"""How a child of :func:`prepare_in_processes` starts the line of a job it ended."""
+
 _JOBS = r"""
 import gc, json, sys, time
 gc.disable()  # prepares its jobs and exits: no collection needed (compiled._hold_gc)
@@ -239,23 +241,24 @@ t, c = time.perf_counter(), time.process_time()
 from bearing_twin.model import compiled, params, twin
 done = 0
 for bearing, integrator in zip(sys.argv[1::2], sys.argv[2::2]):
-    row = {'job': integrator, 'bearing': bearing, 'error': ''}
+    row = {'bearing': bearing, 'integrator': integrator, 'job': integrator, 'error': ''}
     try:
         p = params.preset(bearing)
         config = twin.TwinConfig(integrator=integrator)
         row['job'] = compiled.job_of(p, config.integrator).name
         twin.prepare(p, config, say=False)
     except Exception as exc:
-        row['error'] = (' '.join(str(exc).split()) or type(exc).__name__)[:500]
+        text = ' '.join(str(exc).split())
+        row['error'] = (type(exc).__name__ + (': ' + text if text else ''))[:500]
     n = compiled.compiles()
     t1, c1 = time.perf_counter(), time.process_time()
     row.update({'compiled': n - done, 'wall_s': t1 - t, 'cpu_s': c1 - c})
-    print(json.dumps(row), flush=True)
+    print(compiled.MARK + json.dumps(row), flush=True)
     t, c, done = t1, c1, n
 """
 """A child of :func:`prepare_in_processes`: prepares the (preset, integrator) pairs of its
-arguments in turn, one JSON line per job (the first job's times include the imports; a job
-that fails gives its error, and the next job is prepared)."""
+arguments in turn, one line per job (:data:`MARK` and JSON; the first job's times include the
+imports; a job that fails gives its error, and the next job is prepared)."""
 
 
 def prepare_in_processes(pairs: list[tuple[str, str]], processes: int = 1,
@@ -266,15 +269,16 @@ def prepare_in_processes(pairs: list[tuple[str, str]], processes: int = 1,
     The longest jobs (implicit) come first, dealt to the interpreters in turn; each
     interpreter prepares its share one job after the other, so that the jobs after the first
     use the functions they share with it as they are in memory, neither compiled nor loaded
-    again. Four set-up jobs on an empty cache, side by side: 60.2 s of CPU in one interpreter
-    against 64.1 s in one each (63.2 and 68.2 s with the interpreters' start; peak RSS 1.19
-    GB against 0.95 GB).
+    again (docs/performance.md, "Start-up": 60.2 s of CPU for the four set-up jobs in one
+    interpreter against 64.1 s in one each; peak RSS 1.19 GB against 0.95 GB).
 
-    Returns one dict per pair, in the order they finish: job, bearing, compiled (functions
+    Returns one dict per pair, in the order they end: job, bearing, compiled (functions
     compiled, not loaded from the cache), wall_s, cpu_s (the first job of an interpreter
     includes its imports), and error ('' when it went well). ``on_done`` is called with each
-    as its job ends.
+    as it ends. If an interpreter dies, its job at the time gets the interpreter's last line
+    on stderr and the jobs after it 'not prepared: ...'.
     """
+    import selectors
     todo = sorted(pairs, key=lambda pair: pair[1] != 'implicit')
     n = max(1, min(processes, len(todo)))
     shares = [todo[k::n] for k in range(n)]
@@ -289,43 +293,58 @@ def prepare_in_processes(pairs: list[tuple[str, str]], processes: int = 1,
         if on_done is not None:
             on_done(result)
 
-    def read_lines(child: dict) -> None:
-        child['out'].seek(child['offset'])
-        text = child['out'].read()
-        lines = text.split('\n')
-        child['offset'] += len(text) - len(lines[-1])  # a line still being written waits
-        for line in lines[:-1]:
-            if line.strip().startswith('{'):
-                result = json.loads(line)
-                child['left'].pop(0)
-                emit(result)
+    def take(child: dict, line: bytes) -> None:
+        text = line.decode('utf-8', 'replace').strip()
+        if not text.startswith(MARK):
+            return  # other output of the child
+        try:
+            result = json.loads(text[len(MARK):])
+            pair = (result.pop('bearing'), result.pop('integrator'))
+        except (ValueError, KeyError, AttributeError):
+            return
+        if pair in child['left']:
+            child['left'].remove(pair)
+            result['bearing'] = pair[0]
+            emit(result)
 
+    select = selectors.DefaultSelector()
     try:
         for share in shares:
-            out = tempfile.TemporaryFile('w+')  # files: a full pipe would block the child
-            err = tempfile.TemporaryFile('w+')
+            err = tempfile.TemporaryFile('w+')  # a file: a full pipe would block the child
             args = [x for pair in share for x in pair]
             proc = subprocess.Popen([sys.executable, '-c', _JOBS, *args], env=env,
-                                    stdout=out, stderr=err, text=True)
-            children.append({'proc': proc, 'out': out, 'err': err, 'offset': 0,
-                             'left': list(share)})
-        while any(child['proc'].poll() is None for child in children):
-            time.sleep(0.05)
-            for child in children:
-                read_lines(child)
+                                    stdout=subprocess.PIPE, stderr=err)
+            child = {'proc': proc, 'err': err, 'left': list(share), 'buffer': b''}
+            children.append(child)
+            select.register(proc.stdout, selectors.EVENT_READ, child)
+        open_pipes = len(children)
+        while open_pipes:
+            for key, _ in select.select(timeout=1.0):
+                child = key.data
+                data = os.read(key.fileobj.fileno(), 65536)
+                if not data:  # the child closed its stdout: it has ended
+                    select.unregister(key.fileobj)
+                    open_pipes -= 1
+                    data = b'\n'
+                *lines, child['buffer'] = (child['buffer'] + data).split(b'\n')
+                for line in lines:
+                    take(child, line)
         for child in children:
-            read_lines(child)
+            child['proc'].wait()
             child['err'].seek(0)
             last = (child['err'].read().strip().splitlines()
                     or [f"exit code {child['proc'].returncode}"])[-1]
-            for bearing, integrator in child['left']:  # jobs the child did not finish
+            for k, (bearing, integrator) in enumerate(child['left']):  # jobs not ended
                 emit({'job': integrator, 'bearing': bearing, 'compiled': 0,
-                      'wall_s': float('nan'), 'cpu_s': float('nan'), 'error': last})
+                      'wall_s': float('nan'), 'cpu_s': float('nan'),
+                      'error': last if k == 0 else
+                      f'not prepared: the interpreter ended before it ({last})'})
     finally:
+        select.close()
         for child in children:
             if child['proc'].poll() is None:
                 child['proc'].kill()
                 child['proc'].wait()
-            child['out'].close()
+            child['proc'].stdout.close()
             child['err'].close()
     return results

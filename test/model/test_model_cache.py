@@ -186,3 +186,25 @@ def test_the_set_up_jobs_run_in_one_interpreter_and_say_each_as_it_ends():
     assert 'no-such-bearing' in results[1]['error']
     # one interpreter: the second good job's times are its own, not the imports'
     assert good[1]['wall_s'] < good[0]['wall_s']
+
+
+def test_an_interpreter_that_dies_fails_its_job_and_names_the_rest(monkeypatch):
+    """A child that ends in the middle: its job gets its last stderr line, the rest say so."""
+    from bearing_twin.model import compiled
+
+    monkeypatch.setattr(compiled, '_JOBS', r"""
+import json, sys
+from bearing_twin.model import compiled
+print('other output {')
+print(compiled.MARK + json.dumps({'bearing': sys.argv[1], 'integrator': sys.argv[2],
+      'job': 'implicit/ball-wide', 'error': '', 'compiled': 3, 'wall_s': 1.0, 'cpu_s': 1.0}))
+sys.stderr.write('Fatal Python error: Segmentation fault\n')
+sys.exit(139)
+""")
+    results = compiled.prepare_in_processes(
+        [('6304', 'rk4'), ('6304', 'implicit'), ('harris1966', 'rk4')], 1)
+    assert [(r['bearing'], r['job']) for r in results] == [
+        ('6304', 'implicit/ball-wide'), ('6304', 'rk4'), ('harris1966', 'rk4')]
+    assert results[0]['error'] == '' and results[0]['compiled'] == 3
+    assert results[1]['error'] == 'Fatal Python error: Segmentation fault'
+    assert results[2]['error'].startswith('not prepared: the interpreter ended before it')
