@@ -11,15 +11,17 @@ callees' own modules, and stay so when inlined.
 
 A function marked with :func:`scalar_loops` is therefore optimised without the loop
 vectorizer (both numba's function passes and its module passes). On the 2-vCPU VM
-(docs/performance.md, "Start-up"), the four set-up jobs on an empty cache compiled in
-59.4-63.6 s of CPU against 68.8-76.4 s (LLVM 23.6-25.9 s against 31.1-35.2 s), and the
-implicit steps took 0.90-0.98 x the time (RK4: 0.95-1.02 x; paired, medians of 5 rounds).
+(docs/performance.md, "Start-up"), the four set-up jobs on an empty cache, one process,
+compiled in 53.8 s of CPU against 58.7 s (side by side; LLVM 21.6 against 25.0 s), and the
+implicit steps took 0.87 (6304) and 0.96 (Harris) x the time, RK4's 0.98-0.99 x (paired,
+medians of 7 rounds).
 
-numba names an LLVM library after the function's qualified name, without its module: the
-marked names must be unique among the model's compiled functions (test_model_cache.py checks
-this). :func:`install` patches numba's ``CPUCodeLibrary`` once per process; with a numba whose
-``CPUCodeLibrary`` lacks the two methods, it leaves numba as it is (every function then
-vectorized, as before). The choice changes the compiled code, so it is part of the model's
+numba names an LLVM library after the function's qualified name alone; a library is taken as
+a marked function's own when its name is the function's and its module defines the
+function's symbol (module and name, mangled), so a function of the same name elsewhere keeps
+the vectorizer. :func:`install` patches numba's ``CPUCodeLibrary`` once per process; with a
+numba whose ``CPUCodeLibrary`` lacks the two methods, it leaves numba as it is (every function
+then vectorized). The choice changes the compiled code, so it is part of the model's
 sources: :mod:`.fastmath` imports this module, and the cache's stamp covers it.
 """
 
@@ -29,16 +31,36 @@ from typing import Callable, TypeVar
 
 F = TypeVar('F', bound=Callable)
 
-SCALAR_LOOPS: set[str] = set()
-"""Qualified names of the functions compiled without LLVM's loop vectorizer."""
+SCALAR_LOOPS: dict[str, set[str]] = {}
+"""The functions compiled without LLVM's loop vectorizer: qualified name (numba's name of
+the function's library) -> the starts of their LLVM symbols (module and name mangled)."""
 
 _INSTALLED = [False]
 
 
+def symbol_start(module: str, qualname: str) -> str:
+    """Return how numba's LLVM symbols of ``module.qualname`` start (Itanium mangling)."""
+    return '_ZN' + ''.join(f'{len(part)}{part}' for part in f'{module}.{qualname}'.split('.'))
+
+
 def scalar_loops(py_func: F) -> F:
     """Mark a function (put below its ``@nb.njit``) to be compiled without the loop vectorizer."""
-    SCALAR_LOOPS.add(py_func.__qualname__)
+    SCALAR_LOOPS.setdefault(py_func.__qualname__, set()).add(
+        symbol_start(py_func.__module__, py_func.__qualname__))
     return py_func
+
+
+def _marked(name: str, module) -> bool:  # noqa: ANN001 - an llvmlite ModuleRef
+    """Say whether a library (its name, its LLVM module) is a marked function's own."""
+    starts = SCALAR_LOOPS.get(name)
+    if not starts:
+        return False
+    for fn in module.functions:
+        for start in starts:
+            # a name continues with its ABI tags (B) or ends (E): solve is not solver
+            if fn.name.startswith(start) and fn.name[len(start):len(start) + 1] in ('B', 'E'):
+                return True
+    return False
 
 
 def install() -> bool:
@@ -53,7 +75,8 @@ def install() -> bool:
 
     def without_vectorizer(method: Callable) -> Callable:
         def run(self, *args, **kwargs):  # noqa: ANN001, ANN202 - numba's own signature
-            if self.name not in SCALAR_LOOPS:
+            module = args[0] if args else getattr(self, '_final_module', None)
+            if module is None or not _marked(self.name, module):
                 return method(self, *args, **kwargs)
             # numba compiles under its global compiler lock: one library at a time
             was = config.LOOP_VECTORIZE

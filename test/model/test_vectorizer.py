@@ -23,26 +23,29 @@ def _saxpy(y, x, a):
         y[k] += a * x[k]
 
 
-def _compiled(name):
-    """Compile a copy of _saxpy named ``name`` (not cached) and return its optimised IR."""
+def _copy(name, module=__name__):
+    """Return a copy of _saxpy named ``name``, of ``module``."""
     code = _saxpy.__code__.replace(co_name=name, co_qualname=name)
     py_func = type(_saxpy)(code, globals(), name)
     py_func.__qualname__ = name
+    py_func.__module__ = module
     return py_func
 
 
 def test_a_marked_function_is_compiled_without_the_loop_vectorizer():
     assert vectorizer.install()
-    marked = nb.njit(vectorizer.scalar_loops(_compiled('_scalar_saxpy_test')))
-    plain = nb.njit(_compiled('_vector_saxpy_test'))
+    marked = nb.njit(vectorizer.scalar_loops(_copy('_scalar_saxpy_test')))
+    plain = nb.njit(_copy('_vector_saxpy_test'))
+    # the same name in another module is another function: vectorized
+    namesake = nb.njit(_copy('_scalar_saxpy_test', module='elsewhere'))
     y, x = np.zeros(64), np.ones(64)
-    marked(y, x, 2.0)
-    plain(y, x, 2.0)
-    assert np.all(y == 4.0)  # both compute the same
-    ir_marked = next(iter(marked.inspect_llvm().values()))
-    ir_plain = next(iter(plain.inspect_llvm().values()))
-    assert 'vector.body' in ir_plain  # LLVM's vectorised loop
-    assert 'vector.body' not in ir_marked
+    for f in (marked, plain, namesake):
+        f(y, x, 2.0)
+    assert np.all(y == 6.0)  # all compute the same
+    ir = {f: next(iter(f.inspect_llvm().values())) for f in (marked, plain, namesake)}
+    assert 'vector.body' in ir[plain]  # LLVM's vectorised loop
+    assert 'vector.body' in ir[namesake]
+    assert 'vector.body' not in ir[marked]
 
 
 def test_the_marked_names_are_the_models_and_unique():
