@@ -10,8 +10,8 @@ bag that cannot be read or replayed gives a row with its error, never an excepti
 
 A row is identified by the bag's content hash (SHA-256 of the names and bytes of its files)
 and the job's model and parameters hash (:meth:`FleetJob.digest`: the sources of the model
-and of the engine, the bearing, the node parameters and the input options): a bag whose row
-has both equal is up to date and is not replayed again.
+and of the engine, this module's (which makes the row), the bearing, the node parameters and
+the input options): a bag whose row has both equal is up to date and is not replayed again.
 """
 
 from __future__ import annotations
@@ -71,9 +71,10 @@ COLUMNS = (
      'area since a reset (smearing)'),
     ('time_below_min_load_s', 'float', 's', 'time with the radial load below the minimum '
      'load Frm'),
-    ('load_over_min_load_min', 'float', '-', 'lowest radial load over the minimum load '
-     '(below 1: below it)'),
-    ('model_params_hash', 'str', '-', 'SHA-256 of the model, engine, bearing and options'),
+    ('lowest_load_over_min_load', 'float', '-', 'lowest radial load over the minimum load '
+     'Frm (below 1: below it)'),
+    ('model_params_hash', 'str', '-', 'SHA-256 of the model, engine, figures, bearing and '
+     'options'),
     ('software_version', 'str', '-', 'bearing_twin version'),
     ('wall_s', 'float', 's', 'wall time of the bag on its worker (hash, replay, figures)'),
     ('cpu_s', 'float', 's', 'CPU time of the replay on its worker'),
@@ -110,7 +111,7 @@ class FleetJob:
     keep_outputs: bool = False
 
     def digest(self) -> str:
-        """Return the model and parameters hash (SHA-256, hex) of this job."""
+        """Return the model and parameters hash (SHA-256, hex) of this job (module doc)."""
         from ..model.cache import source_digest
         engine = Path(__file__).resolve().parents[1] / 'engine'
         bearing = None
@@ -118,6 +119,7 @@ class FleetJob:
             bearing = (dataclasses.asdict(self.bearing) if dataclasses.is_dataclass(self.bearing)
                        else repr(self.bearing))
         text = json.dumps({'model': source_digest(), 'engine': source_digest(engine),
+                           'figures': hashlib.sha256(Path(__file__).read_bytes()).hexdigest(),
                            'bearing': bearing, 'overrides': self.overrides,
                            'inputs': dataclasses.asdict(self.opts)},
                           sort_keys=True, default=repr)
@@ -246,7 +248,6 @@ class Collector:
     FIELDS = ('omega_i', 'W', 'omega_c', 'omega_cr', 'S_c', 'omega_r', 'S_r', 'E_i', 'E_o',
               'E_c', 'P_i', 'P_o', 'P_c', 'p0_i', 'p0_o', 'qp_i', 'qp_o', 'e_i', 'e_o')
     """The Outputs fields held."""
-    DAMAGE = FIELDS[13:]
     PEAKS = {'p0': ('p0_i', 'p0_o'), 'q': ('qp_i', 'qp_o'), 'e': ('e_i', 'e_o')}
     """Per row, the largest over the elements and both races (:func:`damage_rows`)."""
 
@@ -328,16 +329,19 @@ def damage_figures(t: np.ndarray, W: np.ndarray, min_load: np.ndarray, p0: np.nd
 
     ``t`` the rows' times (s), ``W`` the radial load (N), ``min_load`` the minimum load Frm
     (N) of each row, and the rows' largest ``p0`` (Pa), ``q`` (W/m^2) and ``e`` (J/m^2). A
-    row below the minimum load counts until the next row, as the alarm's periods do.
+    row below the minimum load counts until the next row, as the alarm's periods do. With no
+    row whose load and minimum load are known, the time is NaN (unknown), not 0.
     """
     with np.errstate(invalid='ignore', divide='ignore'):
         ratio = W / min_load
-    below = ratio < 1.0
+    known = np.isfinite(W) & np.isfinite(min_load)
+    below = W < min_load  # as the twin's minimum load status
     span = np.diff(t)
     return {'p0_peak_Pa': _nanstat(p0, np.max), 'q_peak_W_m2': _nanstat(q, np.max),
             'energy_density_peak_J_m2': _nanstat(e, np.max),
-            'time_below_min_load_s': float(np.sum(span[below[:-1]])),
-            'load_over_min_load_min': _nanstat(ratio, np.min)}
+            'time_below_min_load_s': float(np.sum(span[below[:-1]])) if np.any(known)
+            else math.nan,
+            'lowest_load_over_min_load': _nanstat(ratio, np.min)}
 
 
 def _nanstat(x: np.ndarray, fn: Any) -> float:

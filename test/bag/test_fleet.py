@@ -42,7 +42,7 @@ FIGURES = ('source', 'speed_min_rpm', 'speed_max_rpm', 'load_min_N', 'load_max_N
            'samples_used', 'samples_rejected', 'chunks', 'cage_slip_peak_pct',
            'time_in_warn_s', 'time_in_error_s', 'alarm_count', 'sliding_energy_J',
            'agreement_rms_rad_s', 'p0_peak_Pa', 'q_peak_W_m2', 'energy_density_peak_J_m2',
-           'time_below_min_load_s', 'load_over_min_load_min', 'model_s')
+           'time_below_min_load_s', 'lowest_load_over_min_load', 'model_s')
 
 
 def rig_bag(path, k, duration=1.0, rate=500, load=None):
@@ -211,8 +211,8 @@ def test_fleet_rows_equal_single_replays_and_bad_bags_are_rows(bags, cluster, si
         below = [float(v['radial_load_N']) < float(v['minimum_load_N']) for _, v in loads]
         assert [lv == 1 for lv, _ in loads] == below
         if any(below):
-            assert row['time_below_min_load_s'] > 0.0 and row['load_over_min_load_min'] < 1.0
-        if row['load_over_min_load_min'] >= 1.0:
+            assert row['time_below_min_load_s'] > 0.0 and row['lowest_load_over_min_load'] < 1.0
+        if row['lowest_load_over_min_load'] >= 1.0:
             assert not any(below) and row['time_below_min_load_s'] == 0.0
         assert row['speed_max_rpm'] == pytest.approx(1000.0 + 250.0 * int(bag.name[-2:]),
                                                      rel=1e-9)
