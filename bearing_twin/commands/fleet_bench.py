@@ -11,7 +11,9 @@ The bags' shaft speeds differ (2000 rpm + 100 rpm per bag), and a faster bag tak
 the three reference bags are spread over the fleet (the 4th, 11th and 17th of 20).
 The machine's speed drifts within a minute on a shared VM; measured around each run, the
 drift cancels, unless the speed changed during the run: the column "drift" is the median of
-the three replays after the run over that of the three before (1.00: no change). Prints each
+the three replays after the run over that of the three before (1.00: no change), marked *
+where a bag on its worker took less than one replay (the machine was faster during the run
+than around it: the round overstates the ratio). Prints each
 run (bags per second, the ratio, the target 0.8 W, a bag's wall and CPU time on its worker,
 the workers' resident memory over the bags, the drift), then per W the
 median ratio over the rounds against the target. The bags and tables are written in a
@@ -122,6 +124,7 @@ def _bench(folder: Path, n_bags: int, duration: float, counts: list[int],
     ratios: dict[int, list[float]] = {w: [] for w in counts}
     refs: list[float] = []
     per_bag: dict[int, list[float]] = {w: [] for w in counts}
+    flagged = 0
     # the reference process: spawned, as a `bearing-twin replay` process starts afresh
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as ref:
         ref.submit(timed_replay, str(warm)).result()  # its kernels loaded
@@ -156,7 +159,13 @@ def _bench(folder: Path, n_bags: int, duration: float, counts: list[int],
                 cpu = _median([row['cpu_s'] for row in res.rows])
                 print(f'{r:>5} {w:>3} {wall:>8.2f} {rate:>8.3f} {one:>13.3f} {ratio:>13.2f} '
                       f'{0.8 * w:>7.1f} {bag_s:>13.3f} {cpu:>10.3f} {rss:>32} '
-                      f'{"yes" if pinned else "no":>7} {drift:>6.2f}')
+                      f'{"yes" if pinned else "no":>7} {drift:>6.2f}'
+                      f'{"*" if bag_s < one else ""}')
+                flagged += bag_s < one
+    if flagged:
+        print(f'*: in {flagged} run(s) a bag on its worker took less than one replay: the '
+              'machine ran faster during the fleet run than around it, and the ratio is '
+              'overstated')
     one = _median(refs)
     print(f'one replay: median {one:.3f} s wall over {len(refs)} replays '
           f'({duration / one:.1f} x real time), {min(refs):.3f}..{max(refs):.3f} s')

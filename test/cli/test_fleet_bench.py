@@ -23,8 +23,11 @@ def test_a_small_bench_prints_each_round_and_the_median_verdict(capsys):
     assert rc == 0, out
     rows = [ROW.match(line) for line in out.splitlines()]
     rows = [[float(x) for x in m.groups()] for m in rows if m]
-    pinned = [line.split()[-1] for line in out.splitlines() if ROW.match(line)]
+    pinned = [line.split()[-2] for line in out.splitlines() if ROW.match(line)]
     assert pinned == ['yes', 'yes']  # one worker fits on any machine's cores
+    # the drift: the reference replays after a run over those before it
+    drift = [float(line.split()[-1].rstrip('*')) for line in out.splitlines() if ROW.match(line)]
+    assert all(0.1 < d < 10.0 for d in drift), drift
     assert [(int(r[0]), int(r[1])) for r in rows] == [(1, 1), (2, 1)]
     ratios = []
     for _, w, wall, rate, one, ratio, target in rows:
