@@ -34,6 +34,7 @@ from bearing_twin.bag.fleet_run import local_cluster, read_table, run_fleet  # n
 from bearing_twin.bag.replay import replay  # noqa: E402
 from bearing_twin.bag.rig import InputOptions  # noqa: E402
 from bearing_twin.bag.worker_pinning import spread_cores  # noqa: E402
+from bearing_twin.model import preset  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 
 N_GOOD = 18
@@ -214,6 +215,14 @@ def test_fleet_rows_equal_single_replays_and_bad_bags_are_rows(bags, cluster, si
             assert row['time_below_min_load_s'] > 0.0 and row['lowest_load_over_min_load'] < 1.0
         if row['lowest_load_over_min_load'] >= 1.0:
             assert not any(below) and row['time_below_min_load_s'] == 0.0
+        # and against SKF's rule on the rig's run-up: below Frm once the shaft passes n_star
+        k = int(bag.name[-2:])
+        rpm, load = 1000.0 + 250.0 * k, 1.0 + 3.0 * k
+        kr, nu = (float(loads[0][1][key]) for key in ('kr', 'viscosity_mm2_s'))
+        dm_mm = 2e3 * preset('6304').R_m
+        n_star = 1000.0 / nu * (load / (1e3 * kr * (dm_mm / 100.0) ** 2)) ** 1.5  # rpm
+        expected = 0.0 if n_star >= rpm else row['duration_s'] - 0.5 * n_star / rpm
+        assert row['time_below_min_load_s'] == pytest.approx(expected, abs=0.03), (k, n_star)
         assert row['speed_max_rpm'] == pytest.approx(1000.0 + 250.0 * int(bag.name[-2:]),
                                                      rel=1e-9)
     assert any(by_path[str(b)]['time_below_min_load_s'] > 0.0 for b in good)
