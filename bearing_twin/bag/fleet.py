@@ -37,7 +37,7 @@ from .replay import replay
 from .rig import InputOptions
 from .. import __version__
 from ..engine.damage import minimum_load_N
-from ..engine.series import Run, run_from_results, summary
+from ..engine.series import nanstat, Run, run_from_results, summary
 from ..model import RPM
 
 STORAGE_SUFFIXES = ('.mcap', '.db3')
@@ -236,8 +236,9 @@ class Collector:
     Given to ``replay(keep_results=...)``, it takes each StepResult in turn. It holds the
     output arrays of the last :data:`BATCH` chunks, then copies their numbers into flat
     arrays (about 200 bytes per chunk for 8 elements, against about 10 kB for a StepResult),
-    so that a worker's memory grows with a bag's length 50 times less. Taking a chunk costs
-    about 2 us (a copy per chunk cost 19 us, 5 % of a 6304 chunk's replay).
+    so that a worker's memory grows with a bag's length 50 times less. A chunk costs about
+    12 us with the damage arrays, the batch copies included (a copy per chunk cost 19 us
+    without them; a 6304 chunk's replay about 350 us).
     :meth:`run` builds the same :class:`~bearing_twin.engine.series.Run` as
     :func:`~bearing_twin.engine.series.run_from_results` of the results.
     """
@@ -337,17 +338,11 @@ def damage_figures(t: np.ndarray, W: np.ndarray, min_load: np.ndarray, p0: np.nd
     known = np.isfinite(W) & np.isfinite(min_load)
     below = W < min_load  # as the twin's minimum load status
     span = np.diff(t)
-    return {'p0_peak_Pa': _nanstat(p0, np.max), 'q_peak_W_m2': _nanstat(q, np.max),
-            'energy_density_peak_J_m2': _nanstat(e, np.max),
+    return {'p0_peak_Pa': nanstat(p0, np.max), 'q_peak_W_m2': nanstat(q, np.max),
+            'energy_density_peak_J_m2': nanstat(e, np.max),
             'time_below_min_load_s': float(np.sum(span[below[:-1]])) if np.any(known)
             else math.nan,
-            'lowest_load_over_min_load': _nanstat(ratio, np.min)}
-
-
-def _nanstat(x: np.ndarray, fn: Any) -> float:
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    return float(fn(x)) if x.size else math.nan
+            'lowest_load_over_min_load': nanstat(ratio, np.min)}
 
 
 def figures(res: Any, collected: Collector | None = None) -> dict[str, Any]:

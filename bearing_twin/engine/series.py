@@ -126,7 +126,8 @@ def run_from_results(results: list, bearing: Any, source: str = 'replay') -> Run
                p0=col('contact_pressure'), q=col('friction_intensity'), theta=col('theta'))
 
 
-def _nanstat(x: np.ndarray, fn) -> float:
+def nanstat(x: np.ndarray, fn) -> float:
+    """Return fn of the finite values of x (NaN if there is none)."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     return float(fn(x)) if x.size else math.nan
@@ -138,17 +139,17 @@ def summary(run: Run) -> dict[str, float]:
     return {
         'duration_s': float(run.t[-1] - run.t[0]) if run.t.size else 0.0,
         'chunks': int(run.t.size),
-        'shaft_speed_max_rpm': _nanstat(np.abs(run.omega_i), np.max) / RPM,
-        'load_mean_N': _nanstat(run.W, np.mean),
-        'cage_slip_peak_pct': _nanstat(np.abs(run.S_c), np.max),
+        'shaft_speed_max_rpm': nanstat(np.abs(run.omega_i), np.max) / RPM,
+        'load_mean_N': nanstat(run.W, np.mean),
+        'cage_slip_peak_pct': nanstat(np.abs(run.S_c), np.max),
         'cage_slip_peak_at_s': float(run.rel_t[k_peak]) if k_peak >= 0 else math.nan,
-        'cage_slip_mean_pct': _nanstat(run.S_c, np.mean),
-        'element_slip_peak_pct': _nanstat(np.abs(run.S_r), np.max),
-        'element_slip_mean_pct': _nanstat(run.S_r, np.mean),
+        'cage_slip_mean_pct': nanstat(run.S_c, np.mean),
+        'element_slip_peak_pct': nanstat(np.abs(run.S_r), np.max),
+        'element_slip_mean_pct': nanstat(run.S_r, np.mean),
         'time_in_skid_s': run.time_at_level(WARN),
         'time_in_error_s': run.time_at_level(ERROR),
         'alarm_periods': len(run.alarm_periods(WARN)),
         'time_no_verdict_s': run.time_at_level(STALE, STALE),
-        'sliding_energy_J': _nanstat(run.energy[-1:], np.max) if run.energy.size else math.nan,
-        'friction_power_peak_W': _nanstat(run.power, np.max),
+        'sliding_energy_J': nanstat(run.energy[-1:], np.max) if run.energy.size else math.nan,
+        'friction_power_peak_W': nanstat(run.power, np.max),
     }
